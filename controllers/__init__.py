@@ -1,0 +1,1 @@
+"""Control laws of fmurig (plain Python, no numpy) plus their FMU classes."""

@@ -1,0 +1,175 @@
+"""Base class of every fmurig FMU (pythonfmu `Fmi2Slave` underneath).
+
+Conventions it enforces (SPEC §1):
+
+- every variable is declared with a unit (Reals) and a description;
+- each output names the inputs it depends on directly; that list becomes the
+  output's ``dependencies`` in ModelStructure (empty = no direct feedthrough);
+- fixed parameters are refused after initialization (FMI 2.0 §2.2.7): the call
+  logs an error and answers fmi2Error;
+- a non-finite input, parameter or output makes the call answer fmi2Error with a
+  logged message naming the variable.
+
+Recoverable errors are *logged* at error status and never raised: pythonfmu turns
+a Python exception into fmi2Fatal and discards the instance, whereas the build's
+status shim (``fmi_status_shim.c``) turns a logged error into fmi2Error.
+"""
+import math
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+
+
+class ModelError(Exception):
+    """Raised by model code for a condition the FMU reports as fmi2Error."""
+
+
+class Slave(Fmi2Slave):
+    """An FMU whose variables carry units, descriptions and dependencies.
+
+    Subclasses declare variables in ``__init__`` with :meth:`parameter`,
+    :meth:`input` and :meth:`output`, build their model from the parameters in
+    :meth:`build` and advance it in :meth:`advance`.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.units = {}
+        self.dependencies = {}
+        self._fixed = set()
+        self._parameters = []
+        self._real_inputs = []
+        self._real_outputs = []
+        self._initialized = False
+        self._dirty = True
+        self._failure = None
+
+    # -- declarations -----------------------------------------------------
+    def parameter(self, name, start, unit, description, type="Real"):
+        """A fixed parameter; Integer parameters take no unit (FMI 2.0)."""
+        setattr(self, name, start)
+        var = _TYPES[type](name, causality=Fmi2Causality.parameter,
+                           variability=Fmi2Variability.fixed, description=description)
+        self._declare(var, unit)
+        self._fixed.add(var.value_reference)
+        self._parameters.append(name)
+
+    def input(self, name, start, unit, description, type="Real"):
+        setattr(self, name, start)
+        variability = Fmi2Variability.continuous if type == "Real" else Fmi2Variability.discrete
+        var = _TYPES[type](name, causality=Fmi2Causality.input, variability=variability,
+                           description=description)
+        self._declare(var, unit)
+        if type == "Real":
+            self._real_inputs.append(name)
+
+    def output(self, name, unit, description, depends_on=(), getter=None, type="Real"):
+        """An output; `depends_on` lists the inputs it depends on directly."""
+        variability = Fmi2Variability.continuous if type == "Real" else Fmi2Variability.discrete
+        if getter is None:
+            setattr(self, name, False if type == "Boolean" else 0.0)
+        var = _TYPES[type](name, causality=Fmi2Causality.output, variability=variability,
+                           description=description, getter=getter)
+        self._declare(var, unit)
+        self.dependencies[name] = tuple(depends_on)
+        if type == "Real":
+            self._real_outputs.append(var)
+
+    def _declare(self, var, unit):
+        if isinstance(var, Real) and not unit:
+            raise ValueError(f"Real variable '{var.name}' needs a unit")
+        self.register_variable(var)
+        if isinstance(var, Real):
+            self.units[var.name] = unit
+
+    # -- model hooks --------------------------------------------------------
+    def build(self):
+        """(Re)build the model from the current parameter values."""
+
+    def advance(self, current_time, step_size):
+        """Advance the model over [current_time, current_time + step_size]."""
+        raise NotImplementedError
+
+    # -- FMI behaviour --------------------------------------------------------
+    def error(self, message):
+        self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
+
+    def exit_initialization_mode(self):
+        self._initialized = True
+        self._refresh()
+
+    def _refresh(self):
+        if not self._dirty:
+            return
+        self._dirty = False
+        for name in self._parameters:
+            value = getattr(self, name)
+            if isinstance(value, float) and not math.isfinite(value):
+                self._failure = f"parameter '{name}' is not finite ({value})"
+                self.error(self._failure)
+                return
+        try:
+            self.build()
+        except (ModelError, ValueError) as exc:
+            self._failure = str(exc)
+            self.error(self._failure)
+
+    def do_step(self, current_time, step_size):
+        self._refresh()
+        if self._failure is not None:
+            self.error(f"{self._failure}; cannot step at t={current_time:g} s")
+            return False
+        for name in self._real_inputs:
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                self.error(f"input '{name}' is not finite ({value}) at t={current_time:g} s")
+                return False
+        try:
+            self.advance(current_time, step_size)
+        except ModelError as exc:
+            self.error(f"{exc} at t={current_time:g} s")
+            return False
+        end = current_time + step_size
+        for var in self._real_outputs:
+            value = var.getter()
+            if not math.isfinite(value):
+                self._failure = f"output '{var.name}' became non-finite ({value}) at t={end:g} s"
+                self.error(self._failure)
+                return False
+        return True
+
+    def _set(self, vrs, values, kind):
+        for vr, value in zip(vrs, values):
+            var = self.vars.get(vr)
+            if not isinstance(var, kind):
+                self.error(f"value reference {vr} is not a {kind.__name__} variable")
+                return
+            if var.setter is None:
+                self.error(f"variable '{var.name}' ({var.causality.name}) cannot be set")
+                return
+            if vr in self._fixed:
+                if self._initialized:
+                    self.error(f"parameter '{var.name}' is fixed and cannot be set after "
+                               "initialization")
+                    return
+                self._dirty = True
+            var.setter(value)
+
+    def set_real(self, vrs, values):
+        self._set(vrs, values, Real)
+
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, Integer)
+
+    def set_boolean(self, vrs, values):
+        self._set(vrs, values, Boolean)
+
+    def get_real(self, vrs):
+        self._refresh()
+        return super().get_real(vrs)
+
+    def get_boolean(self, vrs):
+        self._refresh()
+        return super().get_boolean(vrs)

@@ -1,0 +1,1 @@
+"""fmurig orchestration: FMU build and validation, SSP loading, the multi-rate master."""

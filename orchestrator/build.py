@@ -1,0 +1,267 @@
+"""`fmurig build`: every FMU of the catalogue, self-contained and FMI-complete.
+
+For each FMU class the build
+
+1. bundles the project modules the class imports under a package name unique to
+   their content (`_fmurig_<Name>_<hash>`), rewriting project imports to it, so two
+   FMUs (or two versions of one) loaded into one Python never share model code
+   through `sys.modules` (SPEC §1, code isolation);
+2. lets pythonfmu package the bundle;
+3. rewrites modelDescription.xml: UnitDefinitions and a unit on every Real,
+   Output `dependencies` from the class's declarations, InitialUnknowns, a
+   DefaultExperiment and the model description;
+4. replaces the FMU binary by the status shim (`fmucore/fmi_status_shim.c`,
+   compiled here with the C compiler), which answers fmi2Error where the model
+   logged an error instead of pythonfmu's fmi2Discard/fmi2Fatal.
+
+This is the only module of the orchestrator that imports model code.
+"""
+import ast
+import hashlib
+import importlib
+import io
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from pythonfmu import FmuBuilder
+
+from orchestrator.units import BASE_UNITS
+
+ROOT = Path(__file__).resolve().parent.parent
+PROJECT_PACKAGES = ("fmucore", "plants", "controllers")
+SHIM_SOURCE = ROOT / "fmucore" / "fmi_status_shim.c"
+INNER_LIBRARY = "pythonfmu-export.so"
+
+# pythonfmu 0.7.0's loader (findClass) re-runs the entry file at every instantiation
+# and then releases a reference to the module's globals that it never took; an entry
+# without functions of its own is freed after a few instances and the host crashes.
+# Each run pins one reference, which balances the release.
+ENTRY_SCRIPT = '''"""FMU entry point of {name}."""
+from {bundle}.{module} import {name}
+
+globals().setdefault("_loader_pins", []).append(globals())
+'''
+
+CATALOGUE = (
+    ("plants.target.fmu", "Target"),
+    ("plants.pantilt.fmu", "PanTilt"),
+    ("plants.camera.fmu", "Camera"),
+    ("plants.encoder.fmu", "Encoder"),
+    ("plants.rate_gyro.fmu", "RateGyro"),
+)
+
+
+class BuildError(Exception):
+    """The catalogue cannot be built as asked."""
+
+
+# -- bundling -------------------------------------------------------------------
+def _module_file(root, dotted):
+    path = root.joinpath(*dotted.split("."))
+    if path.with_suffix(".py").is_file():
+        return path.with_suffix(".py")
+    if (path / "__init__.py").is_file():
+        return path / "__init__.py"
+    return None
+
+
+def _project_imports(source, path):
+    """(line number, module) of every project import in `source`."""
+    found = []
+    for node in ast.walk(ast.parse(source, str(path))):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] in PROJECT_PACKAGES:
+                    raise BuildError(f"{path}:{node.lineno}: write project imports as "
+                                     f"'from {alias.name} import ...'")
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                raise BuildError(f"{path}:{node.lineno}: relative imports are not bundled")
+            if node.module.split(".")[0] in PROJECT_PACKAGES:
+                found.append((node.lineno, node.module, [a.name for a in node.names]))
+    return found
+
+
+def bundle_files(module, root=ROOT):
+    """Project files (relative paths) that `module` needs, including package inits."""
+    pending = [_module_file(root, module)]
+    files = set()
+    while pending:
+        path = pending.pop()
+        if path is None or path in files:
+            continue
+        files.add(path)
+        rel = path.relative_to(root)
+        for depth in range(1, len(rel.parts)):
+            init = root.joinpath(*rel.parts[:depth], "__init__.py")
+            if init.is_file():
+                pending.append(init)
+        for _, dotted, names in _project_imports(path.read_text(), path):
+            pending.append(_module_file(root, dotted))
+            pending.extend(_module_file(root, f"{dotted}.{name}") for name in names)
+    return sorted(p.relative_to(root) for p in files)
+
+
+def _rewrite_imports(source, path, bundle):
+    lines = source.splitlines(keepends=True)
+    for lineno, dotted, _ in _project_imports(source, path):
+        old = f"from {dotted} "
+        index = lineno - 1
+        if old not in lines[index]:
+            raise BuildError(f"{path}:{lineno}: keep 'from {dotted} import' on one line")
+        lines[index] = lines[index].replace(old, f"from {bundle}.{dotted} ", 1)
+    return "".join(lines)
+
+
+def _bundle_tag(files, root):
+    digest = hashlib.sha256()
+    for rel in files:
+        digest.update(str(rel).encode())
+        digest.update((root / rel).read_bytes())
+    digest.update(SHIM_SOURCE.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+# -- model description ----------------------------------------------------------
+def _indent(tree):
+    ET.indent(tree, space="  ")
+
+
+def _unit_definitions(units):
+    node = ET.Element("UnitDefinitions")
+    for name in sorted(units):
+        if name not in BASE_UNITS:
+            raise BuildError(f"unit '{name}' has no entry in orchestrator/units.py")
+        unit = ET.SubElement(node, "Unit", name=name)
+        if BASE_UNITS[name]:
+            ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[name].items()})
+    return node
+
+
+def complete_model_description(xml_bytes, slave):
+    """modelDescription.xml with units, dependencies and InitialUnknowns added."""
+    root = ET.fromstring(xml_bytes)
+    cls = type(slave)
+    root.set("description", cls.description)
+    root.set("author", "fmurig")
+    root.set("version", _version())
+    variables = root.find("ModelVariables")
+    index = {}
+    for position, sv in enumerate(variables.findall("ScalarVariable"), start=1):
+        name = sv.get("name")
+        index[name] = position
+        real = sv.find("Real")
+        if real is not None:
+            real.set("unit", slave.units[name])
+        if not sv.get("description"):
+            raise BuildError(f"{cls.__name__}.{name} has no description")
+    children = list(root)
+    root.insert(children.index(root.find("CoSimulation")) + 1,
+                _unit_definitions(set(slave.units.values())))
+    if root.find("DefaultExperiment") is None:
+        raise BuildError(f"{cls.__name__} declares no default_experiment")
+    parameters = [index[sv.get("name")] for sv in variables.findall("ScalarVariable")
+                  if sv.get("causality") == "parameter"]
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    outputs = ET.SubElement(structure, "Outputs")
+    initial = ET.SubElement(structure, "InitialUnknowns")
+    for name in sorted(slave.dependencies, key=index.get):
+        direct = sorted(index[d] for d in slave.dependencies[name])
+        ET.SubElement(outputs, "Unknown", _dependencies(index[name], direct))
+        ET.SubElement(initial, "Unknown", _dependencies(index[name], sorted(direct + parameters)))
+    _indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def _dependencies(position, depends_on):
+    return {"index": str(position), "dependencies": " ".join(map(str, depends_on)),
+            "dependenciesKind": " ".join("dependent" for _ in depends_on)}
+
+
+def _version():
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("fmurig")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+# -- binaries -------------------------------------------------------------------
+def _fmi_headers():
+    import fmpy
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def compile_shim(directory):
+    """Compile the status shim into `directory`; returns the library path."""
+    target = Path(directory) / "shim.so"
+    cc = sysconfig.get_config_var("CC") or "cc"
+    command = [cc.split()[0], "-shared", "-fPIC", "-O2", "-Wall", "-Werror",
+               f'-DINNER_LIBRARY="{INNER_LIBRARY}"', f"-I{_fmi_headers()}",
+               str(SHIM_SOURCE), "-o", str(target), "-ldl", "-lpthread"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode:
+        raise BuildError(f"compiling the status shim failed:\n{result.stderr}")
+    return target
+
+
+# -- one FMU --------------------------------------------------------------------
+def build_fmu(module, class_name, dest, shim, root=ROOT):
+    """Build `class_name` from `module` into `dest`/<class_name>.fmu."""
+    files = bundle_files(module, root)
+    bundle = f"_fmurig_{class_name}_{_bundle_tag(files, root)}"
+    with tempfile.TemporaryDirectory(prefix="fmurig_build_") as temp:
+        temp = Path(temp)
+        package = temp / bundle
+        package.mkdir()
+        (package / "__init__.py").write_text(f'"""Bundled model code of {class_name}."""\n')
+        for rel in files:
+            target = package / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(_rewrite_imports((root / rel).read_text(), rel, bundle))
+        script = temp / f"{bundle}_entry.py"
+        script.write_text(ENTRY_SCRIPT.format(name=class_name, bundle=bundle, module=module))
+        raw = Path(FmuBuilder.build_FMU(script, dest=temp / "out", project_files=[package]))
+        sys.modules.pop(script.stem, None)
+        slave = getattr(importlib.import_module(f"{bundle}.{module}"), class_name)(
+            instance_name="build")
+        target = Path(dest) / f"{class_name}.fmu"
+        _repack(raw, target, class_name, slave, shim)
+    return target
+
+
+def _repack(raw, target, class_name, slave, shim):
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(raw) as source, zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as out:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename == "modelDescription.xml":
+                data = complete_model_description(data, slave)
+            elif item.filename == f"binaries/linux64/{class_name}.so":
+                out.writestr(f"binaries/linux64/{INNER_LIBRARY}", data)
+                data = Path(shim).read_bytes()
+            out.writestr(item.filename, data)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_bytes(buffer.getvalue())
+
+
+def build_all(dest=ROOT / "fmus", names=None, log=print):
+    """Build the catalogue (or the FMUs named) into `dest`; returns the FMU paths."""
+    wanted = [(m, c) for m, c in CATALOGUE if names is None or c in names]
+    unknown = set(names or ()) - {c for _, c in CATALOGUE}
+    if unknown:
+        raise BuildError(f"no FMU named {', '.join(sorted(unknown))} in the catalogue")
+    built = []
+    with tempfile.TemporaryDirectory(prefix="fmurig_shim_") as temp:
+        shim = compile_shim(temp)
+        for module, class_name in wanted:
+            built.append(build_fmu(module, class_name, dest, shim))
+            log(f"built {built[-1]}")
+    return built

@@ -1,0 +1,1 @@
+"""Vision sensor with a rectangular field of view (P3.1–3.4)."""

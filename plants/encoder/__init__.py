@@ -1,0 +1,1 @@
+"""Incremental optical encoder (P3.59–3.61)."""

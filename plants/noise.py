@@ -1,0 +1,74 @@
+"""Sensor errors of P3.55–3.58: measured = true + bias + random error.
+
+    ξ̄ = ξ + e_ξ                     (P3.55)
+    e_ξ = e_ξ,OFF + e_ξ,AL           (P3.56)
+
+The random part e_ξ,AL is uniform on ±noise_level (P3.57, noise_type 1) or
+gaussian with σ = noise_level (P3.58, noise_type 2); noise_type 0 is none.
+Draws come from numpy's PCG64 seeded with `seed`: the same seed gives the same
+sequence bit for bit (SPEC §1).
+"""
+import numpy as np
+
+NONE, UNIFORM, GAUSSIAN = 0, 1, 2
+
+
+class SensorError:
+    """Bias plus seeded random error, applied channel by channel."""
+
+    def __init__(self, bias=0.0, noise_type=NONE, noise_level=0.0, seed=0):
+        if noise_type not in (NONE, UNIFORM, GAUSSIAN):
+            raise ValueError(f"noise_type must be 0, 1 or 2, not {noise_type}")
+        if noise_level < 0.0:
+            raise ValueError(f"noise_level must be >= 0, not {noise_level}")
+        self.bias = float(bias)
+        self.noise_type = noise_type
+        self.noise_level = float(noise_level)
+        self._rng = np.random.Generator(np.random.PCG64(seed))
+
+    def random_error(self):
+        """One draw of e_ξ,AL."""
+        if self.noise_type == UNIFORM:
+            return float(self._rng.uniform(-self.noise_level, self.noise_level))
+        if self.noise_type == GAUSSIAN:
+            return float(self._rng.normal(0.0, self.noise_level))
+        return 0.0
+
+    def measure(self, true_value):
+        """ξ̄ = ξ + bias + e_ξ,AL (P3.55–3.56)."""
+        return true_value + self.bias + self.random_error()
+
+
+class SampledError:
+    """The error of each channel, drawn once per sample.
+
+    A sensor FMU is read any number of times at one communication point; its
+    error must change only from one sample to the next, never from one read to
+    the next. `errors` holds bias + random error of the current sample.
+    """
+
+    def __init__(self, error, channels):
+        self._error = error
+        self._channels = channels
+        self.errors = ()
+        self.next_sample()
+
+    def next_sample(self):
+        self.errors = tuple(self._error.bias + self._error.random_error()
+                            for _ in range(self._channels))
+
+
+def declare(slave, unit, what, bias=0.0, noise_type=NONE, noise_level=0.0, seed=0):
+    """Declare the error parameters `seed noise_type noise_level bias` on an FMU."""
+    slave.parameter("seed", seed, None, "seed of the PCG64 noise generator", type="Integer")
+    slave.parameter("noise_type", noise_type, None,
+                    "random error: 0 none, 1 uniform on ±noise_level (P3.57), "
+                    "2 gaussian with σ = noise_level (P3.58)", type="Integer")
+    slave.parameter("noise_level", noise_level, unit,
+                    f"{what}: half-width (uniform) or σ (gaussian) of the random error")
+    slave.parameter("bias", bias, unit, f"{what}: systematic error (P3.56)")
+
+
+def from_attributes(owner):
+    """The `SensorError` configured by an FMU's error parameters."""
+    return SensorError(owner.bias, owner.noise_type, owner.noise_level, owner.seed)

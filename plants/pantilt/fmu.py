@@ -1,0 +1,133 @@
+"""`PanTilt` FMU: the two-motor gimbal on a moving base (SPEC §3)."""
+import math
+
+from pythonfmu import DefaultExperiment
+
+from fmucore import ModelError, Slave
+from plants import signal
+from plants.ode import StepSizeUnderflow
+from plants.pantilt import dynamics
+
+_STATE = ("alpha", "beta", "alpha_dot", "beta_dot", "i1", "i2")
+_MOTOR_PARAMETERS = (
+    ("R", 2.0, "Ohm", "armature resistance"),
+    ("L", 1e-3, "H", "armature inductance"),
+    ("Kt", 0.05, "N.m/A", "torque constant"),
+    ("Ke", 0.05, "V.s/rad", "back-EMF constant"),
+    ("n", 50.0, "1", "gear ratio (rotor turns per joint turn)"),
+    ("Jr", 1e-5, "kg.m2", "rotor inertia about its axis"),
+    ("b", 1e-3, "N.m.s/rad", "viscous friction at the joint"),
+    ("tc", 0.0, "N.m", "Coulomb friction at the joint (smoothed by omega_c)"),
+)
+_BASE_SIGNALS = (("base_x", "m", "base point a, x in G"), ("base_y", "m", "base point a, y in G"),
+                 ("base_z", "m", "base point a, z in G"), ("base_roll", "rad", "base roll φ0"),
+                 ("base_pitch", "rad", "base pitch θ0"), ("base_yaw", "rad", "base yaw ψ0"))
+
+
+class PanTilt(Slave):
+    """Gimbal dynamics with armature circuits, friction, stops and line of sight.
+
+    Inputs are the armature voltages and the target position; the line of sight and
+    pointing error depend on the target directly (feedthrough), every other output
+    only on the state. Run alone, the start voltages spin the yoke and drive the
+    camera body into its elevation stop.
+    """
+
+    description = "Two-axis gimbal with DC motors on a moving base (SPEC 3)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.001)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        for name, value in (("J1x", 1e-3), ("J1y", 1e-3), ("J1z", 4e-3)):
+            self.parameter(name, value, "kg.m2", f"yoke (body 1) principal inertia {name[-1]} about b")
+        for name, value in (("J2x", 2e-3), ("J2y", 1.5e-3), ("J2z", 2e-3)):
+            self.parameter(name, value, "kg.m2", f"camera body (body 2) principal inertia {name[-1]} about b")
+        for k in (1, 2):
+            for name, value, unit, text in _MOTOR_PARAMETERS:
+                self.parameter(f"{name}{k}", value, unit, f"motor {k}: {text}")
+        self.parameter("U_L", 12.0, "V", "supply limit: voltages are clamped to ±U_L")
+        self.parameter("beta_limit", math.radians(80.0), "rad", "elevation stop |β| ≤ beta_limit (< π/2)")
+        self.parameter("omega_c", 0.01, "rad/s", "smoothing rate of Coulomb friction tanh(q̇/omega_c)")
+        for name, unit, text in (("alpha_0", "rad", "initial azimuth α"),
+                                 ("beta_0", "rad", "initial elevation β"),
+                                 ("alpha_dot_0", "rad/s", "initial azimuth rate"),
+                                 ("beta_dot_0", "rad/s", "initial elevation rate"),
+                                 ("i1_0", "A", "initial armature current, motor 1"),
+                                 ("i2_0", "A", "initial armature current, motor 2")):
+            self.parameter(name, 0.0, unit, text)
+        for axis in "xyz":
+            self.parameter(f"d_ab_{axis}", 0.0, "m", f"point b relative to a, {axis} in frame 0")
+        for prefix, unit, text in _BASE_SIGNALS:
+            signal.declare(self, prefix, unit, text)
+        self.parameter("rel_tol", 1e-9, "1", "relative error tolerance of the integrator")
+        self.parameter("abs_tol", 1e-11, "1", "absolute error tolerance of the integrator")
+
+        self.input("u1", 1.0, "V", "armature voltage, motor 1 (azimuth)")
+        self.input("u2", 0.5, "V", "armature voltage, motor 2 (elevation)")
+        for axis, start in zip("xyz", (0.0, 10.0, 0.0)):
+            self.input(f"target_{axis}", start, "m", f"target position {axis} in G")
+
+        self.time = 0.0
+        state_outputs = (("alpha", "rad", "azimuth angle α of the yoke"),
+                         ("beta", "rad", "elevation angle β of the camera body"),
+                         ("alpha_dot", "rad/s", "azimuth rate"),
+                         ("beta_dot", "rad/s", "elevation rate"))
+        for index, (name, unit, text) in enumerate(state_outputs):
+            self.output(name, unit, text, getter=lambda i=index: self._plant.state[i])
+        for index, axis in enumerate("xyz"):
+            self.output(f"w2{axis}", "rad/s", f"angular velocity of body 2, {axis}2 component",
+                        getter=lambda i=index: self._body2_rates()[i])
+        self.output("i1", "A", "armature current, motor 1", getter=lambda: self._plant.state[4])
+        self.output("i2", "A", "armature current, motor 2", getter=lambda: self._plant.state[5])
+        target = ("target_x", "target_y", "target_z")
+        for index, axis in enumerate("xyz"):
+            self.output(f"los_{axis}", "m", f"line of sight to the target, {axis}2 component (P3.5)",
+                        depends_on=target, getter=lambda i=index: self._line_of_sight()[i])
+        self.output("pointing_error", "rad", "angle between the optical axis y2 and the target",
+                    depends_on=target,
+                    getter=lambda: dynamics.pointing_error(self._line_of_sight()))
+
+    def build(self):
+        motors = [dynamics.Motor(**{name: float(getattr(self, f"{name}{k}"))
+                                    for name, *_ in _MOTOR_PARAMETERS}) for k in (1, 2)]
+        if not 0.0 < self.beta_limit < math.pi / 2:
+            raise ValueError("beta_limit must lie in (0, π/2): the model needs |β| < 90°")
+        for k, m in enumerate(motors, 1):
+            if m.R <= 0.0 or m.L <= 0.0 or m.n <= 0.0:
+                raise ValueError(f"motor {k}: R{k}, L{k} and n{k} must be positive")
+        if self.omega_c <= 0.0:
+            raise ValueError("omega_c must be positive")
+        gimbal = dynamics.Gimbal(J1x=self.J1x, J1y=self.J1y, J1z=self.J1z, J2x=self.J2x,
+                                 J2y=self.J2y, J2z=self.J2z, motor1=motors[0], motor2=motors[1],
+                                 U_L=self.U_L, beta_limit=self.beta_limit, omega_c=self.omega_c,
+                                 d_ab=(self.d_ab_x, self.d_ab_y, self.d_ab_z))
+        base = dynamics.BaseMotion(*(signal.from_attributes(self, prefix)
+                                     for prefix, _, _ in _BASE_SIGNALS))
+        initial = [float(getattr(self, f"{name}_0")) for name in _STATE]
+        self._plant = dynamics.PanTiltPlant(gimbal, base, initial, self.rel_tol, self.abs_tol)
+        self._los_key = None
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.time = start_time
+
+    def _body2_rates(self):
+        alpha, beta, ad, bd = self._plant.state[:4]
+        w0 = self._plant.base.rates(self.time)[0]
+        return dynamics.body2_rates(alpha, beta, ad, bd, w0)
+
+    def _line_of_sight(self):
+        key = (self.time, self.target_x, self.target_y, self.target_z, self._plant.state[0],
+               self._plant.state[1])
+        if key != self._los_key:
+            position, transform = self._plant.base.pose(self.time)
+            self._los = dynamics.line_of_sight(self._plant.gimbal, key[4], key[5], position,
+                                               transform, key[1:4])
+            self._los_key = key
+        return self._los
+
+    def advance(self, current_time, step_size):
+        try:
+            self._plant.step(current_time, step_size, self.u1, self.u2)
+        except StepSizeUnderflow as exc:
+            raise ModelError(str(exc)) from exc
+        self.time = current_time + step_size

@@ -1,0 +1,31 @@
+"""`RateGyro` FMU: one rate-gyro axis with bias, noise and quantization."""
+from pythonfmu import DefaultExperiment
+
+from fmucore import Slave
+from plants import noise
+from plants.rate_gyro.gyro import quantize
+
+
+class RateGyro(Slave):
+    """rate_meas = rate + bias + noise (P3.55–3.58), quantized to `resolution`.
+
+    The error is drawn once per communication point, so repeated reads agree."""
+
+    description = "Single-axis rate gyro with bias, seeded noise and quantization"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.001)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        noise.declare(self, "rad/s", "rate error")
+        self.parameter("resolution", 0.0, "rad/s", "quantization step of the reading (0 = none)")
+        self.input("rate", 0.1, "rad/s", "true angular rate about the sensing axis")
+        self.output("rate_meas", "rad/s", "measured angular rate", depends_on=("rate",),
+                    getter=lambda: quantize(self.rate + self._error.errors[0], self.resolution))
+
+    def build(self):
+        if self.resolution < 0.0:
+            raise ValueError(f"resolution must be >= 0, not {self.resolution}")
+        self._error = noise.SampledError(noise.from_attributes(self), channels=1)
+
+    def advance(self, current_time, step_size):
+        self._error.next_sample()

@@ -1,0 +1,1 @@
+"""Prescribed target point in frame G (P3.6)."""

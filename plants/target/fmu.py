@@ -1,0 +1,32 @@
+"""`Target` FMU: a point moving on prescribed signals in frame G (P3.6)."""
+from pythonfmu import DefaultExperiment
+
+from fmucore import Slave
+from plants import signal
+
+
+class Target(Slave):
+    """Prescribed target point; x, y, z each `offset + rate·t + amp·sin(2π·freq·t + phase)
+    + step`, parameters `x_*`, `y_*`, `z_*`."""
+
+    description = "Prescribed target point in frame G (P3.6)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=0.01)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        signal.declare(self, "x", "m", "target x in G", amp=2.0, freq=0.05)
+        signal.declare(self, "y", "m", "target y in G", offset=10.0)
+        signal.declare(self, "z", "m", "target z in G", amp=0.5, freq=0.1)
+        self.time = 0.0
+        for axis in "xyz":
+            self.output(axis, "m", f"target {axis} coordinate in G",
+                        getter=lambda axis=axis: self._motion[axis].evaluate(self.time)[0])
+
+    def build(self):
+        self._motion = {axis: signal.from_attributes(self, axis) for axis in "xyz"}
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.time = start_time
+
+    def advance(self, current_time, step_size):
+        self.time = current_time + step_size
