@@ -14,7 +14,10 @@ LIBCOSIM_STEPS = 5
 
 
 def fmpy_findings(path):
-    return [f"fmpy: {problem}" for problem in validate_fmu(str(path))]
+    try:
+        return [f"fmpy: {problem}" for problem in validate_fmu(str(path))]
+    except Exception as exc:  # fmpy raises on schema violations instead of listing them
+        return [f"fmpy: {exc}"]
 
 
 def libcosim_findings(path):
@@ -25,7 +28,10 @@ def libcosim_findings(path):
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     log_output_level(CosimLogLevel.ERROR)
-    experiment = read_model_description(str(path)).defaultExperiment
+    try:
+        experiment = read_model_description(str(path)).defaultExperiment
+    except Exception as exc:
+        return [f"libcosim: not attempted, the model description is unreadable ({exc})"]
     step = float(experiment.stepSize) if experiment and experiment.stepSize else 1e-3
     execution = CosimExecution.from_step_size(step_size=int(round(step * 1e9)))
     try:

@@ -1,0 +1,87 @@
+"""Every built FMU is a good FMI citizen (issue 2): zero findings from fmpy's
+validation and libcosim, a standalone `fmpy simulate`, units everywhere."""
+import csv
+import zipfile
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+
+NAMES = ("Target", "PanTilt", "Camera", "Encoder", "RateGyro")
+BIN = Path(sys.executable).parent
+
+
+def test_fmurig_validate_reports_zero_findings(fmu_dir):
+    # a subprocess, as a user runs it: libcosim and pythonfmu share its interpreter
+    result = subprocess.run([str(BIN / "fmurig"), "validate", "--dest", str(fmu_dir)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for name in NAMES:
+        assert f"{name}.fmu: ok" in result.stdout
+    assert f"{len(NAMES)} of {len(NAMES)} FMUs valid, 0 findings" in result.stdout
+
+
+def test_validate_fails_on_a_finding(fmu_dir, tmp_path):
+    broken = tmp_path / "Encoder.fmu"
+    with zipfile.ZipFile(fmu_dir / "Encoder.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b"<InitialUnknowns>", b"<InitialUnknownsX>").replace(
+                    b"</InitialUnknowns>", b"</InitialUnknownsX>")
+            dst.writestr(item, data)
+    result = subprocess.run([str(BIN / "fmurig"), "validate", str(broken)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    assert "Encoder.fmu: 2 finding(s)" in result.stdout
+    assert "InitialUnknownsX" in result.stdout
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_simulate_runs_the_default_experiment(fmu_dir, tmp_path, name):
+    out = tmp_path / f"{name}.csv"
+    result = subprocess.run([str(BIN / "fmpy"), "simulate", str(fmu_dir / f"{name}.fmu"),
+                             "--output-file", str(out)], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stderr
+    rows = list(csv.reader(out.open()))
+    experiment = read_model_description(str(fmu_dir / f"{name}.fmu")).defaultExperiment
+    assert float(rows[-1][0]) == pytest.approx(float(experiment.stopTime))
+    assert len(rows) > 20
+    columns = list(zip(*[[float(x) if x not in ("True", "False") else float(x == "True")
+                          for x in row] for row in rows[1:]]))
+    assert any(max(c) != min(c) or c[0] != 0.0 for c in columns[1:]), "a trajectory, not zeros"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_variable_has_unit_description_and_dependencies(fmu_dir, name):
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    declared = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit in declared, v.name
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert [u.variable for u in md.outputs] == outputs
+    assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
+    for unknown in md.outputs:
+        assert unknown.dependencies is not None
+        assert all(d.causality == "input" for d in unknown.dependencies)
+    assert md.defaultExperiment.stopTime and md.defaultExperiment.stepSize
+
+
+def test_feedthrough_dependencies_are_declared_honestly(fmu_dir):
+    def deps(name):
+        md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+        return {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
+
+    pantilt = deps("PanTilt")
+    target = ["target_x", "target_y", "target_z"]
+    assert pantilt["los_x"] == target and pantilt["pointing_error"] == target
+    assert pantilt["alpha"] == [] and pantilt["i1"] == [] and pantilt["w2z"] == []
+    assert deps("Camera")["in_view"] == ["los_x", "los_y", "los_z"]
+    assert deps("Encoder") == {"angle_meas": ["angle"]}
+    assert deps("RateGyro") == {"rate_meas": ["rate"]}
+    assert deps("Target") == {"x": [], "y": [], "z": []}
