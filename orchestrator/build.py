@@ -228,10 +228,16 @@ def build_fmu(module, class_name, dest, shim, root=ROOT):
             target.write_text(_rewrite_imports((root / rel).read_text(), rel, bundle))
         script = temp / f"{bundle}_entry.py"
         script.write_text(ENTRY_SCRIPT.format(name=class_name, bundle=bundle, module=module))
-        raw = Path(FmuBuilder.build_FMU(script, dest=temp / "out", project_files=[package]))
-        sys.modules.pop(script.stem, None)
-        slave = getattr(importlib.import_module(f"{bundle}.{module}"), class_name)(
-            instance_name="build")
+        try:
+            raw = Path(FmuBuilder.build_FMU(script, dest=temp / "out", project_files=[package]))
+            slave = getattr(importlib.import_module(f"{bundle}.{module}"), class_name)(
+                instance_name="build")
+        finally:
+            # pythonfmu leaves the build folder on sys.path and the bundle imported
+            while str(temp) in sys.path:
+                sys.path.remove(str(temp))
+            for name in [m for m in sys.modules if m.split(".")[0] in (bundle, script.stem)]:
+                del sys.modules[name]
         target = Path(dest) / f"{class_name}.fmu"
         _repack(raw, target, class_name, slave, shim)
     return target

@@ -49,7 +49,8 @@ class Instance:
             v = self.vars[name]
             getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
                       "Boolean": self.fmu.getBoolean}[v.type]
-            out.append(getter([v.valueReference])[0])
+            value = getter([v.valueReference])[0]
+            out.append(bool(value) if v.type == "Boolean" else value)
         return out[0] if len(out) == 1 else out
 
     def initialize(self, start_time=0.0, **parameters):
