@@ -3,9 +3,13 @@
  *
  * pythonfmu 0.7.0 reports every Python exception as fmi2Fatal (and destroys the
  * Python instance) and a refused doStep as fmi2Discard, so a Python slave cannot
- * answer fmi2Error. This library is the FMU's binary: it forwards every FMI
- * call to the pythonfmu library shipped next to it and returns fmi2Error from
- * any call during which the slave logged a message with status fmi2Error.
+ * answer fmi2Error; it also drops every message, errors included, unless debug
+ * logging is on. This library is the FMU's binary: it forwards every FMI call to
+ * the pythonfmu library shipped next to it, keeps that library's logging always
+ * on, and
+ *   - returns fmi2Error from any call during which the slave logged an error;
+ *   - passes warnings and errors to the host always, other messages only when
+ *     the host enabled debug logging (for the categories it named, if any).
  * The model code signals a recoverable error by logging it, never by raising.
  */
 #define _GNU_SOURCE
@@ -22,11 +26,16 @@
 #error "INNER_LIBRARY (file name of the pythonfmu library) must be defined"
 #endif
 
+#define MAX_CATEGORIES 16
+
 typedef struct {
     fmi2Component inner;
     fmi2CallbackFunctions host;
     fmi2CallbackFunctions own;
     int error_logged;
+    int debug_logging;
+    size_t n_categories;
+    char categories[MAX_CATEGORIES][64];
 } Wrapper;
 
 static struct {
@@ -114,6 +123,17 @@ static void relay_logger(fmi2ComponentEnvironment env, fmi2String instance,
         w->error_logged = 1;
     if (!w->host.logger)
         return;
+    if (status == fmi2OK || status == fmi2Discard) {
+        if (!w->debug_logging)
+            return;
+        if (w->n_categories) {
+            size_t i = 0;
+            while (i < w->n_categories && strcmp(w->categories[i], category ? category : ""))
+                i++;
+            if (i == w->n_categories)
+                return;
+        }
+    }
     char text[8192];
     va_list args;
     va_start(args, message);
@@ -153,8 +173,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     w->own = *functions;
     w->own.logger = relay_logger;
     w->own.componentEnvironment = w;
+    w->debug_logging = loggingOn == fmi2True;
     w->inner = api.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
-                               &w->own, visible, loggingOn);
+                               &w->own, visible, fmi2True);
     if (!w->inner) {
         free(w);
         return NULL;
@@ -172,7 +193,18 @@ void fmi2FreeInstance(fmi2Component c)
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[])
-{ GUARDED(api.SetDebugLogging(w->inner, on, n, cats)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (n > MAX_CATEGORIES)
+        n = MAX_CATEGORIES;
+    w->debug_logging = on == fmi2True;
+    w->n_categories = on == fmi2True ? n : 0;
+    for (size_t i = 0; i < w->n_categories; i++)
+        snprintf(w->categories[i], sizeof w->categories[i], "%s", cats[i] ? cats[i] : "");
+    w->error_logged = 0;
+    fmi2Status status = api.SetDebugLogging(w->inner, fmi2True, 0, NULL);
+    return w->error_logged && status < fmi2Error ? fmi2Error : status;
+}
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1)
 { GUARDED(api.SetupExperiment(w->inner, td, tol, t0, sd, t1)) }
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)

@@ -24,8 +24,8 @@ _A = (
 _E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
 
 
-class StepSizeUnderflow(ArithmeticError):
-    """The error controller needed a step below the floor: the ODE is not integrable."""
+class IntegrationFailure(ArithmeticError):
+    """The state became non-finite, or the error controller needed a step below the floor."""
 
 
 def dopri5(f, t, y, t_end, h, rtol, atol, project=None, h_min=1e-12):
@@ -53,9 +53,11 @@ def dopri5(f, t, y, t_end, h, rtol, atol, project=None, h_min=1e-12):
             scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
             err += (e / scale) ** 2
         err = math.sqrt(err / n)
+        if not math.isfinite(err):
+            raise IntegrationFailure(f"the state became non-finite at t={t:g} s")
         if err <= 1.0 or h <= h_min:
-            if h <= h_min and err > 1.0:
-                raise StepSizeUnderflow(f"step size fell below {h_min:g} s at t={t:g} s")
+            if err > 1.0:
+                raise IntegrationFailure(f"step size fell below {h_min:g} s at t={t:g} s")
             t = t_end if last else t + h
             if project is not None:
                 projected = project(y_new)
@@ -67,7 +69,5 @@ def dopri5(f, t, y, t_end, h, rtol, atol, project=None, h_min=1e-12):
             factor = 5.0 if err == 0.0 else min(5.0, 0.9 * err ** -0.2)
         else:
             factor = max(0.2, 0.9 * err ** -0.2)
-        if not math.isfinite(err):
-            factor = 0.2
         h = max(h * factor, h_min)
     return y, h

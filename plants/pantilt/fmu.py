@@ -5,7 +5,7 @@ from pythonfmu import DefaultExperiment
 
 from fmucore import ModelError, Slave
 from plants import signal
-from plants.ode import StepSizeUnderflow
+from plants.ode import IntegrationFailure
 from plants.pantilt import dynamics
 
 _STATE = ("alpha", "beta", "alpha_dot", "beta_dot", "i1", "i2")
@@ -128,6 +128,6 @@ class PanTilt(Slave):
     def advance(self, current_time, step_size):
         try:
             self._plant.step(current_time, step_size, self.u1, self.u2)
-        except StepSizeUnderflow as exc:
+        except IntegrationFailure as exc:
             raise ModelError(str(exc)) from exc
         self.time = current_time + step_size
