@@ -32,6 +32,13 @@ def _validate(args):
     return 1 if bad else 0
 
 
+def _demo(args):
+    from orchestrator.demo import run
+
+    run(Path(args.dest), Path(args.output))
+    return 0
+
+
 def parser():
     p = argparse.ArgumentParser(prog="fmurig", description="FMI co-simulation of pan-tilt "
                                 "tracking and quadrotor attitude control")
@@ -44,6 +51,10 @@ def parser():
     v.add_argument("fmus", nargs="*", help="FMU files (default: every FMU in --dest)")
     v.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
     v.set_defaults(run=_validate)
+    d = sub.add_parser("demo", help="run the built FMUs and write plots to results/demo")
+    d.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
+    d.add_argument("--output", default=str(build_module.ROOT / "results" / "demo"))
+    d.set_defaults(run=_demo)
     return p
 
 

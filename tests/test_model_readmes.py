@@ -1,0 +1,15 @@
+"""Each model folder's readme lists every variable of its FMU (Reference-FMU style)."""
+import pytest
+from fmpy import read_model_description
+
+from orchestrator.build import CATALOGUE, ROOT
+
+
+@pytest.mark.parametrize("module, name", CATALOGUE)
+def test_readme_lists_every_variable_with_its_unit(fmu_dir, module, name):
+    readme = (ROOT.joinpath(*module.split(".")[:-1]) / "README.md").read_text()
+    assert readme.startswith(f"# {name}\n")
+    for v in read_model_description(str(fmu_dir / f"{name}.fmu")).modelVariables:
+        row = next((line for line in readme.splitlines() if line.startswith(f"| `{v.name}` |")), None)
+        assert row is not None, f"{name}: {v.name} missing from the readme"
+        assert f"| {v.unit or '—'} |" in row, f"{name}: unit of {v.name}"
