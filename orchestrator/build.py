@@ -53,6 +53,7 @@ CATALOGUE = (
     ("plants.camera.fmu", "Camera"),
     ("plants.encoder.fmu", "Encoder"),
     ("plants.rate_gyro.fmu", "RateGyro"),
+    ("plants.signal.fmu", "Signal"),
 )
 
 

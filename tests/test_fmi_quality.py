@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-NAMES = ("Target", "PanTilt", "Camera", "Encoder", "RateGyro")
+NAMES = ("Target", "PanTilt", "Camera", "Encoder", "RateGyro", "Signal")
 BIN = Path(sys.executable).parent
 
 
@@ -85,3 +85,4 @@ def test_feedthrough_dependencies_are_declared_honestly(fmu_dir):
     assert deps("Encoder") == {"angle_meas": ["angle"]}
     assert deps("RateGyro") == {"rate_meas": ["rate"]}
     assert deps("Target") == {"x": [], "y": [], "z": []}
+    assert deps("Signal") == {"y": [], "y_dot": []}

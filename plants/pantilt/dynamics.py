@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 from plants import kinematics
 from plants.ode import dopri5
-from plants.signal import Prescribed
+from plants.prescribed import Prescribed
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ import math
 from pythonfmu import DefaultExperiment
 
 from fmucore import ModelError, Slave
-from plants import signal
+from plants import prescribed
 from plants.ode import IntegrationFailure
 from plants.pantilt import dynamics
 
@@ -58,7 +58,7 @@ class PanTilt(Slave):
         for axis in "xyz":
             self.parameter(f"d_ab_{axis}", 0.0, "m", f"point b relative to a, {axis} in frame 0")
         for prefix, unit, text in _BASE_SIGNALS:
-            signal.declare(self, prefix, unit, text)
+            prescribed.declare(self, prefix, unit, text)
         self.parameter("rel_tol", 1e-9, "1", "relative error tolerance of the integrator")
         self.parameter("abs_tol", 1e-11, "1", "absolute error tolerance of the integrator")
 
@@ -101,7 +101,7 @@ class PanTilt(Slave):
                                  J2y=self.J2y, J2z=self.J2z, motor1=motors[0], motor2=motors[1],
                                  U_L=self.U_L, beta_limit=self.beta_limit, omega_c=self.omega_c,
                                  d_ab=(self.d_ab_x, self.d_ab_y, self.d_ab_z))
-        base = dynamics.BaseMotion(*(signal.from_attributes(self, prefix)
+        base = dynamics.BaseMotion(*(prescribed.from_attributes(self, prefix)
                                      for prefix, _, _ in _BASE_SIGNALS))
         initial = [float(getattr(self, f"{name}_0")) for name in _STATE]
         self._plant = dynamics.PanTiltPlant(gimbal, base, initial, self.rel_tol, self.abs_tol)

@@ -2,7 +2,7 @@
 from pythonfmu import DefaultExperiment
 
 from fmucore import Slave
-from plants import signal
+from plants import prescribed
 
 
 class Target(Slave):
@@ -14,16 +14,16 @@ class Target(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        signal.declare(self, "x", "m", "target x in G", amp=2.0, freq=0.05)
-        signal.declare(self, "y", "m", "target y in G", offset=10.0)
-        signal.declare(self, "z", "m", "target z in G", amp=0.5, freq=0.1)
+        prescribed.declare(self, "x", "m", "target x in G", amp=2.0, freq=0.05)
+        prescribed.declare(self, "y", "m", "target y in G", offset=10.0)
+        prescribed.declare(self, "z", "m", "target z in G", amp=0.5, freq=0.1)
         self.time = 0.0
         for axis in "xyz":
             self.output(axis, "m", f"target {axis} coordinate in G",
                         getter=lambda axis=axis: self._motion[axis].evaluate(self.time)[0])
 
     def build(self):
-        self._motion = {axis: signal.from_attributes(self, axis) for axis in "xyz"}
+        self._motion = {axis: prescribed.from_attributes(self, axis) for axis in "xyz"}
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time

@@ -46,7 +46,7 @@ def parameter_unit(field, unit):
     if field == "step_time":
         return "s"
     if field == "rate":
-        return f"{unit}/s"
+        return "1/s" if unit == "1" else f"{unit}/s"
     return unit
 
 
