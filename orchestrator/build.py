@@ -260,7 +260,8 @@ def _repack(raw, target, class_name, slave, shim):
 
 
 def build_all(dest=ROOT / "fmus", names=None, log=print):
-    """Build the catalogue (or the FMUs named) into `dest`; returns the FMU paths."""
+    """Build the catalogue (or the FMUs named) into `dest` and, for a full build, pack
+    every system under ssp/ into `dest/<system>.ssp`; returns the paths written."""
     wanted = [(m, c) for m, c in CATALOGUE if names is None or c in names]
     unknown = set(names or ()) - {c for _, c in CATALOGUE}
     if unknown:
@@ -271,4 +272,7 @@ def build_all(dest=ROOT / "fmus", names=None, log=print):
         for module, class_name in wanted:
             built.append(build_fmu(module, class_name, dest, shim))
             log(f"built {built[-1]}")
+    if names is None:
+        from orchestrator.pack import pack_all
+        built.extend(pack_all(ROOT / "ssp", dest, log))
     return built

@@ -4,8 +4,10 @@ import sys
 from pathlib import Path
 
 from orchestrator import build as build_module
+from orchestrator.errors import InputError, RunFailure
 
 EXIT_USAGE = 2
+EXIT_FAILED = 1
 
 
 def _build(args):
@@ -39,6 +41,58 @@ def _demo(args):
     return 0
 
 
+def _progress_bar():
+    from tqdm import tqdm
+
+    bar = {}
+
+    def update(done, total):
+        if "bar" not in bar:
+            bar["bar"] = tqdm(total=total, unit="tick", delay=2.0, leave=False, file=sys.stderr)
+        bar["bar"].update(done - bar["bar"].n)
+        if done >= total - 100:
+            bar["bar"].close()
+
+    return update
+
+
+def _summary(result):
+    meta = result.metadata
+    wall = meta.get("wall_time") or 0.0
+    simulated = meta["stop_time"] - meta["start_time"]
+    lines = [f"{meta['system']}: {meta['status']}, parameter set {meta['parameter_set']}, "
+             f"algorithm {meta['algorithm']}",
+             f"  simulated {simulated:g} s in {wall:.2f} s wall ({simulated / wall if wall else 0:.2f}x real time), "
+             f"base step {meta['base_step']:g} s"]
+    for component in result.components:
+        table = result[component]
+        columns = [c for c in table if c != "time"]
+        last = ", ".join(f"{c}={table[c][-1]:.4g}" for c in columns[:4]) if len(table["time"]) else ""
+        lines.append(f"  {component:<16} every {meta['step_sizes'][component]:g} s, "
+                     f"{len(table['time'])} rows  {last}")
+    lines.append(f"  results in {result.output}")
+    return "\n".join(lines)
+
+
+def _run(args):
+    import orchestrator
+
+    result = orchestrator.run(args.system, parameter_set=args.parameter_set,
+                              stop_time=args.stop_time, overrides=args.set or (),
+                              algorithm=args.algorithm, output=args.output, format=args.format,
+                              record=args.record or (), progress=_progress_bar())
+    print(_summary(result))
+    return 0
+
+
+def _plot(args):
+    from orchestrator.plotting import plot_results
+
+    for path in plot_results(args.results, args.output):
+        print(f"wrote {path}")
+    return 0
+
+
 def parser():
     p = argparse.ArgumentParser(prog="fmurig", description="FMI co-simulation of pan-tilt "
                                 "tracking and quadrotor attitude control")
@@ -51,6 +105,24 @@ def parser():
     v.add_argument("fmus", nargs="*", help="FMU files (default: every FMU in --dest)")
     v.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
     v.set_defaults(run=_validate)
+    r = sub.add_parser("run", help="run an SSP system (a .ssp, a folder, or a built system's name)")
+    r.add_argument("system")
+    r.add_argument("--parameter-set", help="parameter set of the system (default: its first, nominal)")
+    r.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's)")
+    r.add_argument("--set", action="append", metavar="COMPONENT.VARIABLE=VALUE",
+                   help="override a parameter or input start value (repeatable)")
+    r.add_argument("--algorithm", default="feedthrough", choices=("feedthrough", "jacobi"),
+                   help="feedthrough (default): direct-feedthrough outputs are seen at the same "
+                   "tick; jacobi: libcosim's fixed-step algorithm")
+    r.add_argument("--record", action="append", metavar="COMPONENT.VARIABLE",
+                   help="record a variable besides the outputs (repeatable)")
+    r.add_argument("--output", help="results folder (default: results/<system>)")
+    r.add_argument("--format", default="csv", choices=("csv", "parquet"))
+    r.set_defaults(run=_run)
+    pl = sub.add_parser("plot", help="write PNG figures of a results folder")
+    pl.add_argument("results")
+    pl.add_argument("--output", help="figure folder (default: RESULTS/plots)")
+    pl.set_defaults(run=_plot)
     d = sub.add_parser("demo", help="run the built FMUs and write plots to results/demo")
     d.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
     d.add_argument("--output", default=str(build_module.ROOT / "results" / "demo"))
@@ -62,9 +134,12 @@ def main(argv=None):
     args = parser().parse_args(argv)
     try:
         return args.run(args)
-    except build_module.BuildError as exc:
-        print(f"fmurig: {exc}", file=sys.stderr)
+    except (build_module.BuildError, InputError) as exc:
+        print(f"fmurig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except RunFailure as exc:
+        print(f"fmurig: run failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":

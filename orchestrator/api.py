@@ -1,0 +1,107 @@
+"""The Python API of the orchestrator; `fmurig run` is its command-line mirror."""
+import json
+import platform
+import tempfile
+import time
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+from orchestrator import ssp
+from orchestrator.errors import InputError, RunFailure
+from orchestrator.master import Master
+from orchestrator.plan import FEEDTHROUGH, build_plan
+from orchestrator.recording import FORMATS, Recorder, read_table, write_metadata
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class RunResult:
+    """What a run left in its output folder: `result[component]` gives {column: array}."""
+
+    def __init__(self, output):
+        self.output = Path(output)
+        self.metadata = json.loads((self.output / "run.json").read_text())
+
+    @property
+    def components(self):
+        return list(self.metadata["step_sizes"])
+
+    def __getitem__(self, component):
+        fmt = self.metadata["format"]
+        return read_table(self.output / f"{component}.{fmt}")
+
+
+def resolve_system(system):
+    """A path to an .ssp or folder, or the name of a built system in fmus/."""
+    path = Path(system)
+    if path.exists():
+        return path
+    built = ROOT / "fmus" / f"{system}.ssp"
+    if built.exists() and "/" not in str(system):
+        return built
+    raise InputError(f"{system}: no such system archive or folder (built systems: "
+                     f"{', '.join(sorted(p.stem for p in (ROOT / 'fmus').glob('*.ssp'))) or 'none'})")
+
+
+def _versions():
+    found = {"python": platform.python_version()}
+    for package in ("fmurig", "fmpy", "pythonfmu", "numpy", "libcosimpy"):
+        try:
+            found[package] = version(package)
+        except PackageNotFoundError:
+            found[package] = None
+    return found
+
+
+def _seeds(plan):
+    seeds = {}
+    for component in plan.components:
+        variable = component.variables.get("seed")
+        if variable is not None and variable.causality == "parameter":
+            value = component.start_values.get("seed")
+            if value is None:
+                value = next(v.start for v in component.model.modelVariables if v.name == "seed")
+            seeds[component.name] = int(value)
+    return seeds
+
+
+def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEEDTHROUGH,
+        output=None, format="csv", record=(), progress=None):
+    """Run `system` and return its `RunResult`.
+
+    Raises `InputError` for malformed input (nothing is instantiated, nothing written)
+    and `RunFailure` when the run stops early (what was recorded is on disk, and
+    run.json says why).
+    """
+    if format not in FORMATS:
+        raise InputError(f"--format '{format}': choose one of {', '.join(FORMATS)}")
+    path = resolve_system(system)
+    with tempfile.TemporaryDirectory(prefix="fmurig_run_") as workdir:
+        description = ssp.load(path, workdir)
+        plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record)
+        output = Path(output) if output is not None else ROOT / "results" / description.name
+        recorder = Recorder(output, plan.components, format)
+        master = Master(plan, recorder, workdir, progress)
+        metadata = {
+            "system": description.name, "archive": str(path), "archive_sha256": description.sha256,
+            "parameter_set": plan.parameter_set, "overrides": plan.overrides,
+            "seeds": _seeds(plan), "algorithm": plan.algorithm, "base_step": plan.base_step,
+            "step_sizes": {c.name: c.step_multiple * plan.base_step for c in plan.components},
+            "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format,
+            "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
+        failure = None
+        try:
+            master.run()
+        except RunFailure as exc:
+            failure = exc
+        finally:
+            recorder.close()
+            metadata.update(status="failed" if failure else "completed",
+                            message=str(failure) if failure else None,
+                            wall_time=getattr(master, "wall_time", None),
+                            ticks=master.ticks_done)
+            write_metadata(output, metadata)
+        if failure:
+            raise failure
+    return RunResult(output)

@@ -1,0 +1,103 @@
+"""Untrusted archives and XML: checked before anything is extracted or parsed.
+
+SSP and FMU archives are zip files from anywhere. Before extraction every entry is
+checked: no absolute path, no `..` component, no symbolic link, no device or other
+special file, and bounded total size, entry count and compression ratio (zip bombs).
+XML that declares a DTD or entities is refused before any parser sees it (entity
+expansion and external entities).
+"""
+import re
+import stat
+import zipfile
+from pathlib import Path, PurePosixPath
+
+from orchestrator.errors import InputError
+
+MAX_TOTAL_BYTES = 2 * 1024 ** 3
+MAX_ENTRIES = 20_000
+MAX_RATIO = 200.0
+_DOCTYPE = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
+
+
+def check_xml(data, what):
+    """Refuse XML with a document type or entity declaration; returns `data`."""
+    if _DOCTYPE.search(data):
+        raise InputError(f"{what}: XML with a DTD or entity declaration is not accepted")
+    return data
+
+
+def _entry_problem(info):
+    name = info.filename
+    if "\\" in name:
+        return "has a backslash in its path"
+    path = PurePosixPath(name)
+    if path.is_absolute() or re.match(r"^[A-Za-z]:", name):
+        return "has an absolute path"
+    if ".." in path.parts:
+        return "escapes the archive with '..'"
+    mode = info.external_attr >> 16
+    if stat.S_ISLNK(mode):
+        return "is a symbolic link"
+    kind = stat.S_IFMT(mode)
+    if kind and kind not in (stat.S_IFREG, stat.S_IFDIR):
+        return "is not a regular file"
+    if info.file_size > 4096 and info.compress_size and info.file_size / info.compress_size > MAX_RATIO:
+        return f"expands {info.file_size / info.compress_size:.0f}-fold (zip bomb?)"
+    return None
+
+
+def check_zip(path, what=None):
+    """Check every entry of the zip at `path`; returns the list of ZipInfo."""
+    what = what or str(path)
+    try:
+        with zipfile.ZipFile(path) as archive:
+            infos = archive.infolist()
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise InputError(f"{what}: not a readable zip archive ({exc})") from None
+    if len(infos) > MAX_ENTRIES:
+        raise InputError(f"{what}: {len(infos)} entries exceed the limit of {MAX_ENTRIES}")
+    total = sum(info.file_size for info in infos)
+    if total > MAX_TOTAL_BYTES:
+        raise InputError(f"{what}: {total} bytes uncompressed exceed the limit of {MAX_TOTAL_BYTES}")
+    for info in infos:
+        problem = _entry_problem(info)
+        if problem:
+            raise InputError(f"{what}: entry '{info.filename}' {problem}")
+    return infos
+
+
+def extract_zip(path, destination, what=None):
+    """Check, then extract the zip at `path` into `destination` (which must exist)."""
+    check_zip(path, what)
+    destination = Path(destination).resolve()
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            target = (destination / info.filename).resolve()
+            if destination != target and destination not in target.parents:
+                raise InputError(f"{what or path}: entry '{info.filename}' escapes the archive")
+            if info.is_dir():
+                target.mkdir(parents=True, exist_ok=True)
+                continue
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with archive.open(info) as src, open(target, "wb") as dst:
+                remaining = MAX_TOTAL_BYTES
+                while chunk := src.read(1 << 20):
+                    remaining -= len(chunk)
+                    if remaining < 0:
+                        raise InputError(f"{what or path}: entry '{info.filename}' is larger than declared")
+                    dst.write(chunk)
+    return destination
+
+
+def contained(base, relative, what):
+    """`base/relative`, refusing a path that leaves `base` (absolute, `..`, or a link)."""
+    base = Path(base).resolve()
+    if relative is None or not str(relative).strip():
+        raise InputError(f"{what}: empty path")
+    candidate = PurePosixPath(str(relative))
+    if candidate.is_absolute() or ".." in candidate.parts or "\\" in str(relative):
+        raise InputError(f"{what}: path '{relative}' leaves the system folder")
+    target = (base / candidate).resolve()
+    if base not in target.parents:
+        raise InputError(f"{what}: path '{relative}' leaves the system folder")
+    return target

@@ -1,0 +1,13 @@
+"""Errors of the orchestrator's interface: each carries one message naming the culprit."""
+
+
+class InputError(Exception):
+    """Malformed or unsafe input (archive, system description, parameters, command line).
+
+    Raised before anything is instantiated; the CLI exits with status 2."""
+
+
+class RunFailure(Exception):
+    """A run stopped: an FMU error, a non-finite value or an interruption.
+
+    Results recorded up to the failure are on disk; the CLI exits with status 1."""

@@ -1,0 +1,183 @@
+"""The multi-rate co-simulation master of SPEC §11.
+
+Time is integer ticks of the base step h; component i steps every m_i ticks.
+
+- **Jacobi stepping** (libcosim's fixed-step algorithm): at tick k every due component
+  takes its inputs from the currently visible outputs and steps over [t_k, t_k + m_i·h];
+  the outputs it reads right after the step become visible at tick k + m_i.
+- **Direct feedthrough** (default): before stepping, due components with outputs that
+  depend directly on inputs are visited in dependency order — set inputs, read
+  outputs — and those outputs are visible at tick k already.
+
+The master runs any FMI 2.0 co-simulation FMU through fmpy and imports no model code.
+"""
+import math
+import time
+from pathlib import Path
+
+from fmpy.fmi1 import FMICallException
+
+from orchestrator.archive import extract_zip
+from orchestrator.errors import RunFailure
+from orchestrator.fmi import FmuInstance
+from orchestrator.plan import FEEDTHROUGH
+
+_TYPES = ("Real", "Integer", "Enumeration", "Boolean", "String")
+
+
+class _Slot:
+    """A component at run time: its instance, visible outputs and input wiring."""
+
+    def __init__(self, plan, instance):
+        self.plan = plan
+        self.instance = instance
+        self.m = plan.step_multiple
+        self.visible = [None] * len(plan.outputs)
+        self.pending = None
+        self.output_groups = {}
+        for position, variable in enumerate(plan.outputs):
+            group = self.output_groups.setdefault(variable.type, ([], []))
+            group[0].append(variable.vr)
+            group[1].append(position)
+        self.real_outputs = [(p, v.name) for p, v in enumerate(plan.outputs) if v.type == "Real"]
+        self.input_groups = {}
+        for variable, source, position in plan.inputs:
+            group = self.input_groups.setdefault(variable.type, ([], []))
+            group[0].append(variable.vr)
+            group[1].append((source.index, position))
+        outputs = set(id(v) for v in plan.outputs)
+        self.extra = [(i, v) for i, v in enumerate(plan.recorded) if id(v) not in outputs]
+        self.record_positions = [plan.outputs.index(v) if id(v) in outputs else None
+                                 for v in plan.recorded]
+
+
+class Master:
+    """Runs a validated `Plan`, writing to a `Recorder`."""
+
+    def __init__(self, plan, recorder, workdir, progress=None):
+        self.plan = plan
+        self.recorder = recorder
+        self.workdir = Path(workdir)
+        self.progress = progress
+        self.slots = []
+        self.time = plan.start_time
+        self.ticks_done = 0
+
+    # -- FMI calls with failures named ------------------------------------------
+    def _call(self, slot, what, function, *args):
+        try:
+            return function(*args)
+        except FMICallException as exc:
+            detail = slot.instance.last_error()
+            raise RunFailure(f"component '{slot.plan.name}': {what} failed at t={self.time:.9g} s "
+                             f"({exc})" + (f": {detail}" if detail else "")) from None
+
+    def _read_outputs(self, slot):
+        values = [None] * len(slot.visible)
+        for typ, (vrs, positions) in slot.output_groups.items():
+            for position, value in zip(positions, self._call(slot, f"get{typ}", slot.instance.get, typ, vrs)):
+                values[position] = value
+        for position, name in slot.real_outputs:
+            if not math.isfinite(values[position]):
+                raise RunFailure(f"component '{slot.plan.name}': output '{name}' is "
+                                 f"{values[position]} at t={self.time:.9g} s")
+        return values
+
+    def _set_inputs(self, slot):
+        for typ, (vrs, sources) in slot.input_groups.items():
+            values = [self.slots[s].visible[p] for s, p in sources]
+            self._call(slot, f"set{typ}", slot.instance.set, typ, vrs, values)
+
+    # -- phases -----------------------------------------------------------------
+    def _instantiate(self):
+        extracted = {}
+        for component in self.plan.components:
+            fmu = component.fmu
+            if fmu not in extracted:
+                folder = self.workdir / "fmu" / f"{len(extracted)}_{fmu.stem}"
+                folder.mkdir(parents=True)
+                extracted[fmu] = extract_zip(fmu, folder, f"component '{component.name}' ({fmu.name})")
+            try:
+                instance = FmuInstance(component.model, extracted[fmu], component.name)
+            except Exception as exc:
+                raise RunFailure(f"component '{component.name}': instantiation failed ({exc})") from None
+            self.slots.append(_Slot(component, instance))
+
+    def _initialize(self):
+        start, stop = self.plan.start_time, self.plan.stop_time
+        for slot in self.slots:
+            fmu = slot.instance.fmu
+            self._call(slot, "setupExperiment", fmu.setupExperiment, None, start, stop)
+            self._call(slot, "enterInitializationMode", fmu.enterInitializationMode)
+            by_type = {}
+            for name, value in slot.plan.start_values.items():
+                variable = slot.plan.variables[name]
+                group = by_type.setdefault(variable.type, ([], []))
+                group[0].append(variable.vr)
+                group[1].append(value)
+            for typ, (vrs, values) in by_type.items():
+                self._call(slot, f"set{typ} (parameters)", slot.instance.set, typ, vrs, values)
+        for slot in self.slots:
+            if not slot.plan.feedthrough:
+                slot.visible = self._read_outputs(slot)
+        order = self.plan.passes or [s.plan.index for s in self.slots if s.plan.feedthrough] * len(self.slots)
+        for index in order:
+            slot = self.slots[index]
+            self._set_inputs(slot)
+            slot.visible = self._read_outputs(slot)
+        for slot in self.slots:
+            self._set_inputs(slot)
+            self._call(slot, "exitInitializationMode", slot.instance.fmu.exitInitializationMode)
+        for slot in self.slots:
+            slot.visible = self._read_outputs(slot)
+
+    def _record(self, slot, time_now):
+        values = [slot.visible[p] if p is not None else None for p in slot.record_positions]
+        for position, variable in slot.extra:
+            values[position] = self._call(slot, f"get{variable.type}", slot.instance.get,
+                                          variable.type, [variable.vr])[0]
+        self.recorder.write(slot.plan.index, time_now, values)
+
+    def _tick(self, k, last):
+        for slot in self.slots:
+            if slot.pending is not None and slot.pending[0] == k:
+                slot.visible = slot.pending[1]
+                slot.pending = None
+        due = [slot for slot in self.slots if k % slot.m == 0]
+        if self.plan.algorithm == FEEDTHROUGH:
+            for index in self.plan.passes:
+                slot = self.slots[index]
+                if k % slot.m == 0:
+                    self._set_inputs(slot)
+                    slot.visible = self._read_outputs(slot)
+        for slot in due:
+            self._record(slot, self.time)
+        if last:
+            return
+        stepping = [slot for slot in due if k + slot.m <= self.total_ticks]
+        for slot in stepping:
+            self._set_inputs(slot)
+        for slot in stepping:
+            self._call(slot, "doStep", slot.instance.fmu.doStep, self.time, slot.m * self.plan.base_step)
+            slot.pending = (k + slot.m, self._read_outputs(slot))
+
+    def run(self):
+        """Run to the stop time; raises RunFailure (results so far stay recorded)."""
+        plan = self.plan
+        self.total_ticks = plan.total_ticks
+        started = time.perf_counter()
+        try:
+            self._instantiate()
+            self._initialize()
+            for k in range(self.total_ticks + 1):
+                self.time = plan.start_time + k * plan.base_step
+                self._tick(k, k == self.total_ticks)
+                self.ticks_done = k
+                if self.progress is not None and k % 100 == 0:
+                    self.progress(k, self.total_ticks)
+        except KeyboardInterrupt:
+            raise RunFailure(f"interrupted at t={self.time:.9g} s") from None
+        finally:
+            self.wall_time = time.perf_counter() - started
+            for slot in self.slots:
+                slot.instance.close()

@@ -1,0 +1,323 @@
+"""From a system description to an executable plan, with load-time validation.
+
+Everything that can be wrong with a system is found here, before any FMU is
+instantiated: unknown components or connectors, type or unit mismatches across a
+connection, an input driven twice, step hints that are not multiples of the base step,
+parameters that do not exist, and algebraic loops through direct feedthrough (SPEC §11).
+"""
+import zipfile
+from dataclasses import dataclass, field
+
+from fmpy import read_model_description
+
+from orchestrator.archive import check_xml
+from orchestrator.errors import InputError
+
+FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"
+ALGORITHMS = (FEEDTHROUGH, JACOBI)
+
+
+@dataclass
+class Variable:
+    name: str
+    vr: int
+    type: str
+    causality: str
+    variability: str
+    unit: str = None
+
+
+@dataclass
+class ComponentPlan:
+    index: int
+    name: str
+    fmu: object
+    model: object
+    step_multiple: int
+    variables: dict
+    outputs: list
+    depends_on: dict          # output name -> [input names]
+    recorded: list
+    start_values: dict = field(default_factory=dict)   # variable name -> typed value
+    inputs: list = field(default_factory=list)         # [(Variable, source component, source output position)]
+
+    @property
+    def feedthrough(self):
+        return any(self.depends_on[o.name] for o in self.outputs)
+
+
+@dataclass
+class Plan:
+    system: object
+    components: list
+    base_step: float
+    start_time: float
+    stop_time: float
+    algorithm: str
+    parameter_set: str
+    overrides: dict
+    passes: list              # component indices in feedthrough order (may repeat)
+    total_ticks: int
+
+
+def _model_description(component):
+    with zipfile.ZipFile(component.fmu) as archive:
+        try:
+            data = archive.read("modelDescription.xml")
+        except KeyError:
+            raise InputError(f"component '{component.name}': the FMU has no modelDescription.xml") from None
+    check_xml(data, f"component '{component.name}': modelDescription.xml")
+    try:
+        md = read_model_description(str(component.fmu), validate=False)
+    except Exception as exc:
+        raise InputError(f"component '{component.name}': unreadable model description ({exc})") from None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise InputError(f"component '{component.name}': not an FMI 2.0 co-simulation FMU")
+    return md
+
+
+def _variables(md):
+    return {v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
+                             getattr(v, "unit", None) or (v.declaredType.unit if v.declaredType else None))
+            for v in md.modelVariables}
+
+
+def _dependencies(md, variables):
+    depends = {}
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    listed = {u.variable.name: u for u in md.outputs}
+    for v in outputs:
+        unknown = listed.get(v.name)
+        if unknown is None or unknown.dependencies is None:
+            # FMI 2.0: without a dependencies attribute the output may depend on every input
+            depends[v.name] = [n for n, x in variables.items() if x.causality == "input"]
+        else:
+            depends[v.name] = [d.name for d in unknown.dependencies if d.causality == "input"]
+    return [variables[v.name] for v in outputs], depends
+
+
+def parse_value(variable, text, what):
+    """A parameter or override value of the variable's FMI type."""
+    try:
+        if variable.type == "Real":
+            value = float(text)
+            if value != value or value in (float("inf"), float("-inf")):
+                raise ValueError
+            return value
+        if variable.type in ("Integer", "Enumeration"):
+            if isinstance(text, str) and text.strip().lstrip("+-").isdigit():
+                return int(text)
+            if isinstance(text, (int, float)) and float(text).is_integer():
+                return int(text)
+            raise ValueError
+        if variable.type == "Boolean":
+            if isinstance(text, bool):
+                return text
+            lowered = str(text).strip().lower()
+            if lowered in ("true", "1"):
+                return True
+            if lowered in ("false", "0"):
+                return False
+            raise ValueError
+        return str(text)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: '{text}' is not a valid {variable.type} value") from None
+
+
+def _settable(component, name, what):
+    variable = component.variables.get(name)
+    if variable is None:
+        raise InputError(f"{what}: component '{component.name}' has no variable '{name}'")
+    if variable.causality not in ("parameter", "input"):
+        raise InputError(f"{what}: '{component.name}.{name}' is {variable.causality}, not a "
+                         "parameter or input")
+    if variable.variability == "constant":
+        raise InputError(f"{what}: '{component.name}.{name}' is a constant")
+    return variable
+
+
+def parse_override(text):
+    """'component.variable=value' -> (component, variable, value text)."""
+    target, sep, value = text.partition("=")
+    component, dot, variable = target.strip().partition(".")
+    if not sep or not dot or not component or not variable or not value.strip():
+        raise InputError(f"--set '{text}': expected component.variable=value")
+    return component, variable.strip(), value.strip()
+
+
+def _step_multiple(name, hint, base):
+    if hint is None:
+        return 1
+    if hint <= 0:
+        raise InputError(f"component '{name}': step size hint {hint:g} s is not positive")
+    ratio = hint / base
+    multiple = round(ratio)
+    if multiple < 1 or abs(ratio - multiple) > 1e-9 * max(1.0, ratio):
+        raise InputError(f"component '{name}': step size hint {hint:g} s is not a multiple of "
+                         f"the base step {base:g} s")
+    return multiple
+
+
+def _find_loop(components):
+    """A cycle through feedthrough dependencies as a list of 'component.variable', or None."""
+    graph = {}
+    for c in components:
+        for output, inputs in c.depends_on.items():
+            for i in inputs:
+                graph.setdefault((c.name, i), []).append((c.name, output))
+        for variable, source, position in c.inputs:
+            graph.setdefault((source.name, source.outputs[position].name), []).append((c.name, variable.name))
+    state, stack = {}, []
+
+    def visit(node):
+        state[node] = 1
+        stack.append(node)
+        for nxt in graph.get(node, ()):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state:
+                found = visit(nxt)
+                if found:
+                    return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in list(graph):
+        if node not in state:
+            found = visit(node)
+            if found:
+                return [f"{c}.{v}" for c, v in found]
+    return None
+
+
+def _feedthrough_passes(components):
+    """Order in which the feedthrough pass visits components (each visit: set inputs,
+    read outputs). A component whose feedthrough outputs feed another's comes first."""
+    through = [c for c in components if c.feedthrough]
+    after = {c.index: set() for c in through}
+    for c in through:
+        for variable, source, position in c.inputs:
+            feeds_output = any(variable.name in c.depends_on[o.name] for o in c.outputs)
+            source_changes = source.feedthrough and source.depends_on[source.outputs[position].name]
+            if feeds_output and source_changes and source.index != c.index:
+                after[c.index].add(source.index)
+    order, done = [], set()
+    while len(done) < len(through):
+        ready = [c.index for c in through if c.index not in done and after[c.index] <= done]
+        if not ready:
+            # mutual component-level dependence without a variable-level loop: iterate
+            remaining = [c.index for c in through if c.index not in done]
+            order.extend(remaining * len(remaining))
+            break
+        order.extend(ready)
+        done.update(ready)
+    return order
+
+
+def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
+               stop_time=None, record=()):
+    """Validate `system` and the run's options; returns the `Plan`."""
+    if algorithm not in ALGORITHMS:
+        raise InputError(f"--algorithm '{algorithm}': choose one of {', '.join(ALGORITHMS)}")
+    if system.base_step is None:
+        raise InputError(f"{system.path}: no base step (osp:FixedStepAlgorithm baseStepSize)")
+    if system.base_step <= 0:
+        raise InputError(f"{system.path}: base step {system.base_step:g} s is not positive")
+    components, by_name = [], {}
+    for index, spec in enumerate(system.components.values()):
+        md = _model_description(spec)
+        variables = _variables(md)
+        outputs, depends = _dependencies(md, variables)
+        for connector, (kind, ctype, unit) in spec.connectors.items():
+            variable = variables.get(connector)
+            if variable is None:
+                raise InputError(f"component '{spec.name}': connector '{connector}' is not a "
+                                 "variable of its FMU")
+            if ctype is not None and ctype != variable.type:
+                raise InputError(f"component '{spec.name}': connector '{connector}' is declared "
+                                 f"{ctype} but the FMU variable is {variable.type}")
+            if kind in ("input", "output") and kind != variable.causality:
+                raise InputError(f"component '{spec.name}': connector '{connector}' is declared "
+                                 f"{kind} but the FMU variable is {variable.causality}")
+        plan = ComponentPlan(index, spec.name, spec.fmu, md,
+                             _step_multiple(spec.name, spec.step_hint, system.base_step),
+                             variables, outputs, depends, list(outputs))
+        components.append(plan)
+        by_name[spec.name] = plan
+
+    driven = {}
+    for connection in system.connections:
+        what = f"connection {connection}"
+        ends = []
+        for element, connector in ((connection.start_element, connection.start_connector),
+                                   (connection.end_element, connection.end_connector)):
+            component = by_name.get(element)
+            if component is None:
+                raise InputError(f"{what}: unknown component '{element}'")
+            variable = component.variables.get(connector)
+            if variable is None:
+                raise InputError(f"{what}: component '{element}' has no connector '{connector}'")
+            if system.components[element].connectors and connector not in system.components[element].connectors:
+                raise InputError(f"{what}: connector '{connector}' is not declared on component '{element}'")
+            ends.append((component, variable))
+        (source, out), (sink, inp) = ends
+        if out.causality != "output":
+            raise InputError(f"{what}: '{source.name}.{out.name}' is {out.causality}, not an output")
+        if inp.causality != "input":
+            raise InputError(f"{what}: '{sink.name}.{inp.name}' is {inp.causality}, not an input")
+        if out.type != inp.type:
+            raise InputError(f"{what}: type mismatch, {out.type} output to {inp.type} input")
+        # a dimensionless ("1") source, such as a Signal, may drive an input of any unit
+        if out.type == "Real" and out.unit not in (None, "1") and inp.unit and out.unit != inp.unit:
+            raise InputError(f"{what}: unit mismatch, '{out.unit}' output to '{inp.unit}' input")
+        key = (sink.name, inp.name)
+        if key in driven:
+            raise InputError(f"input '{sink.name}.{inp.name}' is driven twice: by "
+                             f"{driven[key]} and by {connection}")
+        driven[key] = str(connection)
+        sink.inputs.append((inp, source, source.outputs.index(out)))
+
+    chosen = parameter_set if parameter_set is not None else system.default_parameter_set
+    if chosen is not None:
+        if chosen not in system.parameter_sets:
+            available = ", ".join(sorted(system.parameter_sets)) or "none"
+            raise InputError(f"parameter set '{chosen}' does not exist (available: {available})")
+        for (component, name), (_, text) in system.parameter_sets[chosen].items():
+            what = f"parameter set '{chosen}'"
+            variable = _settable(by_name[component], name, what)
+            by_name[component].start_values[name] = parse_value(variable, text, f"{what}: {component}.{name}")
+    parsed_overrides = {}
+    for text in overrides:
+        component, name, value = parse_override(text)
+        if component not in by_name:
+            raise InputError(f"--set '{text}': unknown component '{component}'")
+        variable = _settable(by_name[component], name, f"--set '{text}'")
+        by_name[component].start_values[name] = parse_value(variable, value, f"--set '{text}'")
+        parsed_overrides[f"{component}.{name}"] = by_name[component].start_values[name]
+    for text in record:
+        component, dot, name = text.partition(".")
+        if component not in by_name or name not in by_name[component].variables:
+            raise InputError(f"--record '{text}': no such component variable")
+        variable = by_name[component].variables[name]
+        if variable not in by_name[component].recorded:
+            by_name[component].recorded.append(variable)
+
+    stop = stop_time if stop_time is not None else system.stop_time
+    if stop is None:
+        raise InputError(f"{system.path}: no stop time (DefaultExperiment stopTime or --stop-time)")
+    if not stop > system.start_time:
+        raise InputError(f"stop time {stop:g} s is not after the start time {system.start_time:g} s")
+    span = (stop - system.start_time) / system.base_step
+    total_ticks = round(span)
+    if abs(span - total_ticks) > 1e-9 * max(1.0, span):
+        raise InputError(f"stop time {stop:g} s is not a whole number of base steps "
+                         f"({system.base_step:g} s) after the start")
+    passes = []
+    if algorithm == FEEDTHROUGH:
+        loop = _find_loop(components)
+        if loop:
+            raise InputError("algebraic loop through direct feedthrough: " + " -> ".join(loop))
+        passes = _feedthrough_passes(components)
+    return Plan(system, components, system.base_step, system.start_time, stop, algorithm,
+                chosen, parsed_overrides, passes, total_ticks)

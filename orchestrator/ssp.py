@@ -1,0 +1,221 @@
+"""Reading an SSP 1.0 system: a zipped `.ssp` archive or an unpacked folder.
+
+The SystemStructure.ssd is read with fmpy's SSD reader (`fmpy.ssp.ssd.read_ssd`):
+components, connectors, connections and parameter sets (inline or `.ssv` by source).
+fmpy drops the annotations, so the Open Simulation Platform ones that libcosim honours
+are read here around it (SPEC §10):
+
+    component:  <ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value="0.04"/>
+    experiment: <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.001"/></osp:Algorithm>
+
+Archives are checked entry by entry before extraction and XML is refused if it declares
+a DTD or entities (`orchestrator.archive`).
+"""
+import hashlib
+import io
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lxml import etree
+
+from orchestrator.archive import check_xml, check_zip, contained, extract_zip
+from orchestrator.errors import InputError
+
+SSD_NAME = "SystemStructure.ssd"
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+      "osp": OSP}
+_XML_SUFFIXES = (".ssd", ".ssv", ".ssm", ".ssb")
+
+
+@dataclass
+class Component:
+    name: str
+    source: str
+    fmu: Path
+    step_hint: float = None
+    connectors: dict = field(default_factory=dict)   # name -> (kind, type, unit)
+
+
+@dataclass
+class Connection:
+    start_element: str
+    start_connector: str
+    end_element: str
+    end_connector: str
+
+    def __str__(self):
+        return f"{self.start_element}.{self.start_connector} -> {self.end_element}.{self.end_connector}"
+
+
+@dataclass
+class SystemDescription:
+    """What an SSP says: components, connections, rates and parameter sets."""
+
+    name: str
+    path: Path
+    sha256: str
+    base_step: float
+    start_time: float
+    stop_time: float
+    components: dict
+    connections: list
+    parameter_sets: dict       # set name -> {(component, variable): (type, text value)}
+    default_parameter_set: str
+
+
+def _xml(data, what):
+    check_xml(data, what)
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False)
+    try:
+        return etree.fromstring(data, parser)
+    except etree.XMLSyntaxError as exc:
+        raise InputError(f"{what}: malformed XML ({exc})") from None
+
+
+def _float(text, what):
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: '{text}' is not a number") from None
+    if not value == value or value in (float("inf"), float("-inf")):
+        raise InputError(f"{what}: '{text}' is not finite")
+    return value
+
+
+def _hash(path):
+    digest = hashlib.sha256()
+    if path.is_file():
+        digest.update(path.read_bytes())
+    else:
+        for item in sorted(p for p in path.rglob("*") if p.is_file()):
+            digest.update(str(item.relative_to(path)).encode())
+            digest.update(item.read_bytes())
+    return digest.hexdigest()
+
+
+def _annotations(root):
+    """(step hints by component, base step or None) from the OSP annotations."""
+    hints = {}
+    for element in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
+        hint = element.find("ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']"
+                            "/osp:StepSizeHint", NS)
+        if hint is not None:
+            name = element.get("name")
+            hints[name] = _float(hint.get("value"), f"component '{name}': StepSizeHint")
+    base = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
+                     "[@type='com.opensimulationplatform']/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    base_step = None if base is None else _float(base.get("baseStepSize"), "FixedStepAlgorithm baseStepSize")
+    return hints, base_step
+
+
+def _connector_types(root):
+    """{component: {connector: (kind, type, unit)}} from the raw SSD."""
+    types = {}
+    for element in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
+        found = {}
+        for connector in element.findall("ssd:Connectors/ssd:Connector", NS):
+            kind_type, unit = None, None
+            for child in connector:
+                if isinstance(child.tag, str) and child.tag.startswith("{%s}" % NS["ssc"]):
+                    kind_type = etree.QName(child).localname
+                    unit = child.get("unit")
+                    break
+            found[connector.get("name")] = (connector.get("kind"), kind_type, unit)
+        types[element.get("name")] = found
+    return types
+
+
+def _zip_of_folder(folder):
+    """An in-memory zip of the folder's XML files, for fmpy's reader (it takes archives)."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        for item in folder.rglob("*"):
+            if item.is_file() and item.suffix in _XML_SUFFIXES:
+                archive.writestr(str(item.relative_to(folder).as_posix()), item.read_bytes())
+    buffer.seek(0)
+    return buffer
+
+
+def load(path, workdir):
+    """Read the system at `path` (.ssp or folder); archives are extracted into `workdir`."""
+    from fmpy.ssp.ssd import Component as FmpyComponent, read_ssd
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such system archive or folder")
+    if path.is_dir():
+        folder = path.resolve()
+        if not (folder / SSD_NAME).is_file():
+            raise InputError(f"{path}: no {SSD_NAME} in the folder")
+        for item in folder.rglob("*"):
+            if item.is_symlink():
+                raise InputError(f"{path}: '{item.relative_to(folder)}' is a symbolic link")
+        for item in folder.rglob("*"):
+            if item.is_file() and item.suffix in _XML_SUFFIXES:
+                check_xml(item.read_bytes(), str(item.relative_to(folder)))
+        source_for_fmpy = _zip_of_folder(folder)
+    else:
+        infos = check_zip(path, str(path))
+        if SSD_NAME not in {i.filename for i in infos}:
+            raise InputError(f"{path}: no {SSD_NAME} in the archive")
+        with zipfile.ZipFile(path) as archive:
+            for info in infos:
+                if info.filename.endswith(_XML_SUFFIXES):
+                    check_xml(archive.read(info), f"{path}:{info.filename}")
+        folder = extract_zip(path, Path(workdir) / "ssp", str(path))
+        source_for_fmpy = path
+    root = _xml((folder / SSD_NAME).read_bytes(), SSD_NAME)
+    try:
+        ssd = read_ssd(source_for_fmpy, validate=True)
+    except InputError:
+        raise
+    except Exception as exc:  # fmpy raises plain exceptions for schema violations
+        message = str(exc).replace("\n", "; ")
+        raise InputError(f"{path}: {SSD_NAME} is not valid SSP 1.0: {message}") from None
+    hints, base_step = _annotations(root)
+    connector_types = _connector_types(root)
+
+    components = {}
+    parameter_sets = {}
+    order = []
+    for element in ssd.system.elements:
+        if not isinstance(element, FmpyComponent):
+            raise InputError(f"{path}: element '{element.name}' is not a component "
+                             "(nested systems are not supported)")
+        if element.name in components:
+            raise InputError(f"{path}: component name '{element.name}' is used twice")
+        if element.type not in (None, "application/x-fmu-sharedlibrary"):
+            raise InputError(f"component '{element.name}': type '{element.type}' is not an FMU")
+        fmu = contained(folder, element.source, f"component '{element.name}'")
+        if not fmu.is_file():
+            raise InputError(f"component '{element.name}': FMU '{element.source}' not found")
+        check_zip(fmu, f"component '{element.name}' ({element.source})")
+        components[element.name] = Component(element.name, element.source, fmu,
+                                             hints.get(element.name),
+                                             connector_types.get(element.name, {}))
+        for binding in element.parameterBindings:
+            for parameter_set in binding.parameterValues:
+                name = parameter_set.name or ""
+                if name not in order:
+                    order.append(name)
+                values = parameter_sets.setdefault(name, {})
+                for p in parameter_set.parameters:
+                    values[(element.name, p.name)] = (p.type, p.value)
+    if not components:
+        raise InputError(f"{path}: the system has no components")
+    connections = [Connection(c.startElement, c.startConnector, c.endElement, c.endConnector)
+                   for c in ssd.system.connections]
+    experiment = root.find("ssd:DefaultExperiment", NS)
+    start = _float(experiment.get("startTime", "0"), "DefaultExperiment startTime") if experiment is not None else 0.0
+    stop = None
+    if experiment is not None and experiment.get("stopTime") is not None:
+        stop = _float(experiment.get("stopTime"), "DefaultExperiment stopTime")
+    return SystemDescription(name=root.get("name") or path.stem, path=path, sha256=_hash(path),
+                             base_step=base_step, start_time=start, stop_time=stop,
+                             components=components, connections=connections,
+                             parameter_sets=parameter_sets,
+                             default_parameter_set=order[0] if order else None)
