@@ -15,3 +15,22 @@ def fmu_dir(tmp_path_factory):
     dest = tmp_path_factory.mktemp("fmus")
     build_all(dest, log=lambda *_: None)
     return dest
+
+
+@pytest.fixture(scope="session")
+def test_fmu_dir(tmp_path_factory):
+    """The purpose-built FMUs of tests/testmodels, built with the project's build."""
+    import shutil
+    from orchestrator.build import build_fmu, compile_shim
+
+    base = tmp_path_factory.mktemp("testmodels")
+    root = base / "src"
+    for package in ("fmucore",):
+        shutil.copytree(ROOT / package, root / package, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "tests" / "testmodels", root / "testmodels",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    shim = compile_shim(base)
+    dest = base / "fmus"
+    for name in ("Clock", "Sampler", "Gain", "FailAt"):
+        build_fmu("testmodels.timing", name, dest, shim, root=root)
+    return dest

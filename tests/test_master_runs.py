@@ -1,0 +1,115 @@
+"""Whole runs: equality with libcosim on every shipped archive, reproducibility, failure
+handling and the results layout (issue 3)."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import orchestrator
+from libcosim_runner import run_libcosim
+from orchestrator.errors import RunFailure
+from ssp_writer import ssd_text, write_archive
+
+BIN = Path(sys.executable).parent
+
+
+def _shipped(fmu_dir):
+    archives = sorted(fmu_dir.glob("*.ssp"))
+    assert archives, "the build packs the systems under ssp/"
+    return archives
+
+
+def test_jacobi_equals_libcosim_on_every_shipped_archive(fmu_dir, tmp_path):
+    for archive in _shipped(fmu_dir):
+        ours = orchestrator.run(archive, algorithm="jacobi", stop_time=0.4, output=tmp_path / archive.stem)
+        meta = ours.metadata
+        reference = run_libcosim(archive, 0.4, meta["base_step"], meta["step_sizes"])
+        compared = 0
+        for component, columns in reference.items():
+            table = ours[component]
+            rows = [int(i) for i in np.searchsorted(table["time"], np.array(columns["time"]) - 1e-12)]
+            assert np.allclose(table["time"][rows], columns["time"], atol=1e-12, rtol=0)
+            for name, values in columns.items():
+                if name == "time":
+                    continue
+                difference = np.abs(table[name][rows] - np.array(values))
+                assert difference.max() <= 1e-9, f"{archive.stem}: {component}.{name}"
+                compared += len(values)
+        assert compared > 1000
+
+
+def test_same_seed_same_archive_gives_byte_identical_results(fmu_dir, tmp_path):
+    archive = fmu_dir / "pantilt_sensors.ssp"
+    for fmt in ("csv", "parquet"):
+        runs = [orchestrator.run(archive, parameter_set="noisy", stop_time=0.3, format=fmt,
+                                 output=tmp_path / f"{fmt}{i}") for i in range(2)]
+        files = sorted(p.name for p in runs[0].output.glob(f"*.{fmt}"))
+        assert len(files) == 9
+        for name in files:
+            assert (runs[0].output / name).read_bytes() == (runs[1].output / name).read_bytes(), name
+    other = orchestrator.run(archive, parameter_set="noisy", stop_time=0.3,
+                             overrides=["Camera.seed=8"], output=tmp_path / "other")
+    assert (other.output / "Camera.csv").read_bytes() != (runs[0].output.parent / "csv0" / "Camera.csv").read_bytes()
+
+
+def test_results_layout_and_metadata(fmu_dir, tmp_path):
+    result = orchestrator.run(fmu_dir / "pantilt_sensors.ssp", parameter_set="ship", stop_time=0.2,
+                              overrides=["PanTilt.tc1=0.002"], record=["PanTilt.i1_0"],
+                              output=tmp_path / "out")
+    header = (tmp_path / "out" / "PanTilt.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "los_x" in header and header[-1] == "i1_0"
+    camera = result["Camera"]
+    assert np.allclose(camera["time"], np.arange(0, 0.2001, 0.04), atol=1e-12)
+    meta = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert meta["archive_sha256"] and len(meta["archive_sha256"]) == 64
+    assert meta["parameter_set"] == "ship" and meta["overrides"] == {"PanTilt.tc1": 0.002}
+    assert meta["step_sizes"]["Camera"] == 0.04 and meta["base_step"] == 0.001
+    assert meta["algorithm"] == "feedthrough" and meta["status"] == "completed"
+    assert set(meta["seeds"]) == {"Camera", "gyro_x2", "gyro_z2"}
+    assert meta["versions"]["fmpy"] and meta["wall_time"] > 0
+
+
+def _failing_archive(tmp_path, test_fmu_dir):
+    ssd = ssd_text("failing", [("clock", "Clock.fmu", None, [("t", "output", "Real")]),
+                               ("fragile", "FailAt.fmu", None, [("y", "output", "Real")])],
+                   [], base_step=0.001, stop_time=1.0)
+    return write_archive(tmp_path / "failing.ssp", ssd, [test_fmu_dir / "Clock.fmu", test_fmu_dir / "FailAt.fmu"])
+
+
+def test_failing_fmu_stops_the_run_and_keeps_results(tmp_path, test_fmu_dir):
+    archive = _failing_archive(tmp_path, test_fmu_dir)
+    with pytest.raises(RunFailure) as info:
+        orchestrator.run(archive, output=tmp_path / "out")
+    message = str(info.value)
+    assert "component 'fragile'" in message and "t=0.5 s" in message and "output 'y'" in message
+    table = np.genfromtxt(tmp_path / "out" / "fragile.csv", delimiter=",", names=True)
+    assert table["time"][-1] == pytest.approx(0.5) and np.allclose(table["y"][1:], table["time"][1:])
+    meta = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert meta["status"] == "failed" and "fragile" in meta["message"]
+
+
+def test_failing_fmu_exit_status_from_the_cli(tmp_path, test_fmu_dir):
+    archive = _failing_archive(tmp_path, test_fmu_dir)
+    result = subprocess.run([str(BIN / "fmurig"), "run", str(archive), "--output", str(tmp_path / "cli"),
+                             "--format", "parquet"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    assert "run failed: component 'fragile'" in result.stderr and "t=0.5 s" in result.stderr
+    import pyarrow.parquet as pq
+    assert pq.read_table(tmp_path / "cli" / "fragile.parquet").column("time").to_pylist()[-1] == pytest.approx(0.5)
+
+
+def test_cli_run_prints_a_summary_and_plot_writes_figures(fmu_dir, tmp_path):
+    out = tmp_path / "cli"
+    result = subprocess.run([str(BIN / "fmurig"), "run", str(fmu_dir / "pantilt_sensors.ssp"),
+                             "--stop-time", "0.1", "--output", str(out)], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "pantilt_sensors: completed" in result.stdout and "Camera" in result.stdout
+    plotted = subprocess.run([str(BIN / "fmurig"), "plot", str(out)], capture_output=True, text=True,
+                             timeout=120)
+    assert plotted.returncode == 0, plotted.stderr
+    pngs = sorted((out / "plots").glob("*.png"))
+    assert len(pngs) == 9 and all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)

@@ -1,0 +1,1 @@
+"""Purpose-built FMUs for the orchestrator's tests (built by the tests, never shipped)."""
