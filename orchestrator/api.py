@@ -81,7 +81,7 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
         plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record)
         output = Path(output) if output is not None else ROOT / "results" / description.name
         recorder = Recorder(output, plan.components, format)
-        master = Master(plan, recorder, workdir, progress)
+        master = Master(plan, recorder, progress)
         metadata = {
             "system": description.name, "archive": str(path), "archive_sha256": description.sha256,
             "parameter_set": plan.parameter_set, "overrides": plan.overrides,

@@ -97,7 +97,12 @@ def contained(base, relative, what):
     candidate = PurePosixPath(str(relative))
     if candidate.is_absolute() or ".." in candidate.parts or "\\" in str(relative):
         raise InputError(f"{what}: path '{relative}' leaves the system folder")
-    target = (base / candidate).resolve()
-    if base not in target.parents:
-        raise InputError(f"{what}: path '{relative}' leaves the system folder")
+    try:
+        target = (base / candidate).resolve()
+        if base not in target.parents:
+            raise InputError(f"{what}: path '{relative}' leaves the system folder")
+        if not target.is_file():
+            raise InputError(f"{what}: file '{relative}' not found")
+    except OSError as exc:
+        raise InputError(f"{what}: path '{relative}' is unusable ({exc.strerror})") from None
     return target

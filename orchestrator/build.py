@@ -38,13 +38,16 @@ SHIM_SOURCE = ROOT / "fmucore" / "fmi_status_shim.c"
 INNER_LIBRARY = "pythonfmu-export.so"
 
 # pythonfmu 0.7.0's loader (findClass) re-runs the entry file at every instantiation
-# and then releases a reference to the module's globals that it never took; an entry
-# without functions of its own is freed after a few instances and the host crashes.
-# Each run pins one reference, which balances the release.
+# and then releases a reference to the module's globals that it never took: the
+# globals are freed while still in use and the host crashes, at once or at exit.
+# Each run of the file takes one reference that no Python object owns, which
+# balances that release (the globals then live until the process ends).
 ENTRY_SCRIPT = '''"""FMU entry point of {name}."""
+import ctypes
+
 from {bundle}.{module} import {name}
 
-globals().setdefault("_loader_pins", []).append(globals())
+ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
 '''
 
 CATALOGUE = (

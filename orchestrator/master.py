@@ -11,7 +11,11 @@ Time is integer ticks of the base step h; component i steps every m_i ticks.
 
 The master runs any FMI 2.0 co-simulation FMU through fmpy and imports no model code.
 """
+import atexit
+import hashlib
 import math
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,7 +26,26 @@ from orchestrator.errors import RunFailure
 from orchestrator.fmi import FmuInstance
 from orchestrator.plan import FEEDTHROUGH
 
-_TYPES = ("Real", "Integer", "Enumeration", "Boolean", "String")
+_UNPACKED = {}
+
+
+def unpacked_fmu(path, what):
+    """The folder holding the FMU at `path`, unpacked once per process and content.
+
+    Each unpacked copy of a pythonfmu FMU is a separate copy of its native library in
+    the process; reusing one copy per FMU keeps repeated runs (sweeps, tests) from
+    piling up libraries, and saves the extraction.
+    """
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    if digest not in _UNPACKED:
+        if not _UNPACKED:
+            root = Path(tempfile.mkdtemp(prefix="fmurig_fmus_"))
+            atexit.register(shutil.rmtree, root, True)
+            _UNPACKED["root"] = root
+        folder = _UNPACKED["root"] / digest[:16]
+        folder.mkdir()
+        _UNPACKED[digest] = extract_zip(path, folder, what)
+    return _UNPACKED[digest]
 
 
 class _Slot:
@@ -54,10 +77,9 @@ class _Slot:
 class Master:
     """Runs a validated `Plan`, writing to a `Recorder`."""
 
-    def __init__(self, plan, recorder, workdir, progress=None):
+    def __init__(self, plan, recorder, progress=None):
         self.plan = plan
         self.recorder = recorder
-        self.workdir = Path(workdir)
         self.progress = progress
         self.slots = []
         self.time = plan.start_time
@@ -90,15 +112,10 @@ class Master:
 
     # -- phases -----------------------------------------------------------------
     def _instantiate(self):
-        extracted = {}
         for component in self.plan.components:
-            fmu = component.fmu
-            if fmu not in extracted:
-                folder = self.workdir / "fmu" / f"{len(extracted)}_{fmu.stem}"
-                folder.mkdir(parents=True)
-                extracted[fmu] = extract_zip(fmu, folder, f"component '{component.name}' ({fmu.name})")
+            folder = unpacked_fmu(component.fmu, f"component '{component.name}' ({component.fmu.name})")
             try:
-                instance = FmuInstance(component.model, extracted[fmu], component.name)
+                instance = FmuInstance(component.model, folder, component.name)
             except Exception as exc:
                 raise RunFailure(f"component '{component.name}': instantiation failed ({exc})") from None
             self.slots.append(_Slot(component, instance))

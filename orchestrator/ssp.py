@@ -191,8 +191,6 @@ def load(path, workdir):
         if element.type not in (None, "application/x-fmu-sharedlibrary"):
             raise InputError(f"component '{element.name}': type '{element.type}' is not an FMU")
         fmu = contained(folder, element.source, f"component '{element.name}'")
-        if not fmu.is_file():
-            raise InputError(f"component '{element.name}': FMU '{element.source}' not found")
         check_zip(fmu, f"component '{element.name}' ({element.source})")
         components[element.name] = Component(element.name, element.source, fmu,
                                              hints.get(element.name),
