@@ -53,10 +53,23 @@ def encoder_fig_3_30(fmu_dir, out):
     return path
 
 
+def sensors_on_a_ship(fmu_dir, out):
+    """The pantilt_sensors system on a rolling base, run by the orchestrator."""
+    import orchestrator
+    from orchestrator.plotting import plot_results
+
+    result = orchestrator.run(fmu_dir / "pantilt_sensors.ssp", parameter_set="ship",
+                              output=out / "pantilt_sensors_ship")
+    return result.output, plot_results(result.output)
+
+
 def run(fmu_dir=ROOT / "fmus", out=ROOT / "results" / "demo", log=print):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     fmu_dir = Path(fmu_dir)
     log(f"wrote {pantilt_standalone(fmu_dir, out)}")
     log(f"wrote {encoder_fig_3_30(fmu_dir, out)}")
+    results, figures = sensors_on_a_ship(fmu_dir, out)
+    log(f"ran pantilt_sensors on 'ship': tables and run.json in {results}, "
+        f"{len(figures)} figures in {results / 'plots'}")
     return out
