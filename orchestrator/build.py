@@ -57,6 +57,11 @@ CATALOGUE = (
     ("plants.encoder.fmu", "Encoder"),
     ("plants.rate_gyro.fmu", "RateGyro"),
     ("plants.signal.fmu", "Signal"),
+    ("controllers.vision_pid.fmu", "VisionPID"),
+    ("controllers.pointing.fmu", "Pointing"),
+    ("controllers.joint_pid.fmu", "JointPID"),
+    ("controllers.fuzzy_pursuit.fmu", "FuzzyPursuit"),
+    ("controllers.rate_stabilizer.fmu", "RateStabilizer"),
 )
 
 

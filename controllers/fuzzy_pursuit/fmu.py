@@ -1,0 +1,76 @@
+"""`FuzzyPursuit` FMU: type 3 outer loop, Mamdani FLC per axis (P3.39–3.54, SPEC §6)."""
+from pythonfmu import DefaultExperiment
+
+from controllers.fuzzy_pursuit.mamdani import flc
+from controllers.gains import fuzzy_gains
+from fmucore import Slave
+
+
+class _Axis:
+    """wd ← wd + sign·M3·FLC(M1·ê, M2·ê̇, NiS) each outer step (P3.39–3.45)."""
+
+    def __init__(self, m1, m2, m3, sign):
+        self.m1, self.m2, self.m3, self.sign = m1, m2, m3, sign
+        self.reset()
+
+    def reset(self):
+        self.rate = 0.0
+        self._previous = None
+
+    def update(self, error, saturation, dt):
+        error_rate = 0.0 if self._previous is None else (error - self._previous) / dt  # P3.44–3.45
+        self._previous = error
+        self.rate += self.sign * self.m3 * flc(self.m1 * error, self.m2 * error_rate, saturation)
+        return self.rate
+
+
+class FuzzyPursuit(Slave):
+    """Desired body-2 rates from the camera errors: wd_z2 from the azimuth FLC times −1
+    (Fig. 3.26 note), wd_x2 from the elevation FLC; the saturation levels are
+    NiS_R1 = −u1/U_L and NiS_R2 = u2/U_L (P3.42–3.43). Gains M* = 0 are derived from the
+    field of view and Δ1 (P3.46–3.54). Out of view wd = 0."""
+
+    description = "Type 3 outer loop: Mamdani fuzzy pursuit (P3.39-3.54)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.04)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.parameter("rho_az", 0.3, "rad", "camera field-of-view half-angle in azimuth")
+        self.parameter("rho_el", 0.3, "rad", "camera field-of-view half-angle in elevation")
+        for axis in ("az", "el"):
+            self.parameter(f"M1_{axis}", 0.0, "1/rad", f"{axis}: error normalization 1/ê_M (0: 1/ρ)")
+            self.parameter(f"M2_{axis}", 0.0, "s/rad", f"{axis}: error-rate normalization 1/ė_M (0: 4Δ1/ρ)")
+            self.parameter(f"M3_{axis}", 0.0, "rad/s", f"{axis}: rate increment scale ωd_inc_M (0: ρ/(8Δ1))")
+        self.parameter("U_L", 12.0, "V", "supply limit used in the saturation levels")
+        self.input("e_az", 0.05, "rad", "azimuth error from the camera")
+        self.input("e_el", -0.03, "rad", "elevation error from the camera")
+        self.input("in_view", True, None, "target inside the field of view", type="Boolean")
+        self.input("u1", 0.0, "V", "voltage command of motor 1 (saturation level)")
+        self.input("u2", 0.0, "V", "voltage command of motor 2 (saturation level)")
+        self.output("wd_z2", "rad/s", "desired angular rate of body 2 about z2")
+        self.output("wd_x2", "rad/s", "desired angular rate of body 2 about x2")
+
+    def build(self):
+        for name in ("rho_az", "rho_el", "U_L"):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"{name} must be positive")
+        self._axes = None
+
+    def _make_axes(self, dt):
+        axes = {}
+        for axis, sign in (("az", -1.0), ("el", 1.0)):
+            derived = fuzzy_gains(getattr(self, f"rho_{axis}"), dt)
+            gains = [getattr(self, f"M{i}_{axis}") or derived[i - 1] for i in (1, 2, 3)]
+            axes[axis] = _Axis(*gains, sign)
+        return axes
+
+    def advance(self, current_time, step_size):
+        if self._axes is None:
+            self._axes = self._make_axes(step_size)
+        if not self.in_view:
+            for axis in self._axes.values():
+                axis.reset()
+            self.wd_z2 = self.wd_x2 = 0.0
+            return
+        self.wd_z2 = self._axes["az"].update(self.e_az, -self.u1 / self.U_L, step_size)
+        self.wd_x2 = self._axes["el"].update(self.e_el, self.u2 / self.U_L, step_size)

@@ -1,0 +1,1 @@
+"""Type 2 inner loop: joint-angle PID (P3.31–3.34)."""

@@ -1,0 +1,30 @@
+"""`Pointing` FMU: type 2 outer loop (P3.12–3.30)."""
+from pythonfmu import DefaultExperiment
+
+from controllers.pointing.geometry import pointing_correction
+from fmucore import Slave
+
+
+class Pointing(Slave):
+    """alpha_d = ᾱ + α', beta_d = β̄ + β' (P3.12–3.13) from the camera's errors and the
+    measured angles at the start of each step (Δ1), output at its end; out of view
+    α' = β' = 0."""
+
+    description = "Type 2 outer loop: set-points that point the optical axis at the target"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.04)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.input("e_az", 0.05, "rad", "azimuth error from the camera")
+        self.input("e_el", -0.03, "rad", "elevation error from the camera")
+        self.input("in_view", True, None, "target inside the field of view", type="Boolean")
+        self.input("alpha_meas", 0.0, "rad", "measured azimuth angle ᾱ")
+        self.input("beta_meas", 0.0, "rad", "measured elevation angle β̄")
+        self.output("alpha_d", "rad", "azimuth set-point α_d (P3.12)")
+        self.output("beta_d", "rad", "elevation set-point β_d (P3.13)")
+
+    def advance(self, current_time, step_size):
+        alpha_prime, beta_prime = (pointing_correction(self.e_az, self.e_el, self.beta_meas)
+                                   if self.in_view else (0.0, 0.0))
+        self.alpha_d = self.alpha_meas + alpha_prime
+        self.beta_d = self.beta_meas + beta_prime
