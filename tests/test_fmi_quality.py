@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-NAMES = ("Target", "PanTilt", "Camera", "Encoder", "RateGyro", "Signal")
+from orchestrator.build import CATALOGUE
+
+NAMES = tuple(name for _, name in CATALOGUE)
 BIN = Path(sys.executable).parent
 
 
@@ -86,3 +88,5 @@ def test_feedthrough_dependencies_are_declared_honestly(fmu_dir):
     assert deps("RateGyro") == {"rate_meas": ["rate"]}
     assert deps("Target") == {"x": [], "y": [], "z": []}
     assert deps("Signal") == {"y": [], "y_dot": []}
+    for controller in ("VisionPID", "Pointing", "JointPID", "FuzzyPursuit", "RateStabilizer"):
+        assert all(d == [] for d in deps(controller).values()), "a sample of computation delay"
