@@ -93,6 +93,39 @@ def _plot(args):
     return 0
 
 
+def _design(args):
+    from orchestrator.tuning import design_table
+
+    print("\n".join(design_table(args.kc, args.tc, args.rho, args.outer_step)))
+    return 0
+
+
+def _tune(args):
+    from orchestrator.tuning import (tune_summary, write_parameter_set, ziegler_nichols_experiment,
+                                     AXIS_SUFFIX)
+    from controllers.gains import ziegler_nichols
+
+    print(f"Ziegler-Nichols ultimate-gain experiment on {args.system}, axis {args.axis}:")
+    kc, tc, controller, _ = ziegler_nichols_experiment(
+        args.system, args.axis, measure=args.measure, duration=args.duration,
+        start_gain=args.start_gain, offset=args.offset, parameter_set=args.parameter_set)
+    print("\n".join(tune_summary(kc, tc)))
+    if args.write:
+        path = write_parameter_set(args.write, args.name, controller, args.axis,
+                                   ziegler_nichols(kc, tc, args.kind))
+        print(f"wrote {args.kind} gains of {controller} (suffix {AXIS_SUFFIX[args.axis]}) to {path}")
+    return 0
+
+
+def _compare(args):
+    from orchestrator.compare import compare, format_table
+
+    table, table_path, figure = compare(args.parameter_set, args.stop_time, args.output)
+    print(format_table(table))
+    print(f"table: {table_path}\nplot:  {figure}")
+    return 0
+
+
 def parser():
     p = argparse.ArgumentParser(prog="fmurig", description="FMI co-simulation of pan-tilt "
                                 "tracking and quadrotor attitude control")
@@ -123,6 +156,31 @@ def parser():
     pl.add_argument("results")
     pl.add_argument("--output", help="figure folder (default: RESULTS/plots)")
     pl.set_defaults(run=_plot)
+    de = sub.add_parser("design", help="print gains from the seed's design formulas")
+    de.add_argument("--kc", type=float, help="ultimate gain (Ziegler-Nichols)")
+    de.add_argument("--tc", type=float, help="ultimate period [s] (Ziegler-Nichols)")
+    de.add_argument("--rho", type=float, help="camera half-angle [rad] (fuzzy gains)")
+    de.add_argument("--outer-step", type=float, help="outer-loop step [s] (fuzzy gains)")
+    de.set_defaults(run=_design)
+    tu = sub.add_parser("tune", help="run a tuning experiment on the FMUs")
+    tu.add_argument("method", choices=("ziegler-nichols",))
+    tu.add_argument("system")
+    tu.add_argument("--axis", required=True, choices=("az", "el"))
+    tu.add_argument("--measure", help="COMPONENT.VARIABLE whose oscillation is measured "
+                    "(default PanTilt.alpha or PanTilt.beta)")
+    tu.add_argument("--parameter-set")
+    tu.add_argument("--duration", type=float, default=10.0, help="length of each trial [s]")
+    tu.add_argument("--start-gain", type=float, default=1.0)
+    tu.add_argument("--offset", type=float, default=0.02, help="initial angle offset [rad]")
+    tu.add_argument("--write", metavar="FILE.ssv", help="write the gains as a parameter set")
+    tu.add_argument("--name", default="ziegler_nichols", help="name of the written parameter set")
+    tu.add_argument("--kind", default="PID", choices=("P", "PI", "PID"))
+    tu.set_defaults(run=_tune)
+    co = sub.add_parser("compare", help="the three pan-tilt architectures on one parameter set")
+    co.add_argument("--parameter-set", default="ship")
+    co.add_argument("--stop-time", type=float)
+    co.add_argument("--output", help="folder for runs, table and plot (default results/compare_SET)")
+    co.set_defaults(run=_compare)
     d = sub.add_parser("demo", help="run the built FMUs and write plots to results/demo")
     d.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
     d.add_argument("--output", default=str(build_module.ROOT / "results" / "demo"))

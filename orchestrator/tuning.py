@@ -1,0 +1,165 @@
+"""`fmurig design` and `fmurig tune ziegler-nichols`: the seed's gain design (P3 §3.2.2.1).
+
+The ultimate-gain experiment runs on the FMUs themselves: one axis at a time, with the
+other axis's gains, the base motion and the target motion zeroed, a P gain on the
+axis, and an initial offset to start the motion. For each trial gain the oscillation
+of the measured signal is summarized by its growth rate σ (slope of the log of its
+successive peak amplitudes): σ < 0 decays, σ > 0 grows. The gain is doubled until σ
+changes sign, then the bracket is narrowed by regula falsi on σ; kc is where σ = 0 and
+Tc the mean peak-to-peak period there. Table P3.1 turns (kc, Tc) into gains.
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator.errors import InputError
+
+# controller FMU -> (gain suffix per axis); all three follow P3.9 with kp/ki/kd<suffix>
+AXIS_SUFFIX = {"az": "1", "el": "2"}
+PID_CONTROLLERS = ("VisionPID", "JointPID", "RateStabilizer")
+
+
+def growth_rate(time, signal, skip=0.0):
+    """(σ, period) of an oscillating signal from its successive maxima after `skip`."""
+    keep = time >= skip
+    t, x = time[keep], signal[keep] - np.mean(signal[keep])
+    peaks = [i for i in range(1, len(x) - 1) if x[i] > x[i - 1] and x[i] >= x[i + 1] and x[i] > 0]
+    if len(peaks) < 3:
+        return None, None
+    amplitudes = np.array([x[i] for i in peaks])
+    times = np.array([t[i] for i in peaks])
+    sigma = np.polyfit(times, np.log(amplitudes), 1)[0]
+    return sigma, float(np.mean(np.diff(times)))
+
+
+def _controller(system_description):
+    from orchestrator.plan import _model_description
+
+    for component in system_description.components.values():
+        model = _model_description(component).modelName
+        if model in PID_CONTROLLERS:
+            return component.name
+    raise InputError("the system has no PID controller to tune "
+                     f"(one of {', '.join(PID_CONTROLLERS)})")
+
+
+def experiment_overrides(description, controller, axis, kp, offset):
+    """Overrides for one trial: P gain on `axis`, the other axis off, base and target still."""
+    own, other = AXIS_SUFFIX[axis], AXIS_SUFFIX["el" if axis == "az" else "az"]
+    sets = [f"{controller}.kp{own}={kp!r}", f"{controller}.ki{own}=0", f"{controller}.kd{own}=0",
+            f"{controller}.kp{other}=0", f"{controller}.ki{other}=0", f"{controller}.kd{other}=0"]
+    names = description.components
+    if "PanTilt" in names:
+        for prefix in ("base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw"):
+            sets += [f"PanTilt.{prefix}_amp=0", f"PanTilt.{prefix}_rate=0", f"PanTilt.{prefix}_step_amp=0"]
+        sets.append(f"PanTilt.{'alpha' if axis == 'az' else 'beta'}_0={offset!r}")
+    if "Target" in names:
+        for coordinate in "xyz":
+            sets += [f"Target.{coordinate}_amp=0", f"Target.{coordinate}_rate=0",
+                     f"Target.{coordinate}_step_amp=0"]
+    return sets
+
+
+def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_gain=1.0,
+                               offset=0.02, tolerance=0.002, parameter_set=None, log=print):
+    """(kc, Tc, trials) of the ultimate-gain experiment on `system`."""
+    import orchestrator
+    import tempfile
+    from orchestrator import ssp
+
+    if axis not in AXIS_SUFFIX:
+        raise InputError(f"--axis '{axis}': choose az or el")
+    from orchestrator.api import resolve_system
+    path = resolve_system(system)
+    with tempfile.TemporaryDirectory(prefix="fmurig_tune_") as temp:
+        description = ssp.load(path, temp)
+        controller = _controller(description)
+        measure = measure or f"PanTilt.{'alpha' if axis == 'az' else 'beta'}"
+        component, _, variable = measure.partition(".")
+        trials = []
+
+        def trial(kp):
+            result = orchestrator.run(path, parameter_set=parameter_set, stop_time=duration,
+                                      overrides=experiment_overrides(description, controller, axis, kp, offset),
+                                      output=Path(temp) / f"trial{len(trials)}")
+            table = result[component]
+            if variable not in table:
+                raise InputError(f"--measure '{measure}': not an output of '{component}'")
+            sigma, period = growth_rate(table["time"], table[variable], skip=duration / 5)
+            trials.append((kp, sigma, period))
+            log(f"  kp = {kp:.6g}: growth rate {sigma if sigma is None else round(sigma, 5)} 1/s, "
+                f"period {period if period is None else round(period, 5)} s")
+            return sigma, period
+
+        low = high = None
+        kp = start_gain
+        for _ in range(30):
+            sigma, _ = trial(kp)
+            if sigma is None or sigma < 0:
+                low = (kp, sigma if sigma is not None else -1.0)
+                kp *= 2.0
+            else:
+                high = (kp, sigma)
+                if low is not None:
+                    break
+                kp /= 2.0
+        if low is None or high is None:
+            raise InputError("no sustained oscillation found: the loop stays stable or unstable "
+                             "for every gain tried")
+        period = None
+        for _ in range(40):
+            (k0, s0), (k1, s1) = low, high
+            kp = k1 - s1 * (k1 - k0) / (s1 - s0) if s1 != s0 else 0.5 * (k0 + k1)
+            kp = min(max(kp, k0 + 0.1 * (k1 - k0)), k1 - 0.1 * (k1 - k0))
+            sigma, period = trial(kp)
+            if sigma is None or sigma < 0:
+                low = (kp, sigma if sigma is not None else -1.0)
+            else:
+                high = (kp, sigma)
+            if (high[0] - low[0]) <= tolerance * high[0]:
+                break
+        (k0, s0), (k1, s1) = low, high
+        kc = k1 - s1 * (k1 - k0) / (s1 - s0)
+        periods = [p for k, s, p in trials if p is not None and abs(k - kc) <= 0.05 * kc]
+        tc = float(np.mean(periods)) if periods else period
+        return kc, tc, controller, trials
+
+
+def write_parameter_set(path, name, controller, axis, gains):
+    """An .ssv parameter set with the axis's gains of `controller`."""
+    suffix = AXIS_SUFFIX[axis]
+    body = "".join(f'    <ssv:Parameter name="{controller}.{g}{suffix}"><ssv:Real value="{v!r}"/></ssv:Parameter>\n'
+                   for g, v in zip(("kp", "ki", "kd"), gains))
+    Path(path).write_text('<?xml version="1.0" encoding="UTF-8"?>\n'
+                          '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+                          f'version="1.0" name="{name}">\n  <ssv:Parameters>\n{body}  </ssv:Parameters>\n'
+                          '</ssv:ParameterSet>\n')
+    return Path(path)
+
+
+def design_table(kc=None, tc=None, rho=None, outer_step=None):
+    """Lines of the seed's design formulas for the numbers given."""
+    from controllers.gains import ZIEGLER_NICHOLS, fuzzy_gains, ziegler_nichols
+
+    lines = []
+    if kc is not None and tc is not None:
+        lines.append(f"Ziegler-Nichols (Table P3.1), kc = {kc:g}, Tc = {tc:g} s:")
+        lines.append(f"  {'type':<5} {'kp':>12} {'ki':>12} {'kd':>12}")
+        for kind in ZIEGLER_NICHOLS:
+            kp, ki, kd = ziegler_nichols(kc, tc, kind)
+            lines.append(f"  {kind:<5} {kp:12.6g} {ki:12.6g} {kd:12.6g}")
+    if rho is not None and outer_step is not None:
+        m1, m2, m3 = fuzzy_gains(rho, outer_step)
+        lines.append(f"Fuzzy gains (P3.46-3.54), rho = {rho:g} rad, outer step = {outer_step:g} s:")
+        lines.append(f"  e_M = {rho:g} rad, de_M = {rho / (4 * outer_step):g} rad/s, "
+                     f"wd_inc_M = {m3:g} rad/s")
+        lines.append(f"  M1 = {m1:g} 1/rad, M2 = {m2:g} s/rad, M3 = {m3:g} rad/s")
+    if not lines:
+        raise InputError("give --kc and --tc (Ziegler-Nichols) and/or --rho and --outer-step (fuzzy)")
+    return lines
+
+
+def tune_summary(kc, tc):
+    return design_table(kc, tc) + [f"  (ultimate gain kc = {kc:.6g}, period Tc = {tc:.6g} s, "
+                                   f"ultimate frequency {2 * math.pi / tc:.6g} rad/s)"]
