@@ -47,6 +47,7 @@ def _controller(system_description):
 def experiment_overrides(description, controller, axis, kp, offset):
     """Overrides for one trial: P gain on `axis`, the other axis off, base and target still."""
     own, other = AXIS_SUFFIX[axis], AXIS_SUFFIX["el" if axis == "az" else "az"]
+    kp, offset = float(kp), float(offset)
     sets = [f"{controller}.kp{own}={kp!r}", f"{controller}.ki{own}=0", f"{controller}.kd{own}=0",
             f"{controller}.kp{other}=0", f"{controller}.ki{other}=0", f"{controller}.kd{other}=0"]
     names = description.components
@@ -120,16 +121,16 @@ def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_
             if (high[0] - low[0]) <= tolerance * high[0]:
                 break
         (k0, s0), (k1, s1) = low, high
-        kc = k1 - s1 * (k1 - k0) / (s1 - s0)
+        kc = float(k1 - s1 * (k1 - k0) / (s1 - s0))
         periods = [p for k, s, p in trials if p is not None and abs(k - kc) <= 0.05 * kc]
         tc = float(np.mean(periods)) if periods else period
-        return kc, tc, controller, trials
+        return kc, float(tc), controller, trials
 
 
 def write_parameter_set(path, name, controller, axis, gains):
     """An .ssv parameter set with the axis's gains of `controller`."""
     suffix = AXIS_SUFFIX[axis]
-    body = "".join(f'    <ssv:Parameter name="{controller}.{g}{suffix}"><ssv:Real value="{v!r}"/></ssv:Parameter>\n'
+    body = "".join(f'    <ssv:Parameter name="{controller}.{g}{suffix}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>\n'
                    for g, v in zip(("kp", "ki", "kd"), gains))
     Path(path).write_text('<?xml version="1.0" encoding="UTF-8"?>\n'
                           '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '

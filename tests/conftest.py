@@ -33,6 +33,6 @@ def test_fmu_dir(tmp_path_factory):
     dest = base / "fmus"
     for name in ("Clock", "Sampler", "Gain", "FailAt"):
         build_fmu("testmodels.timing", name, dest, shim, root=root)
-    for name in ("OuterStandIn", "InnerStandIn"):
+    for name in ("OuterStandIn", "InnerStandIn", "ThirdOrderLag"):
         build_fmu("testmodels.standins", name, dest, shim, root=root)
     return dest
