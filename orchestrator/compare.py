@@ -27,7 +27,8 @@ def metrics(result):
 
 
 def compare(parameter_set="ship", stop_time=None, output=None, systems=ARCHITECTURES, log=print):
-    """Run each system; returns ({system: metrics}, table path, figure path)."""
+    """Run each system (names of built systems or archive paths); returns
+    ({system name: metrics}, table path, figure path)."""
     import orchestrator
     from orchestrator.api import ROOT
 
@@ -35,11 +36,12 @@ def compare(parameter_set="ship", stop_time=None, output=None, systems=ARCHITECT
     output.mkdir(parents=True, exist_ok=True)
     results, table = {}, {}
     for system in systems:
+        name = Path(system).stem
         result = orchestrator.run(system, parameter_set=parameter_set, stop_time=stop_time,
-                                  record=["PanTilt.u1", "PanTilt.u2"], output=output / system)
-        results[system] = result
-        table[system] = metrics(result)
-        log(f"ran {system}")
+                                  record=["PanTilt.u1", "PanTilt.u2"], output=output / name)
+        results[name] = result
+        table[name] = metrics(result)
+        log(f"ran {name}")
     table_path = output / "comparison.csv"
     with open(table_path, "w") as handle:
         handle.write("system," + ",".join(COLUMNS) + "\n")
