@@ -181,7 +181,7 @@ def parser():
     co.add_argument("--stop-time", type=float)
     co.add_argument("--output", help="folder for runs, table and plot (default results/compare_SET)")
     co.set_defaults(run=_compare)
-    d = sub.add_parser("demo", help="run the built FMUs and write plots to results/demo")
+    d = sub.add_parser("demo", help="run the built FMUs and systems, write plots and tables to results/demo")
     d.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
     d.add_argument("--output", default=str(build_module.ROOT / "results" / "demo"))
     d.set_defaults(run=_demo)

@@ -53,23 +53,32 @@ def encoder_fig_3_30(fmu_dir, out):
     return path
 
 
-def sensors_on_a_ship(fmu_dir, out):
-    """The pantilt_sensors system on a rolling base, run by the orchestrator."""
+def gyro_fuzzy_on_a_ship(fmu_dir, out):
+    """Type 3 (gyro stabilization + fuzzy pursuit) on a rolling, pitching base."""
     import orchestrator
     from orchestrator.plotting import plot_results
 
-    result = orchestrator.run(fmu_dir / "pantilt_sensors.ssp", parameter_set="ship",
-                              output=out / "pantilt_sensors_ship")
+    result = orchestrator.run(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set="ship",
+                              output=out / "pantilt_gyro_fuzzy_ship")
     return result.output, plot_results(result.output)
 
 
 def run(fmu_dir=ROOT / "fmus", out=ROOT / "results" / "demo", log=print):
+    from orchestrator.compare import compare, format_table
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     fmu_dir = Path(fmu_dir)
     log(f"wrote {pantilt_standalone(fmu_dir, out)}")
     log(f"wrote {encoder_fig_3_30(fmu_dir, out)}")
-    results, figures = sensors_on_a_ship(fmu_dir, out)
-    log(f"ran pantilt_sensors on 'ship': tables and run.json in {results}, "
+    results, figures = gyro_fuzzy_on_a_ship(fmu_dir, out)
+    log(f"ran pantilt_gyro_fuzzy on 'ship': tables and run.json in {results}, "
         f"{len(figures)} figures in {results / 'plots'}")
+    table, table_path, figure = compare("ship", output=out / "compare_ship",
+                                        systems=[fmu_dir / f"{name}.ssp" for name in
+                                                 ("pantilt_vision_pid", "pantilt_encoder_cascade",
+                                                  "pantilt_gyro_fuzzy")], log=lambda *_: None)
+    log("the three architectures on 'ship' (20 s):")
+    log(format_table(table))
+    log(f"comparison table {table_path}, overlay plot {figure}")
     return out

@@ -13,3 +13,5 @@ def test_readme_lists_every_variable_with_its_unit(fmu_dir, module, name):
         row = next((line for line in readme.splitlines() if line.startswith(f"| `{v.name}` |")), None)
         assert row is not None, f"{name}: {v.name} missing from the readme"
         assert f"| {v.unit or '—'} |" in row, f"{name}: unit of {v.name}"
+        if v.causality in ("parameter", "input"):
+            assert f"| {v.start} |" in row, f"{name}: start value of {v.name}"

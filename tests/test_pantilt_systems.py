@@ -32,7 +32,7 @@ def _literal_type2(stop, dt1=0.04, dt2=0.001, slots=4096):
     gimbal, base = dynamics.Gimbal(), dynamics.BaseMotion()
     plant = dynamics.PanTiltPlant(gimbal, base, [0.0] * 6)
     target = (Prescribed(amp=2.0, freq=0.05), Prescribed(offset=10.0), Prescribed(amp=0.5, freq=0.1))
-    pid1, pid2 = DiscretePID(80.0, 20.0, 0.5, 12.0), DiscretePID(80.0, 20.0, 0.5, 12.0)
+    pid1, pid2 = DiscretePID(80.0, 20.0, 0.0, 12.0), DiscretePID(80.0, 20.0, 0.0, 12.0)
     per_outer = round(dt1 / dt2)
     set_point, next_set_point, seen_now = (0.0, 0.0), None, True
     voltages = (0.0, 0.0)

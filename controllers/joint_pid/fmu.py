@@ -14,8 +14,8 @@ class JointPID(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        declare_pid(self, "1", "motor 1 (azimuth)", ANGLE_ERROR_UNITS, kp=80.0, ki=20.0, kd=0.5)
-        declare_pid(self, "2", "motor 2 (elevation)", ANGLE_ERROR_UNITS, kp=80.0, ki=20.0, kd=0.5)
+        declare_pid(self, "1", "motor 1 (azimuth)", ANGLE_ERROR_UNITS, kp=80.0, ki=20.0, kd=0.0)
+        declare_pid(self, "2", "motor 2 (elevation)", ANGLE_ERROR_UNITS, kp=80.0, ki=20.0, kd=0.0)
         self.parameter("U_L", 12.0, "V", "supply limit: commands saturate at ±U_L")
         self.input("alpha_d", 0.1, "rad", "azimuth set-point")
         self.input("beta_d", 0.05, "rad", "elevation set-point")
