@@ -3,14 +3,18 @@
 The master and the tests drive FMUs through this class: values by value reference,
 log messages kept per instance (so an error can be reported with the FMU's own words),
 and every FMI status other than OK raised as fmpy's `FMICallException`.
+
+Each instance gets its own logger callback. fmpy's `addLoggerProxy` (which formats
+printf-style arguments) keeps one process-wide target, so with several instances the
+messages of one reach another's logger, and a freed instance's callback can be called:
+it is not used. fmurig FMUs pass finished messages (their status shim formats them);
+another FMU's message arrives as its format string.
 """
-import ctypes
 from collections import deque
 
 from fmpy import calloc, free
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy.logging import addLoggerProxy
 
 STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 
@@ -26,7 +30,6 @@ class FmuInstance:
         callbacks.logger = self._logger
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(callbacks))
         self._callbacks = callbacks
         self.fmu = FMU2Slave(guid=model_description.guid, unzipDirectory=str(unzip_dir),
                              modelIdentifier=model_description.coSimulation.modelIdentifier,
