@@ -3,11 +3,11 @@ import math
 
 from pythonfmu import DefaultExperiment
 
-from controllers.gains import RATE_ERROR_UNITS, declare_pid, pid_from
-from fmucore import Slave
+from controllers.gains import RATE_ERROR_UNITS
+from controllers.pid_pair import PidPair
 
 
-class RateStabilizer(Slave):
+class RateStabilizer(PidPair):
     """u1 = PID(e1), u2 = PID(e2) every Δ2 with
 
         e1 = (wd_z2 − ω̄_z2)/cos β̄      (P3.37)
@@ -22,9 +22,8 @@ class RateStabilizer(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        declare_pid(self, "1", "motor 1 (rate about z2)", RATE_ERROR_UNITS, kp=10.0, ki=100.0, kd=0.0)
-        declare_pid(self, "2", "motor 2 (rate about x2)", RATE_ERROR_UNITS, kp=10.0, ki=100.0, kd=0.0)
-        self.parameter("U_L", 12.0, "V", "supply limit: commands saturate at ±U_L")
+        self.declare_pids(RATE_ERROR_UNITS, ("on the rate about z2", "on the rate about x2"),
+                          kp=10.0, ki=100.0, kd=0.0)
         self.parameter("beta_max", math.radians(80.0), "rad",
                        "largest |β̄| used in the cos β correction (the plant's elevation stop)")
         self.input("wd_z2", 0.1, "rad/s", "desired rate about z2")
@@ -32,22 +31,13 @@ class RateStabilizer(Slave):
         self.input("w2z_meas", 0.0, "rad/s", "measured rate about z2 (gyro)")
         self.input("w2x_meas", 0.0, "rad/s", "measured rate about x2 (gyro)")
         self.input("beta_meas", 0.0, "rad", "measured elevation angle β̄")
-        self.input("in_view", True, None, "target inside the field of view", type="Boolean")
-        self.output("u1", "V", "armature voltage command, motor 1")
-        self.output("u2", "V", "armature voltage command, motor 2")
+        self.declare_commands()
 
     def build(self):
         if not 0.0 < self.beta_max < math.pi / 2:
             raise ValueError("beta_max must lie in (0, π/2)")
-        self._pid1 = pid_from(self, "1")
-        self._pid2 = pid_from(self, "2")
+        super().build()
 
-    def advance(self, current_time, step_size):
-        if not self.in_view:
-            self._pid1.reset()
-            self._pid2.reset()
-            self.u1 = self.u2 = 0.0
-            return
+    def errors(self):
         cos_beta = max(math.cos(self.beta_meas), math.cos(self.beta_max))
-        self.u1 = self._pid1.update((self.wd_z2 - self.w2z_meas) / cos_beta, step_size)
-        self.u2 = self._pid2.update(self.wd_x2 - self.w2x_meas, step_size)
+        return (self.wd_z2 - self.w2z_meas) / cos_beta, self.wd_x2 - self.w2x_meas

@@ -1,0 +1,39 @@
+"""The FMU shape shared by VisionPID, JointPID and RateStabilizer: one P3.9 PID per motor.
+
+Each step (at the FMU's communication step Δ) the subclass's `errors()` are read from
+the inputs present at the start of the step, and the saturated commands u1, u2 are the
+outputs at its end. Out of view the outputs are 0 and both sums reset (P3 §3.2.2).
+"""
+from controllers.gains import declare_pid, pid_from
+from fmucore import Slave
+
+
+class PidPair(Slave):
+    """Base of the two-motor PID controller FMUs."""
+
+    def declare_pids(self, units, what, kp, ki, kd):
+        for suffix, motor in (("1", "motor 1 (azimuth)"), ("2", "motor 2 (elevation)")):
+            declare_pid(self, suffix, f"{motor}, {what[int(suffix) - 1]}", units, kp=kp, ki=ki, kd=kd)
+        self.parameter("U_L", 12.0, "V", "supply limit: commands saturate at ±U_L")
+
+    def declare_commands(self):
+        self.input("in_view", True, None, "target inside the field of view", type="Boolean")
+        self.output("u1", "V", "armature voltage command, motor 1")
+        self.output("u2", "V", "armature voltage command, motor 2")
+
+    def build(self):
+        self._pids = (pid_from(self, "1"), pid_from(self, "2"))
+
+    def errors(self):
+        """(e1, e2) of the two channels from the current inputs."""
+        raise NotImplementedError
+
+    def advance(self, current_time, step_size):
+        if not self.in_view:
+            for pid in self._pids:
+                pid.reset()
+            self.u1 = self.u2 = 0.0
+            return
+        e1, e2 = self.errors()
+        self.u1 = self._pids[0].update(e1, step_size)
+        self.u2 = self._pids[1].update(e2, step_size)
