@@ -62,6 +62,9 @@ CATALOGUE = (
     ("controllers.joint_pid.fmu", "JointPID"),
     ("controllers.fuzzy_pursuit.fmu", "FuzzyPursuit"),
     ("controllers.rate_stabilizer.fmu", "RateStabilizer"),
+    ("plants.quadrotor_identified.fmu", "QuadrotorRigIdentified"),
+    ("controllers.attitude_pid.fmu", "AttitudePID"),
+    ("controllers.attitude_lyapunov.fmu", "AttitudeLyapunov"),
 )
 
 

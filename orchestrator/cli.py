@@ -94,9 +94,12 @@ def _plot(args):
 
 
 def _design(args):
-    from orchestrator.tuning import design_table
+    from orchestrator.tuning import attitude_design, design_table
 
-    print("\n".join(design_table(args.kc, args.tc, args.rho, args.outer_step)))
+    if args.law:
+        print("\n".join(attitude_design(args.law, args.wn, args.zeta, args.J, args.b_hat)))
+    else:
+        print("\n".join(design_table(args.kc, args.tc, args.rho, args.outer_step)))
     return 0
 
 
@@ -156,7 +159,13 @@ def parser():
     pl.add_argument("results")
     pl.add_argument("--output", help="figure folder (default: RESULTS/plots)")
     pl.set_defaults(run=_plot)
-    de = sub.add_parser("design", help="print gains from the seed's design formulas")
+    de = sub.add_parser("design", help="print gains from the seeds' design formulas")
+    de.add_argument("law", nargs="?", choices=("pid", "lyapunov"),
+                    help="quadrotor attitude law (omit for the pan-tilt formulas)")
+    de.add_argument("--wn", type=float, help="natural frequency [rad/s] (attitude)")
+    de.add_argument("--zeta", type=float, help="damping ratio (attitude)")
+    de.add_argument("--J", type=float, help="inertia, command per unit angular acceleration (attitude)")
+    de.add_argument("--b-hat", type=float, help="identified gain b_hat, J = 1/b_hat (attitude)")
     de.add_argument("--kc", type=float, help="ultimate gain (Ziegler-Nichols)")
     de.add_argument("--tc", type=float, help="ultimate period [s] (Ziegler-Nichols)")
     de.add_argument("--rho", type=float, help="camera half-angle [rad] (fuzzy gains)")

@@ -161,6 +161,26 @@ def design_table(kc=None, tc=None, rho=None, outer_step=None):
     return lines
 
 
+def attitude_design(law, wn, zeta, J=None, b_hat=None):
+    """Lines of the quadrotor design formulas (SPEC §9) for one attitude law."""
+    from controllers.attitude.design import inertia, lyapunov_gains, pid_gains, settling_times
+
+    if wn is None or zeta is None:
+        raise InputError(f"design {law}: give --wn and --zeta")
+    try:
+        J = inertia(J, b_hat)
+    except ValueError:
+        raise InputError(f"design {law}: give exactly one of --J and --b-hat") from None
+    gains = pid_gains(wn, zeta, J) if law == "pid" else lyapunov_gains(wn, zeta, J)
+    settle = settling_times(wn, zeta)
+    lines = [f"{law} design, wn = {wn:g} rad/s, zeta = {zeta:g}, J = {J:.6g}"
+             + (f" (1/b_hat, b_hat = {b_hat:g})" if b_hat is not None else "") + ":"]
+    lines += [f"  {name} = {value:.6g}" for name, value in gains.items()]
+    lines.append(f"  settling time 4/(zeta wn) = {settle['2%']:.4g} s (2 %), "
+                 f"3/(zeta wn) = {settle['5%']:.4g} s (5 %)")
+    return lines
+
+
 def tune_summary(kc, tc):
     return design_table(kc, tc) + [f"  (ultimate gain kc = {kc:.6g}, period Tc = {tc:.6g} s, "
                                    f"ultimate frequency {2 * math.pi / tc:.6g} rad/s)"]

@@ -1,0 +1,79 @@
+"""The two single-axis attitude laws of the quadrotor thesis, discretized as in Q4 §4.5.
+
+Common parts, with sample time Ts and E = ref − angle:
+
+    I[n] = I[n−1] + Ts/2·(E[n] + E[n−1])                              Tustin (Q4.22)
+    D[n] = (2τ − Ts)/(2τ + Ts)·D[n−1] + 2/(2τ + Ts)·(X[n] − X[n−1])    band-limited
+                                                                       derivative (Q4.24)
+    I ← I + (Ts/ki)·(u_sat − u_unsat)                                  back-calculation
+                                                                       anti-windup (Q4 §4.5.4)
+
+AttitudePID (Q4.20–4.21): u = kp·E + ki·I − kd·D with X the measured angle (or, with
+`use_rate`, D replaced by the measured rate).
+AttitudeLyapunov (Q5.8, Q5.11): u = (J/p22)·(p11·E + D) + ki·I with X the error.
+Both filters start from the first sample (X[−1] = X[0], E[−1] = E[0]): no kick.
+With kp = J·p11/p22 and kd = J/p22 the two coincide for a constant reference (Q6.5).
+"""
+
+
+def saturate(u, limit):
+    return limit if u > limit else -limit if u < -limit else u
+
+
+class _Filters:
+    """Tustin integrator and band-limited derivative state of one axis."""
+
+    def __init__(self, tau, ki, limit):
+        if tau < 0.0 or limit <= 0.0:
+            raise ValueError("tau must be >= 0 and u_limit > 0")
+        self.tau, self.ki, self.limit = tau, ki, limit
+        self.integral = 0.0
+        self.derivative = 0.0
+        self._previous_error = None
+        self._previous_x = None
+
+    def update(self, error, x, dt):
+        if self._previous_error is None:
+            self._previous_error, self._previous_x = error, x
+        self.integral += dt / 2.0 * (error + self._previous_error)
+        a = (2.0 * self.tau - dt) / (2.0 * self.tau + dt)
+        self.derivative = a * self.derivative + 2.0 / (2.0 * self.tau + dt) * (x - self._previous_x)
+        self._previous_error, self._previous_x = error, x
+
+    def finish(self, unsaturated, dt):
+        """Saturate and wind the integral back (back-calculation)."""
+        u = saturate(unsaturated, self.limit)
+        if self.ki:
+            self.integral += dt / self.ki * (u - unsaturated)
+        return u
+
+
+class AttitudePID:
+    """u = kp·E + ki·I − kd·D(angle) (Q4.20–4.25), saturated to ±u_limit."""
+
+    def __init__(self, kp, ki, kd, tau, limit, use_rate=False):
+        self.kp, self.ki, self.kd, self.use_rate = kp, ki, kd, use_rate
+        self._filters = _Filters(tau, ki, limit)
+
+    def update(self, ref, angle, rate, dt):
+        error = ref - angle
+        f = self._filters
+        f.update(error, angle, dt)
+        derivative = rate if self.use_rate else f.derivative
+        return f.finish(self.kp * error + self.ki * f.integral - self.kd * derivative, dt)
+
+
+class AttitudeLyapunov:
+    """u = (J/p22)·(p11·E + D(E)) + ki·I (Q5.8, Q5.11), saturated to ±u_limit."""
+
+    def __init__(self, J, p11, p22, ki, tau, limit):
+        if p22 <= 0.0 or J <= 0.0:
+            raise ValueError("J and p22 must be positive")
+        self.J, self.p11, self.p22, self.ki = J, p11, p22, ki
+        self._filters = _Filters(tau, ki, limit)
+
+    def update(self, ref, angle, rate, dt):
+        error = ref - angle
+        f = self._filters
+        f.update(error, error, dt)
+        return f.finish(self.J / self.p22 * (self.p11 * error + f.derivative) + self.ki * f.integral, dt)

@@ -1,0 +1,1 @@
+"""Single-axis Lyapunov attitude law (Q5.8–5.11)."""

@@ -1,0 +1,32 @@
+"""`AttitudeLyapunov` FMU: one axis, the Lyapunov law with integral action."""
+from pythonfmu import DefaultExperiment
+
+from controllers.attitude.laws import AttitudeLyapunov as Law
+from fmucore import Slave
+
+
+class AttitudeLyapunov(Slave):
+    """u = (J/p22)·(p11·E + D_E) + ki·I (Q5.8, Q5.11) each communication step, from the
+    inputs at the start of the step, output at its end; saturated to ±u_limit."""
+
+    description = "Single-axis Lyapunov attitude controller (Q5.8-5.11)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.002)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.parameter("J", 1.0 / 48.0, "s2/rad", "command per unit angular acceleration (1/b̂, Q6.9)")
+        self.parameter("p11", 6.25, "1/s", "Lyapunov weight p11 = ωn/(2ζ) (Q5.9)")
+        self.parameter("p22", 0.0625, "s", "Lyapunov weight p22 = 1/(2ζωn) (Q5.10)")
+        self.parameter("ki", 3.84 / 48.0, "1/(rad.s)", "integral gain (3.84·J, Q6.11)")
+        self.parameter("tau", 0.005, "s", "time constant of the band-limited derivative")
+        self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit")
+        self.input("ref", 0.1, "rad", "angle reference")
+        self.input("angle", 0.0, "rad", "measured angle")
+        self.input("rate", 0.0, "rad/s", "measured angular rate (unused: the law differentiates E)")
+        self.output("u", "1", "normalized command")
+
+    def build(self):
+        self._law = Law(self.J, self.p11, self.p22, self.ki, self.tau, self.u_limit)
+
+    def advance(self, current_time, step_size):
+        self.u = self._law.update(self.ref, self.angle, self.rate, step_size)

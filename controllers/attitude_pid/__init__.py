@@ -1,0 +1,1 @@
+"""Single-axis discrete attitude PID (Q4.14–4.25)."""

@@ -1,0 +1,35 @@
+"""`AttitudePID` FMU: one axis, Tustin integral, band-limited derivative, back-calculation."""
+from pythonfmu import DefaultExperiment
+
+from controllers.attitude.laws import AttitudePID as Law
+from fmucore import Slave
+
+
+class AttitudePID(Slave):
+    """u = kp·E + ki·I − kd·D (Q4.20–4.25) each communication step Ts, from the inputs at
+    the start of the step, output at its end; saturated to ±u_limit."""
+
+    description = "Single-axis attitude PID (Q4.14-4.25)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.002)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.parameter("kp", 100.0 / 48.0, "1/rad", "proportional gain (J·ωn², Q4.14)")
+        self.parameter("ki", 3.84 / 48.0, "1/(rad.s)", "integral gain (3.84·J, Q6.11)")
+        self.parameter("kd", 16.0 / 48.0, "s/rad", "derivative gain (2ζωn·J, Q4.15)")
+        self.parameter("tau", 0.005, "s", "time constant of the band-limited derivative")
+        self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit")
+        self.parameter("use_rate", 0, None, "derivative source: 0 filtered angle, 1 the rate input",
+                       type="Integer")
+        self.input("ref", 0.1, "rad", "angle reference")
+        self.input("angle", 0.0, "rad", "measured angle")
+        self.input("rate", 0.0, "rad/s", "measured angular rate (used when use_rate = 1)")
+        self.output("u", "1", "normalized command")
+
+    def build(self):
+        if self.use_rate not in (0, 1):
+            raise ValueError("use_rate must be 0 or 1")
+        self._law = Law(self.kp, self.ki, self.kd, self.tau, self.u_limit, bool(self.use_rate))
+
+    def advance(self, current_time, step_size):
+        self.u = self._law.update(self.ref, self.angle, self.rate, step_size)

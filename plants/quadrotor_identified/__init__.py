@@ -1,0 +1,1 @@
+"""Identified roll/pitch model of the quadrotor rig (Q6.6)."""
