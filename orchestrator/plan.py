@@ -237,6 +237,9 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
             if ctype is not None and ctype != variable.type:
                 raise InputError(f"component '{spec.name}': connector '{connector}' is declared "
                                  f"{ctype} but the FMU variable is {variable.type}")
+            if unit and variable.unit and unit != variable.unit:
+                raise InputError(f"component '{spec.name}': connector '{connector}' is declared in "
+                                 f"'{unit}' but the FMU variable is in '{variable.unit}'")
             if kind in ("input", "output") and kind != variable.causality:
                 raise InputError(f"component '{spec.name}': connector '{connector}' is declared "
                                  f"{kind} but the FMU variable is {variable.causality}")

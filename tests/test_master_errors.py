@@ -144,6 +144,15 @@ def test_xml_with_dtd_or_entities_is_refused(tmp_path, capsys, test_fmu_dir, dec
     assert code == 2 and "DTD or entity declaration" in err and "SystemStructure.ssd" in err
 
 
+def test_connector_unit_must_match_the_fmu(tmp_path, capsys, test_fmu_dir, no_instantiation):
+    ssd = _good_ssd().replace('<ssd:Connector name="t" kind="output"><ssc:Real/>',
+                              '<ssd:Connector name="t" kind="output"><ssc:Real unit="m"/>')
+    assert 'unit="m"' in ssd
+    path = write_archive(tmp_path / "u.ssp", ssd, [test_fmu_dir / "Clock.fmu", test_fmu_dir / "Sampler.fmu"])
+    code, err = _cli(capsys, "run", path)
+    assert code == 2 and "connector 't' is declared in 'm' but the FMU variable is in 's'" in err
+
+
 def test_folder_component_source_may_not_leave_the_folder(tmp_path, capsys, test_fmu_dir, no_instantiation):
     ssd = _good_ssd().replace('source="resources/Clock.fmu"', 'source="../Clock.fmu"')
     folder = write_folder(tmp_path / "system", ssd, [test_fmu_dir / "Sampler.fmu"])

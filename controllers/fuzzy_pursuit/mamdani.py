@@ -94,7 +94,7 @@ def centroid(levels, peaks=OUTPUT_PEAKS):
         return 0.0
     lo, hi = peaks[0], peaks[-1]
     points = set(peaks)
-    for k, w in enumerate(levels):
+    for w in levels:
         if w <= 0.0:
             continue
         for j in range(7):  # where set j's edges cross the clip level w
