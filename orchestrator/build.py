@@ -63,6 +63,7 @@ CATALOGUE = (
     ("controllers.fuzzy_pursuit.fmu", "FuzzyPursuit"),
     ("controllers.rate_stabilizer.fmu", "RateStabilizer"),
     ("plants.quadrotor_identified.fmu", "QuadrotorRigIdentified"),
+    ("plants.imu.fmu", "IMU"),
     ("controllers.attitude_pid.fmu", "AttitudePID"),
     ("controllers.attitude_lyapunov.fmu", "AttitudeLyapunov"),
 )

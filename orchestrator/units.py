@@ -1,4 +1,6 @@
-"""SI base-unit exponents of every unit an fmurig FMU may declare (FMI 2.0 §2.2.2)."""
+"""SI base-unit exponents of every unit an fmurig FMU may declare (FMI 2.0 §2.2.2);
+"factor" converts to the base units where the unit is not coherent (g, degrees)."""
+import math
 
 BASE_UNITS = {
     "1": {},
@@ -18,6 +20,8 @@ BASE_UNITS = {
     "m/s2": {"m": 1, "s": -2},
     "A": {"A": 1},
     "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "V/g": {"kg": 1, "m": 1, "s": -1, "A": -1, "factor": 1 / 9.80665},
+    "V/(deg/s)": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1, "factor": 180 / math.pi},
     "V/rad": {"kg": 1, "m": 2, "s": -3, "A": -1, "rad": -1},
     "V/(rad.s)": {"kg": 1, "m": 2, "s": -4, "A": -1, "rad": -1},
     "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},

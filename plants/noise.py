@@ -14,48 +14,43 @@ NONE, UNIFORM, GAUSSIAN = 0, 1, 2
 
 
 class SensorError:
-    """Bias plus seeded random error, applied channel by channel."""
+    """Seeded random errors of one sensor: `draw(level)` is one e_ξ,AL."""
 
-    def __init__(self, bias=0.0, noise_type=NONE, noise_level=0.0, seed=0):
+    def __init__(self, noise_type=NONE, seed=0):
         if noise_type not in (NONE, UNIFORM, GAUSSIAN):
             raise ValueError(f"noise_type must be 0, 1 or 2, not {noise_type}")
-        if noise_level < 0.0:
-            raise ValueError(f"noise_level must be >= 0, not {noise_level}")
-        self.bias = float(bias)
         self.noise_type = noise_type
-        self.noise_level = float(noise_level)
         self._rng = np.random.Generator(np.random.PCG64(seed))
 
-    def random_error(self):
-        """One draw of e_ξ,AL."""
+    def draw(self, level):
+        if level < 0.0:
+            raise ValueError(f"a noise level must be >= 0, not {level}")
         if self.noise_type == UNIFORM:
-            return float(self._rng.uniform(-self.noise_level, self.noise_level))
+            return float(self._rng.uniform(-level, level))
         if self.noise_type == GAUSSIAN:
-            return float(self._rng.normal(0.0, self.noise_level))
+            return float(self._rng.normal(0.0, level))
         return 0.0
-
-    def measure(self, true_value):
-        """ξ̄ = ξ + bias + e_ξ,AL (P3.55–3.56)."""
-        return true_value + self.bias + self.random_error()
 
 
 class SampledError:
-    """The error of each channel, drawn once per sample.
+    """bias + random error of each channel, drawn once per sample.
 
-    A sensor FMU is read any number of times at one communication point; its
-    error must change only from one sample to the next, never from one read to
-    the next. `errors` holds bias + random error of the current sample.
+    A sensor FMU is read any number of times at one communication point; its error
+    must change only from one sample to the next, never from one read to the next.
+    `errors` holds e_ξ = e_ξ,OFF + e_ξ,AL (P3.56) of the current sample, channel by channel.
     """
 
-    def __init__(self, error, channels):
+    def __init__(self, error, levels, biases):
+        if any(level < 0.0 for level in levels):
+            raise ValueError("noise levels must be >= 0")
         self._error = error
-        self._channels = channels
+        self._levels = tuple(levels)
+        self._biases = tuple(biases)
         self.errors = ()
         self.next_sample()
 
     def next_sample(self):
-        self.errors = tuple(self._error.bias + self._error.random_error()
-                            for _ in range(self._channels))
+        self.errors = tuple(b + self._error.draw(level) for level, b in zip(self._levels, self._biases))
 
 
 def declare(slave, unit, what, bias=0.0, noise_type=NONE, noise_level=0.0, seed=0):
@@ -69,6 +64,7 @@ def declare(slave, unit, what, bias=0.0, noise_type=NONE, noise_level=0.0, seed=
     slave.parameter("bias", bias, unit, f"{what}: systematic error (P3.56)")
 
 
-def from_attributes(owner):
-    """The `SensorError` configured by an FMU's error parameters."""
-    return SensorError(owner.bias, owner.noise_type, owner.noise_level, owner.seed)
+def sampled(owner, channels):
+    """The per-sample errors of `channels` channels sharing an FMU's error parameters."""
+    return SampledError(SensorError(owner.noise_type, owner.seed), (owner.noise_level,) * channels,
+                        (owner.bias,) * channels)

@@ -45,7 +45,7 @@ class Camera(Slave):
             raise ValueError("rho_az and rho_el must lie in (0, π/2)")
         if self.extra_latency < 0.0:
             raise ValueError(f"extra_latency must be >= 0, not {self.extra_latency}")
-        self._error = noise.SampledError(noise.from_attributes(self), channels=2)
+        self._error = noise.sampled(self, 2)
         self._frames = None
         self._history = deque()
 

@@ -25,7 +25,7 @@ class RateGyro(Slave):
     def build(self):
         if self.resolution < 0.0:
             raise ValueError(f"resolution must be >= 0, not {self.resolution}")
-        self._error = noise.SampledError(noise.from_attributes(self), channels=1)
+        self._error = noise.sampled(self, 1)
 
     def advance(self, current_time, step_size):
         self._error.next_sample()
