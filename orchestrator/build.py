@@ -64,6 +64,8 @@ CATALOGUE = (
     ("controllers.rate_stabilizer.fmu", "RateStabilizer"),
     ("plants.quadrotor_identified.fmu", "QuadrotorRigIdentified"),
     ("plants.imu.fmu", "IMU"),
+    ("plants.quadrotor_rig.fmu", "QuadrotorRig"),
+    ("plants.mixer.fmu", "Mixer"),
     ("controllers.attitude_pid.fmu", "AttitudePID"),
     ("controllers.attitude_lyapunov.fmu", "AttitudeLyapunov"),
 )
