@@ -14,6 +14,8 @@ from orchestrator.archive import check_xml
 from orchestrator.errors import InputError
 
 FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"
+MIN_BASE_STEP = 1e-9      # libcosim's time resolution: finer steps cannot be exchanged
+MAX_TICKS = 10 ** 10
 ALGORITHMS = (FEEDTHROUGH, JACOBI)
 
 
@@ -222,8 +224,9 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         raise InputError(f"--algorithm '{algorithm}': choose one of {', '.join(ALGORITHMS)}")
     if system.base_step is None:
         raise InputError(f"{system.path}: no base step (osp:FixedStepAlgorithm baseStepSize)")
-    if system.base_step <= 0:
-        raise InputError(f"{system.path}: base step {system.base_step:g} s is not positive")
+    if system.base_step < MIN_BASE_STEP:
+        raise InputError(f"{system.path}: base step {system.base_step:g} s is below "
+                         f"{MIN_BASE_STEP:g} s (or not positive)")
     components, by_name = [], {}
     for index, spec in enumerate(system.components.values()):
         md = _model_description(spec)
@@ -312,6 +315,9 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
     if not stop > system.start_time:
         raise InputError(f"stop time {stop:g} s is not after the start time {system.start_time:g} s")
     span = (stop - system.start_time) / system.base_step
+    if span > MAX_TICKS:
+        raise InputError(f"the run would take {span:.3g} base steps (more than {MAX_TICKS:.0e}): "
+                         "choose a larger base step or an earlier stop time")
     total_ticks = round(span)
     if abs(span - total_ticks) > 1e-9 * max(1.0, span):
         raise InputError(f"stop time {stop:g} s is not a whole number of base steps "

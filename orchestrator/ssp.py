@@ -13,6 +13,7 @@ a DTD or entities (`orchestrator.archive`).
 """
 import hashlib
 import io
+import re
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +30,8 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
       "osp": OSP}
 _XML_SUFFIXES = (".ssd", ".ssv", ".ssm", ".ssb")
+# component names become result file names: no separators, no dot-only names, bounded
+_COMPONENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]{0,127}")
 
 
 @dataclass
@@ -186,6 +189,11 @@ def load(path, workdir):
         if not isinstance(element, FmpyComponent):
             raise InputError(f"{path}: element '{element.name}' is not a component "
                              "(nested systems are not supported)")
+        if not isinstance(element.name, str) or not _COMPONENT_NAME.fullmatch(element.name):
+            shown = str(element.name)[:60] + ("…" if len(str(element.name)) > 60 else "")
+            raise InputError(f"{path}: component name '{shown}' is not usable: it must start with "
+                             "a letter or _, continue with letters, digits, _ . -, and have at "
+                             "most 128 characters")
         if element.name in components:
             raise InputError(f"{path}: component name '{element.name}' is used twice")
         if element.type not in (None, "application/x-fmu-sharedlibrary"):

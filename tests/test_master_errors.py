@@ -68,6 +68,12 @@ CASES = {
     "output driven as input": (
         [("clock", "Clock.fmu", None, CLOCK), ("c2", "Clock.fmu", None, CLOCK)],
         [("clock", "t", "c2", "t")], {}, "'c2.t' is output, not an input"),
+    "base step too fine": (
+        [("clock", "Clock.fmu", None, CLOCK)], [], {"base_step": 1e-12},
+        "base step 1e-12 s is below 1e-09 s"),
+    "run too long": (
+        [("clock", "Clock.fmu", None, CLOCK)], [], {"base_step": 1e-9, "stop_time": 1e3},
+        "the run would take 1e+12 base steps"),
     "stop time off the grid": (
         [("clock", "Clock.fmu", None, CLOCK)], [], {"stop_time": 0.0105},
         "stop time 0.0105 s is not a whole number of base steps"),
@@ -142,6 +148,16 @@ def test_xml_with_dtd_or_entities_is_refused(tmp_path, capsys, test_fmu_dir, dec
     path = write_archive(tmp_path / "dtd.ssp", ssd, [test_fmu_dir / "Clock.fmu", test_fmu_dir / "Sampler.fmu"])
     code, err = _cli(capsys, "run", path)
     assert code == 2 and "DTD or entity declaration" in err and "SystemStructure.ssd" in err
+
+
+@pytest.mark.parametrize("name", ["../escape", "a/b", "x" * 200, ".."])
+def test_component_names_that_cannot_name_a_results_file_are_refused(name, tmp_path, capsys, test_fmu_dir,
+                                                                     no_instantiation):
+    ssd = _good_ssd().replace('name="sink"', f'name="{name}"').replace('endElement="sink"', f'endElement="{name}"')
+    path = write_archive(tmp_path / "n.ssp", ssd, [test_fmu_dir / "Clock.fmu", test_fmu_dir / "Sampler.fmu"])
+    code, err = _cli(capsys, "run", path, "--output", tmp_path / "out")
+    assert code == 2 and "is not usable" in err
+    assert not (tmp_path / "out").exists() and not (tmp_path / "escape.csv").exists()
 
 
 def test_connector_unit_must_match_the_fmu(tmp_path, capsys, test_fmu_dir, no_instantiation):
