@@ -41,13 +41,26 @@ def test_validate_fails_on_a_finding(fmu_dir, tmp_path):
     assert "InitialUnknownsX" in result.stdout
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_fmpy_simulate_runs_the_default_experiment(fmu_dir, tmp_path, name):
-    out = tmp_path / f"{name}.csv"
-    result = subprocess.run([str(BIN / "fmpy"), "simulate", str(fmu_dir / f"{name}.fmu"),
-                             "--output-file", str(out)], capture_output=True, text=True,
-                            timeout=300)
+@pytest.fixture(scope="module")
+def simulated(fmu_dir, tmp_path_factory):
+    """`fmpy simulate <fmu>` for every FMU: fmpy's command line, run for each FMU in one
+    host process (as a tool would load them one after another)."""
+    out = tmp_path_factory.mktemp("simulate")
+    script = (
+        "import sys\n"
+        "from fmpy.cli import main\n"
+        f"for name in {list(NAMES)!r}:\n"
+        f"    sys.argv = ['fmpy', 'simulate', {str(fmu_dir)!r} + f'/{{name}}.fmu',\n"
+        f"                '--output-file', {str(out)!r} + f'/{{name}}.csv']\n"
+        "    main()\n")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
+    return out
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_simulate_runs_the_default_experiment(fmu_dir, simulated, name):
+    out = simulated / f"{name}.csv"
     rows = list(csv.reader(out.open()))
     experiment = read_model_description(str(fmu_dir / f"{name}.fmu")).defaultExperiment
     assert float(rows[-1][0]) == pytest.approx(float(experiment.stopTime))
