@@ -84,6 +84,22 @@ static char load_error[4096];
         return;                                                               \
     }
 
+/*
+ * pythonfmu 0.7.0 keeps its interpreter guard in a static shared_ptr and also
+ * resets that pointer from a library destructor. At process exit the C++ static
+ * destructor runs first (exit handlers precede _dl_fini), so the library
+ * destructor then releases a freed control block: a write after free that glibc
+ * later reports as heap corruption ("corrupted double-linked list"). Releasing the
+ * pointer from an exit handler registered after the library was loaded runs before
+ * both, and leaves them an empty pointer to destroy.
+ */
+static void (*release_python_state)(void);
+
+static void release_inner_python_state(void)
+{
+    release_python_state();
+}
+
 static void load_inner(void)
 {
     Dl_info self;
@@ -112,6 +128,9 @@ static void load_inner(void)
     BIND(GetRealOutputDerivatives) BIND(DoStep) BIND(CancelStep) BIND(GetStatus)
     BIND(GetRealStatus) BIND(GetIntegerStatus) BIND(GetBooleanStatus)
     BIND(GetStringStatus)
+    release_python_state = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
+    if (release_python_state)
+        atexit(release_inner_python_state);
 }
 
 static void relay_logger(fmi2ComponentEnvironment env, fmi2String instance,

@@ -64,6 +64,7 @@ CATALOGUE = (
     ("controllers.rate_stabilizer.fmu", "RateStabilizer"),
     ("plants.quadrotor_identified.fmu", "QuadrotorRigIdentified"),
     ("plants.imu.fmu", "IMU"),
+    ("controllers.attitude_estimator.fmu", "AttitudeEstimator"),
     ("plants.quadrotor_rig.fmu", "QuadrotorRig"),
     ("plants.mixer.fmu", "Mixer"),
     ("controllers.attitude_pid.fmu", "AttitudePID"),

@@ -1,9 +1,11 @@
 """Every built FMU is a good FMI citizen (issue 2): zero findings from fmpy's
 validation and libcosim, a standalone `fmpy simulate`, units everywhere."""
 import csv
-import zipfile
+import re
+import shutil
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -56,6 +58,22 @@ def simulated(fmu_dir, tmp_path_factory):
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
     return out
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+def test_fmu_binaries_make_no_invalid_memory_access_up_to_process_exit(fmu_dir):
+    """pythonfmu 0.7.0 releases its interpreter guard after its static destructor freed it
+    (at process exit), which aborted hosts with "corrupted double-linked list"; the shim
+    releases it first. Valgrind reports any invalid access in the FMU's binaries."""
+    script = f"from fmpy import simulate_fmu; simulate_fmu({str(fmu_dir / 'Signal.fmu')!r})"
+    result = subprocess.run(["valgrind", "--num-callers=30", sys.executable, "-c", script],
+                            capture_output=True, text=True, timeout=600,
+                            env={"PYTHONMALLOC": "malloc", "PATH": "/usr/bin:/bin"})
+    assert result.returncode == 0, result.stderr[-2000:]
+    reports = re.split(r"\n==\d+== \n", result.stderr)
+    assert "ERROR SUMMARY" in result.stderr
+    in_fmu = [r for r in reports if "binaries/linux64" in r]
+    assert not in_fmu, in_fmu[0]
 
 
 @pytest.mark.parametrize("name", NAMES)
