@@ -170,6 +170,10 @@ class Slave(Fmi2Slave):
         self._refresh()
         return super().get_real(vrs)
 
+    def get_integer(self, vrs):
+        self._refresh()
+        return super().get_integer(vrs)
+
     def get_boolean(self, vrs):
         self._refresh()
         return super().get_boolean(vrs)

@@ -4,6 +4,7 @@ from pythonfmu import DefaultExperiment
 from fmucore import ModelError, Slave
 from plants.ode import IntegrationFailure
 from plants.quadrotor_identified.model import IdentifiedAxis
+from plants.quadrotor_rig.dynamics import specific_force
 
 
 class QuadrotorRigIdentified(Slave):
@@ -29,6 +30,10 @@ class QuadrotorRigIdentified(Slave):
         self.output("theta", "rad", "pitch angle", getter=lambda: self._pitch.state[0])
         self.output("p", "rad/s", "roll rate", getter=lambda: self._roll.state[1])
         self.output("q", "rad/s", "pitch rate", getter=lambda: self._pitch.state[1])
+        for index, axis in enumerate("xyz"):
+            self.output(f"f{axis}", "m/s2", f"specific force at the pivot, body {axis} (for the IMU)",
+                        getter=lambda i=index: specific_force(self._roll.state[0],
+                                                              self._pitch.state[0])[i])
 
     def build(self):
         self._roll = IdentifiedAxis(self.b_hat, self.a, self.u_limit, self.phi_0, self.p_0)
