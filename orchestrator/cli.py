@@ -129,6 +129,15 @@ def _compare(args):
     return 0
 
 
+def _reproduce(args):
+    from orchestrator.reproduce import quadrotor
+
+    figures, csv_path, md_path = quadrotor(args.output)
+    print(md_path.read_text(), end="")
+    print("figures:\n" + "\n".join(f"  {f}" for f in figures) + f"\ntable: {csv_path}")
+    return 0
+
+
 def parser():
     p = argparse.ArgumentParser(prog="fmurig", description="FMI co-simulation of pan-tilt "
                                 "tracking and quadrotor attitude control")
@@ -190,6 +199,10 @@ def parser():
     co.add_argument("--stop-time", type=float)
     co.add_argument("--output", help="folder for runs, table and plot (default results/compare_SET)")
     co.set_defaults(run=_compare)
+    rp = sub.add_parser("reproduce", help="regenerate a thesis's simulation results as figures and a table")
+    rp.add_argument("thesis", choices=("quadrotor",))
+    rp.add_argument("--output", help="folder for runs, figures and table (default results/quadrotor)")
+    rp.set_defaults(run=_reproduce)
     d = sub.add_parser("demo", help="run the built FMUs and systems, write plots and tables to results/demo")
     d.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
     d.add_argument("--output", default=str(build_module.ROOT / "results" / "demo"))
