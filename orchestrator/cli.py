@@ -94,10 +94,18 @@ def _plot(args):
 
 
 def _design(args):
-    from orchestrator.tuning import attitude_design, design_table
+    from orchestrator.tuning import (attitude_design, attitude_gains, attitude_parameters, design_table,
+                                     write_parameter_set)
 
     if args.law:
         print("\n".join(attitude_design(args.law, args.wn, args.zeta, args.J, args.b_hat)))
+        if args.write:
+            J, gains = attitude_gains(args.law, args.wn, args.zeta, args.J, args.b_hat)
+            values = attitude_parameters(args.law, J, gains, args.components)
+            path = write_parameter_set(args.write, args.name, values)
+            print(f"wrote {', '.join(values)} to {path}")
+    elif args.write:
+        raise InputError("design: --write needs a law (pid or lyapunov)")
     else:
         print("\n".join(design_table(args.kc, args.tc, args.rho, args.outer_step)))
     return 0
@@ -105,7 +113,7 @@ def _design(args):
 
 def _tune(args):
     from orchestrator.tuning import (tune_summary, write_parameter_set, ziegler_nichols_experiment,
-                                     AXIS_SUFFIX)
+                                     axis_gains)
     from controllers.gains import ziegler_nichols
 
     print(f"Ziegler-Nichols ultimate-gain experiment on {args.system}, axis {args.axis}:")
@@ -114,9 +122,9 @@ def _tune(args):
         start_gain=args.start_gain, offset=args.offset, parameter_set=args.parameter_set)
     print("\n".join(tune_summary(kc, tc)))
     if args.write:
-        path = write_parameter_set(args.write, args.name, controller, args.axis,
-                                   ziegler_nichols(kc, tc, args.kind))
-        print(f"wrote {args.kind} gains of {controller} (suffix {AXIS_SUFFIX[args.axis]}) to {path}")
+        values = axis_gains(controller, args.axis, ziegler_nichols(kc, tc, args.kind))
+        path = write_parameter_set(args.write, args.name, values)
+        print(f"wrote {args.kind} gains {', '.join(values)} to {path}")
     return 0
 
 
@@ -179,6 +187,10 @@ def parser():
     de.add_argument("--tc", type=float, help="ultimate period [s] (Ziegler-Nichols)")
     de.add_argument("--rho", type=float, help="camera half-angle [rad] (fuzzy gains)")
     de.add_argument("--outer-step", type=float, help="outer-loop step [s] (fuzzy gains)")
+    de.add_argument("--write", metavar="FILE.ssv", help="write the attitude gains as a parameter set")
+    de.add_argument("--name", default="design", help="name of the written parameter set")
+    de.add_argument("--components", nargs="+", default=["roll", "pitch"],
+                    help="controller components the written set applies to (default: roll pitch)")
     de.set_defaults(run=_design)
     tu = sub.add_parser("tune", help="run a tuning experiment on the FMUs")
     tu.add_argument("method", choices=("ziegler-nichols",))

@@ -127,16 +127,20 @@ def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_
         return kc, float(tc), controller, trials
 
 
-def write_parameter_set(path, name, controller, axis, gains):
-    """An .ssv parameter set with the axis's gains of `controller`."""
-    suffix = AXIS_SUFFIX[axis]
-    body = "".join(f'    <ssv:Parameter name="{controller}.{g}{suffix}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>\n'
-                   for g, v in zip(("kp", "ki", "kd"), gains))
+def write_parameter_set(path, name, values):
+    """An .ssv parameter set of Real values named `component.variable`."""
+    body = "".join(f'    <ssv:Parameter name="{key}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>\n'
+                   for key, v in values.items())
     Path(path).write_text('<?xml version="1.0" encoding="UTF-8"?>\n'
                           '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
                           f'version="1.0" name="{name}">\n  <ssv:Parameters>\n{body}  </ssv:Parameters>\n'
                           '</ssv:ParameterSet>\n')
     return Path(path)
+
+
+def axis_gains(controller, axis, gains):
+    """{component.variable: value} of (kp, ki, kd) for one pan-tilt axis of `controller`."""
+    return {f"{controller}.{g}{AXIS_SUFFIX[axis]}": v for g, v in zip(("kp", "ki", "kd"), gains)}
 
 
 def design_table(kc=None, tc=None, rho=None, outer_step=None):
@@ -161,9 +165,9 @@ def design_table(kc=None, tc=None, rho=None, outer_step=None):
     return lines
 
 
-def attitude_design(law, wn, zeta, J=None, b_hat=None):
-    """Lines of the quadrotor design formulas (SPEC §9) for one attitude law."""
-    from controllers.attitude.design import inertia, lyapunov_gains, pid_gains, settling_times
+def attitude_gains(law, wn, zeta, J=None, b_hat=None):
+    """(J, the law's gains) of the quadrotor design formulas (SPEC §9)."""
+    from controllers.attitude.design import inertia, lyapunov_gains, pid_gains
 
     if wn is None or zeta is None:
         raise InputError(f"design {law}: give --wn and --zeta")
@@ -171,7 +175,25 @@ def attitude_design(law, wn, zeta, J=None, b_hat=None):
         J = inertia(J, b_hat)
     except ValueError:
         raise InputError(f"design {law}: give exactly one of --J and --b-hat") from None
-    gains = pid_gains(wn, zeta, J) if law == "pid" else lyapunov_gains(wn, zeta, J)
+    return J, pid_gains(wn, zeta, J) if law == "pid" else lyapunov_gains(wn, zeta, J)
+
+
+def attitude_parameters(law, J, gains, components):
+    """{component.variable: value} setting the FMU parameters of `law` on each component."""
+    names = ("kp", "ki", "kd") if law == "pid" else ("p11", "p22", "ki")
+    values = {}
+    for component in components:
+        if law == "lyapunov":
+            values[f"{component}.J"] = J
+        values.update({f"{component}.{n}": gains[n] for n in names})
+    return values
+
+
+def attitude_design(law, wn, zeta, J=None, b_hat=None):
+    """Lines of the quadrotor design formulas (SPEC §9) for one attitude law."""
+    from controllers.attitude.design import settling_times
+
+    J, gains = attitude_gains(law, wn, zeta, J, b_hat)
     settle = settling_times(wn, zeta)
     lines = [f"{law} design, wn = {wn:g} rad/s, zeta = {zeta:g}, J = {J:.6g}"
              + (f" (1/b_hat, b_hat = {b_hat:g})" if b_hat is not None else "") + ":"]

@@ -132,3 +132,23 @@ def test_integral_removes_the_steady_error_of_a_step_disturbance(tmp_path, fmu_d
                 150.0, disturbance=d, name="pidd")
     assert abs(1.0 - pid["phi"][-1]) < 0.01 * d / gains["kp"]
     assert abs(1.0 - pid["phi"][pid["time"] >= 10.0][0]) > 0.5 * d / gains["kp"]  # still large at 10 s
+
+
+def test_design_writes_a_parameter_set_the_build_packs(tmp_path, capsys):
+    from orchestrator.pack import parameter_sets
+
+    folder = tmp_path / "system"
+    folder.mkdir()
+    assert main(["design", "lyapunov", "--wn", "10", "--zeta", "0.8", "--J", "100",
+                 "--write", str(folder / "designed.ssv"), "--name", "designed"]) == 0
+    assert main(["design", "pid", "--wn", "5", "--zeta", "1", "--b-hat", "48", "--components", "roll",
+                 "--write", str(folder / "slow.ssv"), "--name", "slow"]) == 0
+    capsys.readouterr()
+    sets = dict(parameter_sets(folder))
+    lyapunov = {(c, p.get("name")): float(p[0].get("value")) for c, ps in sets["designed"].items() for p in ps}
+    assert lyapunov == {("roll", "J"): 100.0, ("roll", "p11"): 6.25, ("roll", "p22"): 0.0625,
+                        ("roll", "ki"): 384.0, ("pitch", "J"): 100.0, ("pitch", "p11"): 6.25,
+                        ("pitch", "p22"): 0.0625, ("pitch", "ki"): 384.0}
+    pid = {p.get("name"): float(p[0].get("value")) for p in sets["slow"]["roll"]}
+    assert pid == pytest.approx({"kp": 25 / 48, "ki": 3.84 / 48, "kd": 10 / 48})
+    assert main(["design", "--kc", "1", "--tc", "1", "--write", str(folder / "x.ssv")]) == 2
