@@ -66,7 +66,7 @@ def _seeds(plan):
 
 
 def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEEDTHROUGH,
-        output=None, format="csv", record=(), progress=None):
+        output=None, format="csv", record=(), progress=None, step_sizes=()):
     """Run `system` and return its `RunResult`.
 
     Raises `InputError` for malformed input (nothing is instantiated, nothing written)
@@ -78,7 +78,7 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
     path = resolve_system(system)
     with tempfile.TemporaryDirectory(prefix="fmurig_run_") as workdir:
         description = ssp.load(path, workdir)
-        plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record)
+        plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
         output = Path(output) if output is not None else ROOT / "results" / description.name
         recorder = Recorder(output, plan.components, format)
         master = Master(plan, recorder, progress)

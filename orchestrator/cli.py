@@ -80,7 +80,8 @@ def _run(args):
     result = orchestrator.run(args.system, parameter_set=args.parameter_set,
                               stop_time=args.stop_time, overrides=args.set or (),
                               algorithm=args.algorithm, output=args.output, format=args.format,
-                              record=args.record or (), progress=_progress_bar())
+                              record=args.record or (), progress=_progress_bar(),
+                              step_sizes=args.step_size or ())
     print(_summary(result))
     return 0
 
@@ -137,6 +138,49 @@ def _compare(args):
     return 0
 
 
+def _sweep(args):
+    from orchestrator.sweep import Sweep, load_study
+
+    study = load_study(args.study) if args.study else {}
+    system = args.system or study.get("system")
+    if not system:
+        raise InputError("sweep: give SYSTEM or --study FILE")
+    sweep = Sweep(system, parameter_set=args.parameter_set or study.get("parameter_set"),
+                  variations=(args.vary or []) + ([] if args.vary else study.get("vary", [])),
+                  samples=args.samples or study.get("samples", 1),
+                  seed=args.seed if args.seed is not None else study.get("seed", 0),
+                  metrics=args.metrics or study.get("metrics"),
+                  stop_time=args.stop_time or study.get("stop_time"), output=args.output, traces=args.traces)
+    print(f"sweep of {sweep.name}: {len(sweep.runs)} runs into {sweep.output}")
+    bar = {}
+
+    def progress(counts):
+        from tqdm import tqdm
+
+        if "bar" not in bar:
+            bar["bar"] = tqdm(total=counts["done"] + counts["remaining"], unit="run", file=sys.stderr)
+        bar["bar"].set_postfix(failed=counts["failed"], remaining=counts["remaining"], refresh=False)
+        bar["bar"].update(1)
+
+    table = sweep.run(args.scheduler, args.workers, progress)
+    if "bar" in bar:
+        bar["bar"].close()
+    import pyarrow.parquet as pq
+
+    status = pq.read_table(table, columns=["status"]).column("status").to_pylist()
+    print(f"{status.count('completed')} completed, {len(status) - status.count('completed')} failed; "
+          f"table: {table}")
+    return 0
+
+
+def _plot_sweep(args):
+    from orchestrator.plotting import plot_sweep
+
+    for path in plot_sweep(args.sweep, x=args.x, metrics=args.metrics, output=args.output):
+        print(f"wrote {path}")
+    return 0
+
+
 def _reproduce(args):
     from orchestrator.reproduce import quadrotor
 
@@ -167,6 +211,8 @@ def parser():
     r.add_argument("--algorithm", default="feedthrough", choices=("feedthrough", "jacobi"),
                    help="feedthrough (default): direct-feedthrough outputs are seen at the same "
                    "tick; jacobi: libcosim's fixed-step algorithm")
+    r.add_argument("--step-size", action="append", metavar="COMPONENT=SECONDS",
+                   help="replace a component's communication step (a multiple of the base step)")
     r.add_argument("--record", action="append", metavar="COMPONENT.VARIABLE",
                    help="record a variable besides the outputs (repeatable)")
     r.add_argument("--output", help="results folder (default: results/<system>)")
@@ -211,6 +257,29 @@ def parser():
     co.add_argument("--stop-time", type=float)
     co.add_argument("--output", help="folder for runs, table and plot (default results/compare_SET)")
     co.set_defaults(run=_compare)
+    sw = sub.add_parser("sweep", help="many runs of a system over varied parameters, on a Dask cluster")
+    sw.add_argument("system", nargs="?", help="a .ssp archive or a built system's name")
+    sw.add_argument("--study", help="a study file (TOML, e.g. ssp/studies/*.toml); options override it")
+    sw.add_argument("--parameter-set")
+    sw.add_argument("--vary", action="append", metavar="TARGET[,TARGET]=SPEC",
+                    help="comp.var or comp@step = [a,b,...] | START:STOP:STEP | linspace(a,b,n) | "
+                    "uniform(a,b) | normal(mean,sd) (repeatable)")
+    sw.add_argument("--samples", type=int, help="runs per grid point (default 1)")
+    sw.add_argument("--seed", type=int, help="sweep seed (default 0)")
+    sw.add_argument("--metrics", nargs="+", help="pantilt | step:COMP.VAR:REF.VAR | rms|max|final|mean:COMP.VAR")
+    sw.add_argument("--stop-time", type=float)
+    sw.add_argument("--scheduler", help="address of a dask.distributed scheduler, or 'serial' for "
+                    "in-process (default: a local cluster)")
+    sw.add_argument("--workers", type=int, help="local cluster size (default: the number of cores)")
+    sw.add_argument("--output", help="sweep folder (default results/sweep_<system>)")
+    sw.add_argument("--traces", action="store_true", help="keep every run's recorded tables")
+    sw.set_defaults(run=_sweep)
+    ps = sub.add_parser("plot-sweep", help="figures of a sweep: metric vs. a parameter, histograms")
+    ps.add_argument("sweep", help="a sweep folder (with sweep.parquet)")
+    ps.add_argument("--x", help="varied parameter on the x axis (default: the first)")
+    ps.add_argument("--metrics", nargs="+", help="metric columns (default: all)")
+    ps.add_argument("--output", help="figure folder (default SWEEP/plots)")
+    ps.set_defaults(run=_plot_sweep)
     rp = sub.add_parser("reproduce", help="regenerate a thesis's simulation results as figures and a table")
     rp.add_argument("thesis", choices=("quadrotor",))
     rp.add_argument("--output", help="folder for runs, figures and table (default results/quadrotor)")

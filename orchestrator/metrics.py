@@ -53,3 +53,85 @@ def recovery_time(time, error, band, start_time=0.0):
     if outside[-1] == len(e) - 1:
         return float("nan")
     return float(t[outside[-1] + 1] - start_time)
+
+
+# -- metrics of a run, by name (sweeps) ------------------------------------------------
+def _series(result, target):
+    component, dot, variable = target.partition(".")
+    table = result[component]
+    if variable not in table:
+        raise KeyError(f"{target} was not recorded")
+    return table["time"], table[variable]
+
+
+def _step_of(time, reference):
+    """(step time, initial, final) of a recorded reference: its last change, or t0."""
+    changes = np.nonzero(np.diff(reference) != 0.0)[0]
+    if len(changes) == 0:
+        return float(time[0]), None, float(reference[-1])
+    k = changes[-1] + 1
+    return float(time[k]), float(reference[k - 1]), float(reference[-1])
+
+
+def _step(result, response, reference):
+    t, y = _series(result, response)
+    tr, r = _series(result, reference)
+    step_time, initial, final = _step_of(tr, r)
+    if initial is None:
+        initial = float(y[0])
+    if final == initial:
+        values = {"settling_time_s": float("nan"), "overshoot_pct": float("nan"),
+                  "steady_state_error": float(final - y[-1])}
+    else:
+        values = step_metrics(t, y, final, initial=initial, step_time=step_time)
+    values["rms_error"] = rms(y - np.interp(t, tr, r))
+    return {f"{response}:{name}": value for name, value in values.items()}
+
+
+def _pantilt(result):
+    from orchestrator.compare import metrics
+
+    return metrics(result)
+
+
+REDUCTIONS = {"rms": rms, "max": lambda v: float(np.max(np.abs(v))), "final": lambda v: float(v[-1]),
+              "mean": lambda v: float(np.mean(v))}
+
+
+class MetricSpec:
+    """One metric request of a sweep: 'pantilt' (the comparison metrics of `fmurig compare`),
+    'step:COMP.VAR:REFCOMP.VAR' (settling, overshoot, steady-state and RMS error of a
+    response against its reference) or 'rms|max|final|mean:COMP.VAR'."""
+
+    def __init__(self, text):
+        self.text = text
+        kind, _, rest = text.partition(":")
+        self.kind, self.args = kind, tuple(a for a in rest.split(":") if a)
+        wanted = {"pantilt": 0, "step": 2, **{name: 1 for name in REDUCTIONS}}
+        if kind not in wanted or len(self.args) != wanted[kind] or not all("." in a for a in self.args):
+            raise ValueError(f"metric '{text}': use pantilt, step:COMP.VAR:REFCOMP.VAR or "
+                             f"{'|'.join(REDUCTIONS)}:COMP.VAR")
+
+    @property
+    def records(self):
+        """Variables the run must record besides the outputs."""
+        return ("PanTilt.u1", "PanTilt.u2") if self.kind == "pantilt" else ()
+
+    @property
+    def columns(self):
+        if self.kind == "pantilt":
+            from orchestrator.compare import COLUMNS
+
+            return COLUMNS
+        if self.kind == "step":
+            return tuple(f"{self.args[0]}:{name}" for name in
+                         ("settling_time_s", "overshoot_pct", "steady_state_error", "rms_error"))
+        return (f"{self.args[0]}:{self.kind}",)
+
+    def evaluate(self, result):
+        if self.kind == "pantilt":
+            return _pantilt(result)
+        if self.kind == "step":
+            return _step(result, *self.args)
+        _, values = _series(result, self.args[0])
+        return {self.columns[0]: REDUCTIONS[self.kind](values)}

@@ -217,9 +217,22 @@ def _feedthrough_passes(components):
     return order
 
 
+def parse_step_size(text):
+    """'component=seconds' → (component, seconds)."""
+    component, eq, value = text.partition("=")
+    try:
+        seconds = float(value)
+    except ValueError:
+        seconds = None
+    if not eq or not component or seconds is None:
+        raise InputError(f"--step-size '{text}': expected COMPONENT=SECONDS")
+    return component.strip(), seconds
+
+
 def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
-               stop_time=None, record=()):
-    """Validate `system` and the run's options; returns the `Plan`."""
+               stop_time=None, record=(), step_sizes=()):
+    """Validate `system` and the run's options; returns the `Plan`. `step_sizes` are
+    'component=seconds' texts replacing components' step size hints."""
     if algorithm not in ALGORITHMS:
         raise InputError(f"--algorithm '{algorithm}': choose one of {', '.join(ALGORITHMS)}")
     if system.base_step is None:
@@ -227,6 +240,12 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
     if system.base_step < MIN_BASE_STEP:
         raise InputError(f"{system.path}: base step {system.base_step:g} s is below "
                          f"{MIN_BASE_STEP:g} s (or not positive)")
+    hints = {}
+    for text in step_sizes:
+        component, seconds = parse_step_size(text)
+        if component not in system.components:
+            raise InputError(f"--step-size '{text}': unknown component '{component}'")
+        hints[component] = seconds
     components, by_name = [], {}
     for index, spec in enumerate(system.components.values()):
         md = _model_description(spec)
@@ -247,7 +266,8 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
                 raise InputError(f"component '{spec.name}': connector '{connector}' is declared "
                                  f"{kind} but the FMU variable is {variable.causality}")
         plan = ComponentPlan(index, spec.name, spec.fmu, md,
-                             _step_multiple(spec.name, spec.step_hint, system.base_step),
+                             _step_multiple(spec.name, hints.get(spec.name, spec.step_hint),
+                                            system.base_step),
                              variables, outputs, depends, list(outputs))
         components.append(plan)
         by_name[spec.name] = plan

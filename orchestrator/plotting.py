@@ -1,5 +1,6 @@
-"""`fmurig plot RESULTS`: one PNG per component, its recorded signals on a shared time axis."""
+"""`fmurig plot RESULTS`: one PNG per component of a run; `fmurig plot-sweep`: a sweep's metrics."""
 import json
+import re
 from pathlib import Path
 
 from orchestrator.errors import InputError
@@ -40,3 +41,84 @@ def plot_results(results, output=None):
         plt.close(fig)
         written.append(path)
     return written
+
+
+def plot_sweep(sweep, x=None, metrics=None, output=None):
+    """`fmurig plot-sweep`: for each metric, its value against one varied parameter (mean
+    and ±1 standard deviation per value, every run as a dot; binned for continuous values)
+    and its histogram over the completed runs. Returns the paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    sweep = Path(sweep)
+    table_path, definition_path = sweep / "sweep.parquet", sweep / "sweep.json"
+    if not table_path.is_file() or not definition_path.is_file():
+        raise InputError(f"{sweep}: no sweep.parquet/sweep.json (not a sweep folder)")
+    definition = json.loads(definition_path.read_text())
+    table = pq.read_table(table_path).to_pydict()
+    varied = [c for c in table if c not in ("run", "seed", "status", "message")
+              and any(c in v.split("=")[0].split(",") for v in definition["variations"])]
+    x = x or (varied[0] if varied else None)
+    if x is not None and x not in table:
+        raise InputError(f"--x '{x}': not a column of the sweep (varied: {', '.join(varied) or 'none'})")
+    columns = metrics or [c for c in table if c not in ("run", "seed", "status", "message") and c not in varied]
+    missing = [c for c in columns if c not in table]
+    if missing:
+        raise InputError(f"--metrics: no column {', '.join(missing)}")
+    ok = np.array([s == "completed" for s in table["status"]])
+    output = Path(output) if output else sweep / "plots"
+    output.mkdir(parents=True, exist_ok=True)
+    written = []
+    for column in columns:
+        values = np.array(table[column], float)[ok]
+        finite = np.isfinite(values)
+        safe = _file_safe(column)
+        if x is not None:
+            xs = np.array(table[x], float)[ok]
+            fig, ax = plt.subplots(figsize=(7, 4))
+            ax.plot(xs[finite], values[finite], ".", alpha=0.4, label="runs")
+            centres, means, spreads = _binned(xs[finite], values[finite])
+            ax.errorbar(centres, means, yerr=spreads, fmt="o-", capsize=3, label="mean ± 1 sd")
+            ax.set_xlabel(x)
+            ax.set_ylabel(column)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8)
+            ax.set_title(f"{definition['system']}: {column} vs {x} ({int(ok.sum())} runs)", fontsize=10)
+            fig.tight_layout()
+            path = output / f"{safe}_vs_{_file_safe(x)}.png"
+            fig.savefig(path, dpi=100)
+            plt.close(fig)
+            written.append(path)
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.hist(values[finite], bins=min(30, max(5, int(np.sqrt(finite.sum())) + 1)))
+        ax.set_xlabel(column)
+        ax.set_ylabel("runs")
+        ax.set_title(f"{definition['system']}: {column} ({int(finite.sum())} runs)", fontsize=10)
+        fig.tight_layout()
+        path = output / f"{safe}_histogram.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _file_safe(name):
+    return re.sub(r"[^\w.-]+", "_", name)
+
+
+def _binned(xs, values, bins=10):
+    """(centres, means, standard deviations): per distinct x, or in equal-width bins."""
+    import numpy as np
+
+    distinct = np.unique(xs)
+    if len(distinct) <= 20:
+        groups = [(v, values[xs == v]) for v in distinct]
+    else:
+        edges = np.linspace(xs.min(), xs.max(), bins + 1)
+        index = np.clip(np.digitize(xs, edges) - 1, 0, bins - 1)
+        groups = [((edges[i] + edges[i + 1]) / 2, values[index == i]) for i in range(bins) if (index == i).any()]
+    return (np.array([g[0] for g in groups]), np.array([g[1].mean() for g in groups]),
+            np.array([g[1].std() for g in groups]))

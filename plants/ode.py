@@ -54,10 +54,10 @@ def dopri5(f, t, y, t_end, h, rtol, atol, project=None, h_min=1e-12):
             err += (e / scale) ** 2
         err = math.sqrt(err / n)
         if not math.isfinite(err):
-            raise IntegrationFailure(f"the state became non-finite at t={t:g} s")
+            raise IntegrationFailure("the state became non-finite")
         if err <= 1.0 or h <= h_min:
             if err > 1.0:
-                raise IntegrationFailure(f"step size fell below {h_min:g} s at t={t:g} s")
+                raise IntegrationFailure(f"step size fell below {h_min:g} s")
             t = t_end if last else t + h
             if project is not None:
                 projected = project(y_new)

@@ -1,0 +1,1 @@
+"""Measurements of fmurig's speed, printed as ratios measured in one run (`python -m benchmarks`)."""
