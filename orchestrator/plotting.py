@@ -35,11 +35,7 @@ def plot_results(results, output=None):
         axes[-1, 0].set_xlabel("time [s]")
         fig.suptitle(f"{metadata['system']} / {component} (step {step:g} s, "
                      f"parameter set {metadata['parameter_set']})", fontsize=10)
-        fig.tight_layout()
-        path = output / f"{component}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, output / f"{component}.png"))
     return written
 
 
@@ -87,22 +83,23 @@ def plot_sweep(sweep, x=None, metrics=None, output=None):
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
             ax.set_title(f"{definition['system']}: {column} vs {x} ({int(ok.sum())} runs)", fontsize=10)
-            fig.tight_layout()
-            path = output / f"{safe}_vs_{_file_safe(x)}.png"
-            fig.savefig(path, dpi=100)
-            plt.close(fig)
-            written.append(path)
+            written.append(_save(fig, output / f"{safe}_vs_{_file_safe(x)}.png"))
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.hist(values[finite], bins=min(30, max(5, int(np.sqrt(finite.sum())) + 1)))
         ax.set_xlabel(column)
         ax.set_ylabel("runs")
         ax.set_title(f"{definition['system']}: {column} ({int(finite.sum())} runs)", fontsize=10)
-        fig.tight_layout()
-        path = output / f"{safe}_histogram.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, output / f"{safe}_histogram.png"))
     return written
+
+
+def _save(fig, path):
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
 
 
 def _file_safe(name):

@@ -1,6 +1,7 @@
 """`FuzzyPursuit` FMU: type 3 outer loop, Mamdani FLC per axis (P3.39–3.54, SPEC §6)."""
 from pythonfmu import DefaultExperiment
 
+from controllers.camera_inputs import declare_camera_inputs
 from controllers.fuzzy_pursuit.mamdani import flc
 from controllers.gains import fuzzy_gains
 from fmucore import Slave
@@ -42,9 +43,7 @@ class FuzzyPursuit(Slave):
             self.parameter(f"M2_{axis}", 0.0, "s/rad", f"{axis}: error-rate normalization 1/ė_M (0: 4Δ1/ρ)")
             self.parameter(f"M3_{axis}", 0.0, "rad/s", f"{axis}: rate increment scale ωd_inc_M (0: ρ/(8Δ1))")
         self.parameter("U_L", 12.0, "V", "supply limit used in the saturation levels")
-        self.input("e_az", 0.05, "rad", "azimuth error from the camera")
-        self.input("e_el", -0.03, "rad", "elevation error from the camera")
-        self.input("in_view", True, None, "target inside the field of view", type="Boolean")
+        declare_camera_inputs(self)
         self.input("u1", 0.0, "V", "voltage command of motor 1 (saturation level)")
         self.input("u2", 0.0, "V", "voltage command of motor 2 (saturation level)")
         self.output("wd_z2", "rad/s", "desired angular rate of body 2 about z2")

@@ -1,6 +1,7 @@
 """`Pointing` FMU: type 2 outer loop (P3.12–3.30)."""
 from pythonfmu import DefaultExperiment
 
+from controllers.camera_inputs import declare_camera_inputs
 from controllers.pointing.geometry import pointing_correction
 from fmucore import Slave
 
@@ -15,9 +16,7 @@ class Pointing(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.input("e_az", 0.05, "rad", "azimuth error from the camera")
-        self.input("e_el", -0.03, "rad", "elevation error from the camera")
-        self.input("in_view", True, None, "target inside the field of view", type="Boolean")
+        declare_camera_inputs(self)
         self.input("alpha_meas", 0.0, "rad", "measured azimuth angle ᾱ")
         self.input("beta_meas", 0.0, "rad", "measured elevation angle β̄")
         self.output("alpha_d", "rad", "azimuth set-point α_d (P3.12)")

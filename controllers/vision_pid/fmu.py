@@ -1,6 +1,7 @@
 """`VisionPID` FMU: one P3.9 PID per motor on the camera's angular errors."""
 from pythonfmu import DefaultExperiment
 
+from controllers.camera_inputs import declare_camera_inputs
 from controllers.gains import ANGLE_ERROR_UNITS
 from controllers.pid_pair import PidPair
 
@@ -16,8 +17,7 @@ class VisionPID(PidPair):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.declare_pids(ANGLE_ERROR_UNITS, ("on −e_az", "on e_el"), kp=30.0, ki=5.0, kd=0.0)
-        self.input("e_az", 0.05, "rad", "azimuth error from the camera")
-        self.input("e_el", -0.03, "rad", "elevation error from the camera")
+        declare_camera_inputs(self, in_view=False)
         self.declare_commands()
 
     def errors(self):
