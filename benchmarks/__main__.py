@@ -3,9 +3,10 @@
 import argparse
 from pathlib import Path
 
-from benchmarks import machine, sweep_speedup
+from benchmarks import flagship, machine, sweep_speedup
 
-BENCHMARKS = {"sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup)}
+BENCHMARKS = {"flagship": ("The flagship against libcosim (issue 7)", flagship),
+              "sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup)}
 
 
 def main(argv=None):

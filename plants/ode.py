@@ -71,3 +71,94 @@ def dopri5(f, t, y, t_end, h, rtol, atol, project=None, h_min=1e-12):
             factor = max(0.2, 0.9 * err ** -0.2)
         h = max(h * factor, h_min)
     return y, h
+
+
+def phi_functions(matrix, h):
+    """(e^{hA}, φ1(hA), φ2(hA), φ3(hA)) of a small square matrix A, with
+    φ1(z) = (e^z − 1)/z, φ2(z) = (e^z − 1 − z)/z², φ3(z) = (e^z − 1 − z − z²/2)/z³
+    (defined for singular A too): the exponential of the block matrix
+    [[hA, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]] holds them in its first block
+    row (Sidje 1998, Thm. 1), computed by scaling and squaring a Taylor series.
+    """
+    import numpy as np
+
+    a = np.asarray(matrix, float)
+    n = a.shape[0]
+    block = np.zeros((4 * n, 4 * n))
+    block[:n, :n] = h * a
+    for k in range(3):
+        block[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = np.eye(n)
+    squarings = max(0, int(np.ceil(np.log2(max(np.abs(block).sum(axis=1).max(), 1e-300) / 0.25))))
+    scaled = block / 2.0 ** squarings
+    result, term = np.eye(4 * n), np.eye(4 * n)
+    for k in range(1, 20):
+        term = term @ scaled / k
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return tuple(result[:n, k * n:(k + 1) * n] for k in range(4))
+
+
+class ExponentialRK4:
+    """Cox & Matthews' ETDRK4 (J. Comput. Phys. 176, 2002) for y' = A·y + N(t, y), with
+    N = f − A·y: the linear part (stiff electrical modes, say) is integrated exactly and
+    only the non-stiff remainder by the fourth-order stages. In φ-function form, with
+    E = e^{hA}, E2 = e^{hA/2} and P = (h/2)·φ1(hA/2):
+
+        a = E2·y + P·N(t, y)            b = E2·y + P·N(t + h/2, a)
+        c = E2·a + P·(2N(t + h/2, b) − N(t, y))
+        y⁺ = E·y + h·[(φ1 − 3φ2 + 4φ3)·Ny + 2(φ2 − 2φ3)·(Na + Nb) + (4φ3 − φ2)·Nc]
+
+    Steps of at most `max_step` cover each call's interval.
+    """
+
+    def __init__(self, f, linear, max_step):
+        import numpy as np
+
+        if max_step <= 0.0:
+            raise ValueError("max_step must be positive")
+        self.f, self.A, self.max_step = f, np.asarray(linear, float), max_step
+        self._coefficients = {}
+
+    def _for(self, h):
+        key = round(h, 15)
+        if key not in self._coefficients:
+            e, p1, p2, p3 = phi_functions(self.A, h)
+            e2, q1, _, _ = phi_functions(self.A, h / 2.0)
+            self._coefficients[key] = (e, e2, (h / 2.0) * q1, h * (p1 - 3 * p2 + 4 * p3),
+                                       2.0 * h * (p2 - 2 * p3), h * (4 * p3 - p2))
+        return self._coefficients[key]
+
+    def _remainder(self, t, y):
+        import numpy as np
+
+        derivative = np.array(self.f(t, y.tolist()))
+        if not np.all(np.isfinite(derivative)):
+            raise IntegrationFailure("the state became non-finite")
+        return derivative - self.A @ y
+
+    def integrate(self, t, y, t_end, project=None):
+        """y(t_end) from y(t), as a list."""
+        import numpy as np
+
+        y = np.array(y, float)
+        count = max(1, int(np.ceil((t_end - t) / self.max_step - 1e-9)))
+        h = (t_end - t) / count
+        e, e2, p, w_y, w_ab, w_c = self._for(h)
+        for step in range(count):
+            t0 = t + step * h
+            n_y = self._remainder(t0, y)
+            a = e2 @ y + p @ n_y
+            n_a = self._remainder(t0 + h / 2, a)
+            b = e2 @ y + p @ n_a
+            n_b = self._remainder(t0 + h / 2, b)
+            c = e2 @ a + p @ (2.0 * n_b - n_y)
+            n_c = self._remainder(t0 + h, c)
+            y = e @ y + w_y @ n_y + w_ab @ (n_a + n_b) + w_c @ n_c
+            if not np.all(np.isfinite(y)):
+                raise IntegrationFailure("the state became non-finite")
+            if project is not None:
+                projected = project(y.tolist())
+                if projected is not None:
+                    y = np.array(projected, float)
+        return y.tolist()

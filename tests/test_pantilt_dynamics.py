@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from plants import kinematics
 from plants.pantilt import dynamics
+from plants.prescribed import Prescribed
 
 # -- (a) symbolic Lagrangian ---------------------------------------------------
 
@@ -185,3 +186,42 @@ def test_line_of_sight_matches_direct_geometric_construction():
         to_target = (target - p_b) / np.linalg.norm(target - p_b)
         angle = math.acos(np.clip(optical_axis @ to_target, -1, 1))
         assert dynamics.pointing_error(los) == pytest.approx(angle, abs=1e-7)
+
+
+# -- (d) the exponential integrator ----------------------------------------------
+def test_phi_functions_match_scipy():
+    from scipy.linalg import expm
+
+    from plants.ode import phi_functions
+
+    a = dynamics.linear_part(dynamics.Gimbal())
+    h = 1e-3
+    e, p1, p2, p3 = phi_functions(a, h)
+    z = h * np.array(a)
+    assert np.allclose(e, expm(z), rtol=1e-12, atol=1e-14)
+    # φk(z) = ∫0^1 e^{(1−s)z} s^{k−1}/(k−1)! ds, by Gauss–Legendre quadrature
+    nodes, weights = np.polynomial.legendre.leggauss(40)
+    s = (nodes + 1) / 2
+    for k, phi in ((1, p1), (2, p2), (3, p3)):
+        quadrature = sum(w / 2 * expm((1 - si) * z) * si ** (k - 1) / math.factorial(k - 1)
+                         for si, w in zip(s, weights))
+        assert np.allclose(phi, quadrature, rtol=1e-10, atol=1e-13)
+
+
+def test_exponential_integrator_meets_the_plant_accuracy_bound():
+    """ETDRK4 at 1 ms steps against Dormand–Prince at 1e-12 tolerance: ±2 V random voltage
+    changes every millisecond on a rolling and pitching base, 1 s, from a tilted start."""
+    base = dynamics.BaseMotion(roll=Prescribed(amp=0.1745, freq=0.2), pitch=Prescribed(amp=0.0873, freq=0.15))
+    rng = np.random.default_rng(1)
+    volts = rng.uniform(-2.0, 2.0, (1000, 2))
+    runs = []
+    for options in (dict(rtol=1e-12, atol=1e-14, integrator="dopri5"), dict()):
+        plant = dynamics.PanTiltPlant(dynamics.Gimbal(), base, [0.3, 0.2, 0.0, 0.0, 0.0, 0.0], **options)
+        trajectory = []
+        for k, (u1, u2) in enumerate(volts):
+            plant.step(k * 1e-3, 1e-3, u1, u2)
+            trajectory.append(list(plant.state))
+        runs.append(np.array(trajectory))
+    error = np.abs(runs[0] - runs[1]).max(axis=0)
+    assert error[:2].max() < 1e-8 and error[2:4].max() < 1e-6 and error[4:].max() < 1e-5
+    assert np.ptp(runs[0][:, 4]) > 0.5, "the currents chatter"

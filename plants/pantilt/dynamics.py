@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass
 
 from plants import kinematics
-from plants.ode import dopri5
+from plants.ode import ExponentialRK4, dopri5
 from plants.prescribed import Prescribed
 
 
@@ -165,10 +165,36 @@ def pointing_error(los):
     return math.atan2(math.hypot(los[0], los[2]), los[1])
 
 
-class PanTiltPlant:
-    """State (α, β, α̇, β̇, i1, i2) of the gimbal and its integration over a step."""
+def linear_part(g):
+    """The constant linear part of the state equations at β = 0: the armature circuits
+    with their back-EMF, the motor torques and viscous friction on the joint inertias
+    J_az(0) and J2x + n2²·Jr2. Its fast electrical modes (R/L) are what makes the full
+    equations stiff for an explicit method."""
+    m1, m2 = g.motor1, g.motor2
+    j_az = g.J1z + g.J2z + m1.n * m1.n * m1.Jr
+    j_el = g.J2x + m2.n * m2.n * m2.Jr
+    a = [[0.0] * 6 for _ in range(6)]
+    a[0][2] = a[1][3] = 1.0
+    a[2][2], a[2][4] = -m1.b / j_az, m1.n * m1.Kt / j_az
+    a[3][3], a[3][5] = -m2.b / j_el, m2.n * m2.Kt / j_el
+    a[4][2], a[4][4] = -m1.Ke * m1.n / m1.L, -m1.R / m1.L
+    a[5][3], a[5][5] = -m2.Ke * m2.n / m2.L, -m2.R / m2.L
+    return a
 
-    def __init__(self, gimbal, base, state, rtol=1e-9, atol=1e-11):
+
+class PanTiltPlant:
+    """State (α, β, α̇, β̇, i1, i2) of the gimbal and its integration over a step.
+
+    `integrator` "exponential" (default): ETDRK4 with the exact exponential of
+    `linear_part` and steps of at most `max_step`; "dopri5": the error-controlled
+    Dormand–Prince with `rtol`, `atol`, which needs many small steps after every voltage
+    change (the electrical time constant L/R) and is kept as the reference.
+    """
+
+    def __init__(self, gimbal, base, state, rtol=1e-9, atol=1e-11, integrator="exponential",
+                 max_step=1e-3):
+        if integrator not in ("exponential", "dopri5"):
+            raise ValueError("integrator must be 'exponential' or 'dopri5'")
         self.gimbal = gimbal
         self.base = base
         self.state = list(state)
@@ -176,6 +202,8 @@ class PanTiltPlant:
         self.atol = atol
         self._h = 1e-4
         self._u = (0.0, 0.0)
+        self._exponential = (ExponentialRK4(self.derivatives, linear_part(gimbal), max_step)
+                             if integrator == "exponential" else None)
         self.state = self._project(self.state) or self.state
 
     def derivatives(self, t, x):
@@ -206,5 +234,8 @@ class PanTiltPlant:
     def step(self, t, dt, u1, u2):
         """Advance over [t, t + dt] with armature voltages u1, u2 held."""
         self._u = (u1, u2)
-        self.state, self._h = dopri5(self.derivatives, t, self.state, t + dt, self._h,
-                                     self.rtol, self.atol, project=self._project)
+        if self._exponential is not None:
+            self.state = self._exponential.integrate(t, self.state, t + dt, project=self._project)
+        else:
+            self.state, self._h = dopri5(self.derivatives, t, self.state, t + dt, self._h,
+                                         self.rtol, self.atol, project=self._project)

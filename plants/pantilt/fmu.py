@@ -59,8 +59,11 @@ class PanTilt(Slave):
             self.parameter(f"d_ab_{axis}", 0.0, "m", f"point b relative to a, {axis} in frame 0")
         for prefix, unit, text in _BASE_SIGNALS:
             prescribed.declare(self, prefix, unit, text)
-        self.parameter("rel_tol", 1e-9, "1", "relative error tolerance of the integrator")
-        self.parameter("abs_tol", 1e-11, "1", "absolute error tolerance of the integrator")
+        self.parameter("integrator", 0, None, "0 exponential RK4 (exact armature modes, steps of at most "
+                       "max_step), 1 error-controlled Dormand-Prince (rel_tol, abs_tol)", type="Integer")
+        self.parameter("max_step", 1e-3, "s", "largest step of the exponential integrator")
+        self.parameter("rel_tol", 1e-9, "1", "relative error tolerance of the Dormand-Prince integrator")
+        self.parameter("abs_tol", 1e-11, "1", "absolute error tolerance of the Dormand-Prince integrator")
 
         self.input("u1", 1.0, "V", "armature voltage, motor 1 (azimuth)")
         self.input("u2", 0.5, "V", "armature voltage, motor 2 (elevation)")
@@ -104,16 +107,22 @@ class PanTilt(Slave):
         base = dynamics.BaseMotion(*(prescribed.from_attributes(self, prefix)
                                      for prefix, _, _ in _BASE_SIGNALS))
         initial = [float(getattr(self, f"{name}_0")) for name in _STATE]
-        self._plant = dynamics.PanTiltPlant(gimbal, base, initial, self.rel_tol, self.abs_tol)
-        self._los_key = None
+        if self.integrator not in (0, 1):
+            raise ValueError("integrator must be 0 (exponential) or 1 (Dormand-Prince)")
+        self._plant = dynamics.PanTiltPlant(gimbal, base, initial, self.rel_tol, self.abs_tol,
+                                            ("exponential", "dopri5")[self.integrator], self.max_step)
+        self._los_key = self._w2_key = None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
 
     def _body2_rates(self):
-        alpha, beta, ad, bd = self._plant.state[:4]
-        w0 = self._plant.base.rates(self.time)[0]
-        return dynamics.body2_rates(alpha, beta, ad, bd, w0)
+        key = (self.time, *self._plant.state[:4])
+        if key != self._w2_key:
+            w0 = self._plant.base.rates(self.time)[0]
+            self._w2 = dynamics.body2_rates(*key[1:], w0)
+            self._w2_key = key
+        return self._w2
 
     def _line_of_sight(self):
         key = (self.time, self.target_x, self.target_y, self.target_z, self._plant.state[0],
