@@ -13,10 +13,21 @@ another FMU's message arrives as its format string.
 from collections import deque
 
 from fmpy import calloc, free
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2Boolean, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Integer, fmi2Real, fmi2True,
+                       fmi2ValueReference)
 
 STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+_BUFFERS = {"Real": fmi2Real, "Integer": fmi2Integer, "Enumeration": fmi2Integer, "Boolean": fmi2Boolean}
+
+
+class CallFailed(FMICallException):
+    """An FMI call of a prepared reader, writer or stepper failed; names the instance."""
+
+    def __init__(self, function, status, instance, what):
+        super().__init__(function, status)
+        self.instance, self.what = instance, what
 
 
 class FmuInstance:
@@ -69,6 +80,55 @@ class FmuInstance:
         if typ == "Boolean":
             return [bool(v) for v in self.fmu.getBoolean(vrs)]
         return [v.decode() if isinstance(v, bytes) else v for v in self.fmu.getString(vrs)]
+
+    # -- prepared calls for the master's loop ------------------------------------
+    # The same value references are read and written every step: the ctypes arrays are
+    # built once and fmpy's raw functions (argument types set, no per-call logging or
+    # conversion) are called directly.
+    def _raw(self, name):
+        return self.fmu._functions[name]
+
+    def reader(self, typ, vrs):
+        """A function returning the current values of `vrs` (a list)."""
+        if typ not in _BUFFERS:
+            return lambda: self.get(typ, vrs)
+        n = len(vrs)
+        references, buffer = (fmi2ValueReference * n)(*vrs), (_BUFFERS[typ] * n)()
+        name = f"fmi2Get{'Integer' if typ == 'Enumeration' else typ}"
+        function, component = self._raw(name), self.fmu.component
+
+        def read():
+            status = function(component, references, n, buffer)
+            if status > 1:
+                raise CallFailed(name, status, self, f"get{typ}")
+            return [bool(v) for v in buffer] if typ == "Boolean" else buffer[:]
+        return read
+
+    def writer(self, typ, vrs):
+        """A function setting `vrs` to a list of values."""
+        if typ not in _BUFFERS:
+            return lambda values: self.set(typ, vrs, values)
+        n = len(vrs)
+        references, buffer = (fmi2ValueReference * n)(*vrs), (_BUFFERS[typ] * n)()
+        name = f"fmi2Set{'Integer' if typ == 'Enumeration' else typ}"
+        function, component = self._raw(name), self.fmu.component
+
+        def write(values):
+            buffer[:] = values
+            status = function(component, references, n, buffer)
+            if status > 1:
+                raise CallFailed(name, status, self, f"set{typ}")
+        return write
+
+    def stepper(self):
+        """A function doing fmi2DoStep(t, h)."""
+        function, component = self._raw("fmi2DoStep"), self.fmu.component
+
+        def step(t, h):
+            status = function(component, t, h, fmi2True)
+            if status > 1:
+                raise CallFailed("fmi2DoStep", status, self, "doStep")
+        return step
 
     def close(self):
         if not self._alive:

@@ -14,25 +14,27 @@ FORMATS = ("csv", "parquet")
 BLOCK_ROWS = 4096
 
 
-def _cell(value):
-    if isinstance(value, bool):
-        return "1" if value else "0"
-    return repr(value) if isinstance(value, float) else str(value)
-
-
 class _CsvTable:
-    def __init__(self, path, columns):
+    """Rows kept as values and formatted per block: floats by `repr` (csv's str of a
+    float is its repr), Booleans as 1/0."""
+
+    def __init__(self, path, columns, types):
         self._file = open(path, "w", newline="")
         self._writer = csv.writer(self._file, lineterminator="\n")
         self._writer.writerow(columns)
+        self._booleans = [i for i, t in enumerate(types) if t == "Boolean"]
         self._rows = []
 
     def append(self, row):
-        self._rows.append([_cell(v) for v in row])
+        self._rows.append(row)
         if len(self._rows) >= BLOCK_ROWS:
             self.flush()
 
     def flush(self):
+        if self._booleans:
+            for row in self._rows:
+                for i in self._booleans:
+                    row[i] = 1 if row[i] else 0
         self._writer.writerows(self._rows)
         self._rows.clear()
         self._file.flush()
@@ -52,21 +54,20 @@ class _ParquetTable:
         self._pa = pa
         self._schema = pa.schema([(c, arrow[t]) for c, t in zip(columns, types)])
         self._writer = pq.ParquetWriter(str(path), self._schema)
-        self._columns = [[] for _ in columns]
+        self._rows = []
 
     def append(self, row):
-        for column, value in zip(self._columns, row):
-            column.append(value)
-        if len(self._columns[0]) >= BLOCK_ROWS:
+        self._rows.append(row)
+        if len(self._rows) >= BLOCK_ROWS:
             self.flush()
 
     def flush(self):
-        if self._columns[0]:
+        if self._rows:
+            columns = zip(*self._rows)
             self._writer.write_table(self._pa.Table.from_arrays(
-                [self._pa.array(c, type=f.type) for c, f in zip(self._columns, self._schema)],
+                [self._pa.array(c, type=f.type) for c, f in zip(columns, self._schema)],
                 schema=self._schema))
-            for column in self._columns:
-                column.clear()
+            self._rows.clear()
 
     def close(self):
         self.flush()
@@ -86,10 +87,9 @@ class Recorder:
         for component in components:
             columns = ["time"] + [v.name for v in component.recorded]
             path = self.output / f"{component.name}.{fmt}"
-            if fmt == "csv":
-                self._tables.append(_CsvTable(path, columns))
-            else:
-                self._tables.append(_ParquetTable(path, columns, ["Real"] + [v.type for v in component.recorded]))
+            types = ["Real"] + [v.type for v in component.recorded]
+            table = _CsvTable if fmt == "csv" else _ParquetTable
+            self._tables.append(table(path, columns, types))
 
     def write(self, index, time, values):
         self._tables[index].append([time, *values])

@@ -125,17 +125,20 @@ class ExponentialRK4:
         if key not in self._coefficients:
             e, p1, p2, p3 = phi_functions(self.A, h)
             e2, q1, _, _ = phi_functions(self.A, h / 2.0)
-            self._coefficients[key] = (e, e2, (h / 2.0) * q1, h * (p1 - 3 * p2 + 4 * p3),
-                                       2.0 * h * (p2 - 2 * p3), h * (4 * p3 - p2))
+            import numpy as np
+
+            # the update as one product with the stacked (y, Ny, Na + Nb, Nc)
+            update = np.hstack([e, h * (p1 - 3 * p2 + 4 * p3), 2.0 * h * (p2 - 2 * p3), h * (4 * p3 - p2)])
+            self._coefficients[key] = (e2, (h / 2.0) * q1, update)
         return self._coefficients[key]
 
     def _remainder(self, t, y):
         import numpy as np
 
-        derivative = np.array(self.f(t, y.tolist()))
-        if not np.all(np.isfinite(derivative)):
+        derivative = self.f(t, y.tolist())
+        if not all(map(math.isfinite, derivative)):
             raise IntegrationFailure("the state became non-finite")
-        return derivative - self.A @ y
+        return np.array(derivative) - self.A @ y
 
     def integrate(self, t, y, t_end, project=None):
         """y(t_end) from y(t), as a list."""
@@ -144,18 +147,19 @@ class ExponentialRK4:
         y = np.array(y, float)
         count = max(1, int(np.ceil((t_end - t) / self.max_step - 1e-9)))
         h = (t_end - t) / count
-        e, e2, p, w_y, w_ab, w_c = self._for(h)
+        e2, p, update = self._for(h)
         for step in range(count):
             t0 = t + step * h
             n_y = self._remainder(t0, y)
-            a = e2 @ y + p @ n_y
+            e2y = e2 @ y
+            a = e2y + p @ n_y
             n_a = self._remainder(t0 + h / 2, a)
-            b = e2 @ y + p @ n_a
+            b = e2y + p @ n_a
             n_b = self._remainder(t0 + h / 2, b)
             c = e2 @ a + p @ (2.0 * n_b - n_y)
             n_c = self._remainder(t0 + h, c)
-            y = e @ y + w_y @ n_y + w_ab @ (n_a + n_b) + w_c @ n_c
-            if not np.all(np.isfinite(y)):
+            y = update @ np.concatenate((y, n_y, n_a + n_b, n_c))
+            if not all(map(math.isfinite, y.tolist())):
                 raise IntegrationFailure("the state became non-finite")
             if project is not None:
                 projected = project(y.tolist())

@@ -202,6 +202,7 @@ class PanTiltPlant:
         self.atol = atol
         self._h = 1e-4
         self._u = (0.0, 0.0)
+        self._rates_time = None
         self._exponential = (ExponentialRK4(self.derivatives, linear_part(gimbal), max_step)
                              if integrator == "exponential" else None)
         self.state = self._project(self.state) or self.state
@@ -209,7 +210,10 @@ class PanTiltPlant:
     def derivatives(self, t, x):
         g = self.gimbal
         alpha, beta, ad, bd, i1, i2 = x
-        w0, w0_dot = self.base.rates(t) if self.base.rotates else ((0.0,) * 3, (0.0,) * 3)
+        if t != self._rates_time:   # the exponential stages evaluate t + h/2 twice
+            self._rates = self.base.rates(t) if self.base.rotates else ((0.0,) * 3, (0.0,) * 3)
+            self._rates_time = t
+        w0, w0_dot = self._rates
         tau1, tau2 = joint_torques(g, i1, i2, ad, bd)
         add, bdd = joint_accelerations(g, alpha, beta, ad, bd, tau1, tau2, w0, w0_dot)
         limit = g.beta_limit
