@@ -3,9 +3,10 @@
 import argparse
 from pathlib import Path
 
-from benchmarks import flagship, machine, sweep_speedup
+from benchmarks import flagship, fmu_costs, machine, sweep_speedup
 
-BENCHMARKS = {"flagship": ("The flagship against libcosim (issue 7)", flagship),
+BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop (issue 7)", flagship),
+              "fmu-costs": ("Cost of one FMU step (issue 7)", fmu_costs),
               "sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup)}
 
 

@@ -1,7 +1,11 @@
-"""The flagship: `pantilt_gyro_fuzzy` on `ship`, 20 s simulated (issue 7 (a), target
-ours/libcosim ≤ 0.25), on the same archive in Jacobi mode, after checking that both
-masters give equal results over the first 0.4 s. Also a longer recorded run's peak
-resident memory (issue 7 (d)), in a fresh process.
+"""The flagship: `pantilt_gyro_fuzzy` on `ship`, 20 s simulated.
+
+(a) fmurig against libcosim on the same archive in Jacobi mode (target ratio ≤ 0.25),
+after checking that both give equal results over the first 0.4 s; (b) fmurig (default
+feedthrough) against the monolithic loop of `benchmarks/monolithic.py` (target ≤ 2.0),
+after checking they agree; (d) the peak resident memory of long recorded runs in fresh
+processes. Each time is the best of three, runs interleaved, because this machine is
+shared.
 """
 import json
 import resource
@@ -74,25 +78,39 @@ def peak_memory(stop):
     return int(out.stdout.split()[-1]) / 1024.0
 
 
+REPEATS = 3
+
+
 def measure(log=print):
+    from benchmarks.monolithic import flagship
+
     with tempfile.TemporaryDirectory(prefix="fmurig_bench_flagship_") as workdir:
         archive = _archive_with_set_first(workdir)
         _, short = _ours(archive, 0.4, Path(workdir) / "short")
         reference = _libcosim(archive, 0.4, sample=True)
         plant = short["PanTilt"]
         difference = max(float(np.abs(plant[name][1:] - values).max()) for name, values in reference.items())
-        ours, _ = _ours(archive, STOP, Path(workdir) / "long")
-        cosim = _libcosim(archive, STOP)
-        default, _ = _ours(archive, STOP, Path(workdir) / "default", algorithm="feedthrough")
-    memory_stop = 120.0
-    memory = peak_memory(memory_stop)
-    rows = [("flagship 20 s, results equal first", f"{difference:.1e}", "max |Δ| of PanTilt outputs over 0.4 s"),
-            ("flagship 20 s, libcosim (Jacobi)", f"{cosim:.2f} s", ""),
-            ("flagship 20 s, fmurig (Jacobi)", f"{ours:.2f} s", ""),
-            ("flagship 20 s, fmurig (default feedthrough)", f"{default:.2f} s", ""),
-            ("fmurig / libcosim (target ≤ 0.25)", f"{ours / cosim:.2f}", "same archive, same FMUs"),
-            (f"peak RSS, {memory_stop:g} s flagship recorded (Parquet)", f"{memory:.0f} MB",
-             "1-hour run not yet measured (see RESULTS.md text)")]
+        times = {"ours": [], "libcosim": [], "default": [], "mono": []}
+        for _ in range(REPEATS):
+            times["ours"].append(_ours(archive, STOP, Path(workdir) / "jacobi")[0])
+            times["libcosim"].append(_libcosim(archive, STOP))
+            elapsed, result = _ours(archive, STOP, Path(workdir) / "default", algorithm="feedthrough")
+            times["default"].append(elapsed)
+            start = time.perf_counter()
+            trajectory = np.array(flagship(STOP))
+            times["mono"].append(time.perf_counter() - start)
+        agreement = float(np.abs(result["PanTilt"]["alpha"] - trajectory[:, 0]).max())
+    best = {k: min(v) for k, v in times.items()}
+    memory = {stop: peak_memory(stop) for stop in (60.0, 600.0)}
+    rows = [("(a) results equal first (max abs difference)", f"{difference:.1e}", "PanTilt outputs, 0.4 s, Jacobi"),
+            ("(a) libcosim, Jacobi", f"{best['libcosim']:.2f} s", ""),
+            ("(a) fmurig, Jacobi", f"{best['ours']:.2f} s", ""),
+            ("(a) fmurig / libcosim (target ≤ 0.25)", f"{best['ours'] / best['libcosim']:.2f}", "same archive, same FMUs"),
+            ("(b) monolithic loop, no FMI", f"{best['mono']:.2f} s", f"agrees to {agreement:.1e} rad in α"),
+            ("(b) fmurig, default feedthrough", f"{best['default']:.2f} s", ""),
+            ("(b) fmurig / monolithic (target ≤ 2.0)", f"{best['default'] / best['mono']:.2f}", "FMI and orchestration"),
+            ("(d) peak RSS, 60 s recorded (Parquet)", f"{memory[60.0]:.0f} MB", "fresh process"),
+            ("(d) peak RSS, 600 s recorded (Parquet)", f"{memory[600.0]:.0f} MB", "1 h not run: ~9 min alone here")]
     for a, b, c in rows:
-        log(f"  {a:<52} {b:>10}  {c}")
+        log(f"  {a:<48} {b:>10}  {c}")
     return rows

@@ -1,7 +1,7 @@
 """Sweep speed-up from 1 to 2 local Dask workers on a 20-run study (issue 6, target ≥ 1.7×).
 
-The study: `quadrotor_identified_pid`, b̂ uniform over ±40 % inertia, 20 runs of 5 s (IMU
-noise seed per run). Each cluster is started before the clock starts, so the ratio is the
+The study: `quadrotor_identified_pid`, b̂ uniform over ±40 % inertia, 20 runs of 20 s
+(IMU noise seed per run). Each cluster is started before the clock starts, so the ratio is the
 runs' throughput, not the cluster's start-up.
 """
 import tempfile
@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 STUDY = dict(system="quadrotor_identified_pid", parameter_set="nominal",
-             variations=["Plant.b_hat=uniform(34.285714285714285, 80.0)"], samples=20, seed=1, stop_time=5.0)
+             variations=["Plant.b_hat=uniform(34.285714285714285, 80.0)"], samples=20, seed=1, stop_time=20.0)
 
 
 def _timed_sweep(workers, output):

@@ -7,8 +7,9 @@ Conventions it enforces (SPEC §1):
   output's ``dependencies`` in ModelStructure (empty = no direct feedthrough);
 - fixed parameters are refused after initialization (FMI 2.0 §2.2.7): the call
   logs an error and answers fmi2Error;
-- a non-finite input, parameter or output makes the call answer fmi2Error with a
-  logged message naming the variable.
+- a non-finite input or parameter, or a non-finite output that depends on no input
+  after a step, makes the call answer fmi2Error with a logged message naming the
+  variable.
 
 Recoverable errors are *logged* at error status and never raised: pythonfmu turns
 a Python exception into fmi2Fatal and discards the instance, whereas the build's
@@ -74,7 +75,9 @@ class Slave(Fmi2Slave):
                            description=description, getter=getter)
         self._declare(var, unit)
         self.dependencies[name] = tuple(depends_on)
-        if type == "Real":
+        if type == "Real" and not depends_on:
+            # state outputs are checked after each step; feedthrough outputs change with
+            # the inputs, and a host reading them checks what it reads
             self._real_outputs.append(var)
 
     def _declare(self, var, unit):

@@ -11,6 +11,7 @@ it is not used. fmurig FMUs pass finished messages (their status shim formats th
 another FMU's message arrives as its format string.
 """
 from collections import deque
+from ctypes import c_double, c_int, c_size_t, c_void_p
 
 from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
@@ -82,11 +83,13 @@ class FmuInstance:
         return [v.decode() if isinstance(v, bytes) else v for v in self.fmu.getString(vrs)]
 
     # -- prepared calls for the master's loop ------------------------------------
-    # The same value references are read and written every step: the ctypes arrays are
-    # built once and fmpy's raw functions (argument types set, no per-call logging or
-    # conversion) are called directly.
+    # The same value references are read and written every step: the ctypes arrays and
+    # arguments are built once and the library's functions are called without fmpy's
+    # wrapper (per-call logging, conversions) or ctypes argument conversion.
     def _raw(self, name):
-        return self.fmu._functions[name]
+        function = self.fmu.dll[name]       # a fresh function object: no argtypes
+        function.restype = c_int
+        return function
 
     def reader(self, typ, vrs):
         """A function returning the current values of `vrs` (a list)."""
@@ -95,10 +98,10 @@ class FmuInstance:
         n = len(vrs)
         references, buffer = (fmi2ValueReference * n)(*vrs), (_BUFFERS[typ] * n)()
         name = f"fmi2Get{'Integer' if typ == 'Enumeration' else typ}"
-        function, component = self._raw(name), self.fmu.component
+        function, component, count = self._raw(name), c_void_p(self.fmu.component), c_size_t(n)
 
         def read():
-            status = function(component, references, n, buffer)
+            status = function(component, references, count, buffer)
             if status > 1:
                 raise CallFailed(name, status, self, f"get{typ}")
             return [bool(v) for v in buffer] if typ == "Boolean" else buffer[:]
@@ -111,21 +114,21 @@ class FmuInstance:
         n = len(vrs)
         references, buffer = (fmi2ValueReference * n)(*vrs), (_BUFFERS[typ] * n)()
         name = f"fmi2Set{'Integer' if typ == 'Enumeration' else typ}"
-        function, component = self._raw(name), self.fmu.component
+        function, component, count = self._raw(name), c_void_p(self.fmu.component), c_size_t(n)
 
         def write(values):
             buffer[:] = values
-            status = function(component, references, n, buffer)
+            status = function(component, references, count, buffer)
             if status > 1:
                 raise CallFailed(name, status, self, f"set{typ}")
         return write
 
     def stepper(self):
         """A function doing fmi2DoStep(t, h)."""
-        function, component = self._raw("fmi2DoStep"), self.fmu.component
+        function, component, new_step = self._raw("fmi2DoStep"), c_void_p(self.fmu.component), c_int(fmi2True)
 
         def step(t, h):
-            status = function(component, t, h, fmi2True)
+            status = function(component, c_double(t), c_double(h), new_step)
             if status > 1:
                 raise CallFailed("fmi2DoStep", status, self, "doStep")
         return step

@@ -50,6 +50,8 @@ class SampledError:
         self.next_sample()
 
     def next_sample(self):
+        if self._error.noise_type == NONE and self.errors:
+            return  # bias only: the errors stay as they are
         self.errors = tuple(b + self._error.draw(level) for level, b in zip(self._levels, self._biases))
 
 

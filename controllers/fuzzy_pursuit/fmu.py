@@ -2,27 +2,9 @@
 from pythonfmu import DefaultExperiment
 
 from controllers.camera_inputs import declare_camera_inputs
-from controllers.fuzzy_pursuit.mamdani import flc
+from controllers.fuzzy_pursuit.mamdani import PursuitAxis
 from controllers.gains import fuzzy_gains
 from fmucore import Slave
-
-
-class _Axis:
-    """wd ← wd + sign·M3·FLC(M1·ê, M2·ê̇, NiS) each outer step (P3.39–3.45)."""
-
-    def __init__(self, m1, m2, m3, sign):
-        self.m1, self.m2, self.m3, self.sign = m1, m2, m3, sign
-        self.reset()
-
-    def reset(self):
-        self.rate = 0.0
-        self._previous = None
-
-    def update(self, error, saturation, dt):
-        error_rate = 0.0 if self._previous is None else (error - self._previous) / dt  # P3.44–3.45
-        self._previous = error
-        self.rate += self.sign * self.m3 * flc(self.m1 * error, self.m2 * error_rate, saturation)
-        return self.rate
 
 
 class FuzzyPursuit(Slave):
@@ -60,7 +42,7 @@ class FuzzyPursuit(Slave):
         for axis, sign in (("az", -1.0), ("el", 1.0)):
             derived = fuzzy_gains(getattr(self, f"rho_{axis}"), dt)
             gains = [getattr(self, f"M{i}_{axis}") or derived[i - 1] for i in (1, 2, 3)]
-            axes[axis] = _Axis(*gains, sign)
+            axes[axis] = PursuitAxis(*gains, sign)
         return axes
 
     def advance(self, current_time, step_size):

@@ -127,3 +127,22 @@ def _edge_crossings(peaks):
 def flc(x, xd, level):
     """The controller's normalized output in [−1, 1] for inputs x = M1·ê, xd = M2·ê̇, NiS."""
     return centroid(firing_levels(x, xd, level))
+
+
+class PursuitAxis:
+    """One axis of the pursuit: wd ← wd + sign·M3·FLC(M1·ê, M2·ê̇, NiS) each outer step
+    (P3.39–3.45), the error rate by the backward difference of the errors."""
+
+    def __init__(self, m1, m2, m3, sign):
+        self.m1, self.m2, self.m3, self.sign = m1, m2, m3, sign
+        self.reset()
+
+    def reset(self):
+        self.rate = 0.0
+        self._previous = None
+
+    def update(self, error, saturation, dt):
+        error_rate = 0.0 if self._previous is None else (error - self._previous) / dt  # P3.44–3.45
+        self._previous = error
+        self.rate += self.sign * self.m3 * flc(self.m1 * error, self.m2 * error_rate, saturation)
+        return self.rate

@@ -210,10 +210,7 @@ class PanTiltPlant:
     def derivatives(self, t, x):
         g = self.gimbal
         alpha, beta, ad, bd, i1, i2 = x
-        if t != self._rates_time:   # the exponential stages evaluate t + h/2 twice
-            self._rates = self.base.rates(t) if self.base.rotates else ((0.0,) * 3, (0.0,) * 3)
-            self._rates_time = t
-        w0, w0_dot = self._rates
+        w0, w0_dot = self.base_rates(t)
         tau1, tau2 = joint_torques(g, i1, i2, ad, bd)
         add, bdd = joint_accelerations(g, alpha, beta, ad, bd, tau1, tau2, w0, w0_dot)
         limit = g.beta_limit
@@ -224,6 +221,14 @@ class PanTiltPlant:
         di1 = (saturate(u1, g.U_L) - m1.R * i1 - m1.Ke * m1.n * ad) / m1.L
         di2 = (saturate(u2, g.U_L) - m2.R * i2 - m2.Ke * m2.n * bd) / m2.L
         return [ad, bd, add, bdd, di1, di2]
+
+    def base_rates(self, t):
+        """(ω0, ω̇0) at t, kept for the last time asked: the exponential stages evaluate
+        t + h/2 twice, and the end of a step is where the outputs are read."""
+        if t != self._rates_time:
+            self._rates = self.base.rates(t) if self.base.rotates else ((0.0,) * 3, (0.0,) * 3)
+            self._rates_time = t
+        return self._rates
 
     def _project(self, x):
         """Inelastic elevation stop: clamp β to ±beta_limit, stop outward motion."""

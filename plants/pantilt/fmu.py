@@ -119,7 +119,7 @@ class PanTilt(Slave):
     def _body2_rates(self):
         key = (self.time, *self._plant.state[:4])
         if key != self._w2_key:
-            w0 = self._plant.base.rates(self.time)[0]
+            w0 = self._plant.base_rates(self.time)[0]
             self._w2 = dynamics.body2_rates(*key[1:], w0)
             self._w2_key = key
         return self._w2
