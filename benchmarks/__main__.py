@@ -1,37 +1,49 @@
-"""`python -m benchmarks [NAME ...]`: run the benchmarks, print their tables and write
-`benchmarks/RESULTS.md` (machine and date included)."""
+"""`python -m benchmarks [NAME ...]`: run the benchmarks, print their tables and update
+their sections of `benchmarks/RESULTS.md` (each with the machine and date it ran on).
+The default runs all but `long-run` (the 1-hour flagship, about 10 minutes by itself)."""
 import argparse
+import re
 from pathlib import Path
 
-from benchmarks import flagship, fmu_costs, machine, sweep_speedup
+from benchmarks import flagship, fmu_costs, long_run, machine, sweep_speedup
 
 BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop (issue 7)", flagship),
               "fmu-costs": ("Cost of one FMU step (issue 7)", fmu_costs),
-              "sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup)}
+              "sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup),
+              "long-run": ("One simulated hour of the flagship (issue 7)", long_run)}
+DEFAULT = ("flagship", "fmu-costs", "sweep")
+HEADER = ("# Benchmark results\n\nWritten by `python -m benchmarks` (see `benchmarks/__main__.py`). "
+          "Each section says when and where it was measured; ratios are measured within one run.\n")
+
+
+def _sections(text):
+    """{title: section text} of an existing results file, in order."""
+    parts = re.split(r"(?m)^## ", text)
+    return {part.split("\n", 1)[0]: "## " + part for part in parts[1:]}
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
-    parser.add_argument("names", nargs="*", help=f"some of {', '.join(BENCHMARKS)} (default: all)")
+    parser.add_argument("names", nargs="*", help=f"some of {', '.join(BENCHMARKS)} "
+                        f"(default: {' '.join(DEFAULT)})")
     parser.add_argument("--results", default=str(Path(__file__).with_name("RESULTS.md")))
     args = parser.parse_args(argv)
     unknown = sorted(set(args.names) - set(BENCHMARKS))
     if unknown:
         parser.error(f"no benchmark named {', '.join(unknown)} (choose from {', '.join(BENCHMARKS)})")
-    names = args.names or list(BENCHMARKS)
-    described = machine.describe()
-    print(described)
-    sections = [f"# Benchmark results\n\nMeasured by `python -m benchmarks {' '.join(args.names)}`".rstrip()
-                + f" on {described}. Ratios are measured within one run.\n"]
-    for name in names:
+    results = Path(args.results)
+    sections = _sections(results.read_text()) if results.exists() else {}
+    for name in args.names or DEFAULT:
         title, module = BENCHMARKS[name]
-        print(title)
+        described = machine.describe()
+        print(f"{title}\n  {described}")
         rows = module.measure()
-        lines = [f"## {title}\n", (module.__doc__ or "").strip() + "\n", "| measurement | value | note |",
-                 "|---|---|---|"] + [f"| {a} | {b} | {c} |" for a, b, c in rows]
-        sections.append("\n".join(lines) + "\n")
-    Path(args.results).write_text("\n".join(sections))
-    print(f"wrote {args.results}")
+        lines = [f"## {title}\n", f"`python -m benchmarks {name}` on {described}.\n",
+                 (module.__doc__ or "").strip() + "\n", "| measurement | value | note |", "|---|---|---|"]
+        sections[title] = "\n".join(lines + [f"| {a} | {b} | {c} |" for a, b, c in rows]) + "\n"
+    ordered = [sections[t] for t, _ in BENCHMARKS.values() if t in sections]
+    results.write_text(HEADER + "\n" + "\n".join(ordered))
+    print(f"wrote {results}")
 
 
 if __name__ == "__main__":

@@ -120,7 +120,7 @@ def measure(log=print):
             ("(b) fmurig, default feedthrough", f"{best['default']:.2f} s", ""),
             ("(b) fmurig / monolithic (target ≤ 2.0)", f"{best['default'] / best['mono']:.2f}", "FMI and orchestration"),
             ("(d) peak RSS, 60 s recorded (Parquet)", f"{memory[60.0]:.0f} MB", "fresh process"),
-            ("(d) peak RSS, 600 s recorded (Parquet)", f"{memory[600.0]:.0f} MB", "1 h not run: ~9 min alone here")]
+            ("(d) peak RSS, 600 s recorded (Parquet)", f"{memory[600.0]:.0f} MB", "1 h: `long-run`")]
     for a, b, c in rows:
         log(f"  {a:<48} {b:>10}  {c}")
     return rows
