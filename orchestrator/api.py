@@ -100,6 +100,7 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
             metadata.update(status="failed" if failure else "completed",
                             message=str(failure) if failure else None,
                             wall_time=getattr(master, "wall_time", None),
+                            component_wall_time=master.component_seconds,
                             ticks=master.ticks_done)
             write_metadata(output, metadata)
         if failure:

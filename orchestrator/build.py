@@ -20,9 +20,7 @@ import ast
 import hashlib
 import importlib
 import io
-import subprocess
 import sys
-import sysconfig
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
@@ -30,6 +28,7 @@ from pathlib import Path
 
 from pythonfmu import FmuBuilder
 
+from orchestrator.native import CompileError, compile_library
 from orchestrator.units import BASE_UNITS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -217,15 +216,12 @@ def _fmi_headers():
 
 def compile_shim(directory):
     """Compile the status shim into `directory`; returns the library path."""
-    target = Path(directory) / "shim.so"
-    cc = sysconfig.get_config_var("CC") or "cc"
-    command = [cc.split()[0], "-shared", "-fPIC", "-O2", "-Wall", "-Werror",
-               f'-DINNER_LIBRARY="{INNER_LIBRARY}"', f"-I{_fmi_headers()}",
-               str(SHIM_SOURCE), "-o", str(target), "-ldl", "-lpthread"]
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode:
-        raise BuildError(f"compiling the status shim failed:\n{result.stderr}")
-    return target
+    try:
+        return compile_library([SHIM_SOURCE], Path(directory) / "shim.so",
+                               [f'-DINNER_LIBRARY="{INNER_LIBRARY}"', f"-I{_fmi_headers()}",
+                                "-ldl", "-lpthread"])
+    except CompileError as exc:
+        raise BuildError(str(exc)) from None
 
 
 # -- one FMU --------------------------------------------------------------------

@@ -11,24 +11,13 @@ it is not used. fmurig FMUs pass finished messages (their status shim formats th
 another FMU's message arrives as its format string.
 """
 from collections import deque
-from ctypes import c_double, c_int, c_size_t, c_void_p
+from ctypes import c_void_p, cast
 
 from fmpy import calloc, free
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2Boolean, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Integer, fmi2Real, fmi2True,
-                       fmi2ValueReference)
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
-_BUFFERS = {"Real": fmi2Real, "Integer": fmi2Integer, "Enumeration": fmi2Integer, "Boolean": fmi2Boolean}
-
-
-class CallFailed(FMICallException):
-    """An FMI call of a prepared reader, writer or stepper failed; names the instance."""
-
-    def __init__(self, function, status, instance, what):
-        super().__init__(function, status)
-        self.instance, self.what = instance, what
 
 
 class FmuInstance:
@@ -82,56 +71,15 @@ class FmuInstance:
             return [bool(v) for v in self.fmu.getBoolean(vrs)]
         return [v.decode() if isinstance(v, bytes) else v for v in self.fmu.getString(vrs)]
 
-    # -- prepared calls for the master's loop ------------------------------------
-    # The same value references are read and written every step: the ctypes arrays and
-    # arguments are built once and the library's functions are called without fmpy's
-    # wrapper (per-call logging, conversions) or ctypes argument conversion.
-    def _raw(self, name):
-        function = self.fmu.dll[name]       # a fresh function object: no argtypes
-        function.restype = c_int
-        return function
+    # -- for the stepping loop, which calls the library directly -------------------
+    @property
+    def component(self):
+        """The fmi2Component pointer of the instance."""
+        return self.fmu.component
 
-    def reader(self, typ, vrs):
-        """A function returning the current values of `vrs` (a list)."""
-        if typ not in _BUFFERS:
-            return lambda: self.get(typ, vrs)
-        n = len(vrs)
-        references, buffer = (fmi2ValueReference * n)(*vrs), (_BUFFERS[typ] * n)()
-        name = f"fmi2Get{'Integer' if typ == 'Enumeration' else typ}"
-        function, component, count = self._raw(name), c_void_p(self.fmu.component), c_size_t(n)
-
-        def read():
-            status = function(component, references, count, buffer)
-            if status > 1:
-                raise CallFailed(name, status, self, f"get{typ}")
-            return [bool(v) for v in buffer] if typ == "Boolean" else buffer[:]
-        return read
-
-    def writer(self, typ, vrs):
-        """A function setting `vrs` to a list of values."""
-        if typ not in _BUFFERS:
-            return lambda values: self.set(typ, vrs, values)
-        n = len(vrs)
-        references, buffer = (fmi2ValueReference * n)(*vrs), (_BUFFERS[typ] * n)()
-        name = f"fmi2Set{'Integer' if typ == 'Enumeration' else typ}"
-        function, component, count = self._raw(name), c_void_p(self.fmu.component), c_size_t(n)
-
-        def write(values):
-            buffer[:] = values
-            status = function(component, references, count, buffer)
-            if status > 1:
-                raise CallFailed(name, status, self, f"set{typ}")
-        return write
-
-    def stepper(self):
-        """A function doing fmi2DoStep(t, h)."""
-        function, component, new_step = self._raw("fmi2DoStep"), c_void_p(self.fmu.component), c_int(fmi2True)
-
-        def step(t, h):
-            status = function(component, c_double(t), c_double(h), new_step)
-            if status > 1:
-                raise CallFailed("fmi2DoStep", status, self, "doStep")
-        return step
+    def function(self, name):
+        """The address of the FMU library's function `name`."""
+        return cast(self.fmu.dll[name], c_void_p).value
 
     def close(self):
         if not self._alive:

@@ -95,7 +95,8 @@ def _dependencies(md, variables):
             depends[v.name] = [n for n, x in variables.items() if x.causality == "input"]
         else:
             depends[v.name] = [d.name for d in unknown.dependencies if d.causality == "input"]
-    return [variables[v.name] for v in outputs], depends
+    # String outputs are neither exchanged nor recorded: the stepping loop moves numbers
+    return [variables[v.name] for v in outputs if v.type != "String"], depends
 
 
 def parse_value(variable, text, what):
@@ -294,6 +295,8 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
             raise InputError(f"{what}: '{sink.name}.{inp.name}' is {inp.causality}, not an input")
         if out.type != inp.type:
             raise InputError(f"{what}: type mismatch, {out.type} output to {inp.type} input")
+        if out.type == "String":
+            raise InputError(f"{what}: String connections are not supported")
         # a dimensionless ("1") source, such as a Signal, may drive an input of any unit
         if out.type == "Real" and out.unit not in (None, "1") and inp.unit and out.unit != inp.unit:
             raise InputError(f"{what}: unit mismatch, '{out.unit}' output to '{inp.unit}' input")
@@ -326,6 +329,8 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         if component not in by_name or name not in by_name[component].variables:
             raise InputError(f"--record '{text}': no such component variable")
         variable = by_name[component].variables[name]
+        if variable.type == "String":
+            raise InputError(f"--record '{text}': String variables are not recorded")
         if variable not in by_name[component].recorded:
             by_name[component].recorded.append(variable)
 

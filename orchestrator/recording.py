@@ -10,33 +10,47 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
+
 FORMATS = ("csv", "parquet")
 BLOCK_ROWS = 4096
 
 
-class _CsvTable:
-    """Rows kept as values and formatted per block: floats by `repr` (csv's str of a
-    float is its repr), Booleans as 1/0."""
+class _Table:
+    """Rows arrive as arrays of doubles (time first; Integer and Boolean values exact)
+    and are written once `BLOCK_ROWS` have gathered."""
 
-    def __init__(self, path, columns, types):
-        self._file = open(path, "w", newline="")
-        self._writer = csv.writer(self._file, lineterminator="\n")
-        self._writer.writerow(columns)
-        self._booleans = [i for i, t in enumerate(types) if t == "Boolean"]
-        self._rows = []
+    def __init__(self, types):
+        self._types = types
+        self._blocks, self._count = [], 0
 
-    def append(self, row):
-        self._rows.append(row)
-        if len(self._rows) >= BLOCK_ROWS:
+    def append(self, rows):
+        self._blocks.append(rows)
+        self._count += len(rows)
+        if self._count >= BLOCK_ROWS:
             self.flush()
 
     def flush(self):
-        if self._booleans:
-            for row in self._rows:
-                for i in self._booleans:
-                    row[i] = 1 if row[i] else 0
-        self._writer.writerows(self._rows)
-        self._rows.clear()
+        if self._blocks:
+            self._write(np.concatenate(self._blocks))
+            self._blocks, self._count = [], 0
+
+
+class _CsvTable(_Table):
+    """Reals as Python writes floats (repr), Integers as integers, Booleans as 1/0."""
+
+    def __init__(self, path, columns, types):
+        super().__init__(types)
+        self._file = open(path, "w", newline="")
+        self._writer = csv.writer(self._file, lineterminator="\n")
+        self._writer.writerow(columns)
+        self._whole = [i for i, t in enumerate(types) if t != "Real"]
+
+    def _write(self, rows):
+        if self._whole:
+            rows = rows.astype(object)
+            rows[:, self._whole] = rows[:, self._whole].astype(np.int64)
+        self._writer.writerows(rows.tolist())
         self._file.flush()
 
     def close(self):
@@ -44,30 +58,22 @@ class _CsvTable:
         self._file.close()
 
 
-class _ParquetTable:
+class _ParquetTable(_Table):
     def __init__(self, path, columns, types):
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        arrow = {"Real": pa.float64(), "Integer": pa.int64(), "Enumeration": pa.int64(),
-                 "Boolean": pa.bool_(), "String": pa.string()}
+        super().__init__(types)
+        arrow = {"Real": pa.float64(), "Integer": pa.int64(), "Enumeration": pa.int64(), "Boolean": pa.bool_()}
         self._pa = pa
         self._schema = pa.schema([(c, arrow[t]) for c, t in zip(columns, types)])
         self._writer = pq.ParquetWriter(str(path), self._schema)
-        self._rows = []
 
-    def append(self, row):
-        self._rows.append(row)
-        if len(self._rows) >= BLOCK_ROWS:
-            self.flush()
-
-    def flush(self):
-        if self._rows:
-            columns = zip(*self._rows)
-            self._writer.write_table(self._pa.Table.from_arrays(
-                [self._pa.array(c, type=f.type) for c, f in zip(columns, self._schema)],
-                schema=self._schema))
-            self._rows.clear()
+    def _write(self, rows):
+        convert = {"Real": lambda c: c, "Integer": lambda c: c.astype(np.int64),
+                   "Enumeration": lambda c: c.astype(np.int64), "Boolean": lambda c: c != 0.0}
+        arrays = [self._pa.array(convert[t](rows[:, i])) for i, t in enumerate(self._types)]
+        self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self._schema))
 
     def close(self):
         self.flush()
@@ -75,7 +81,7 @@ class _ParquetTable:
 
 
 class Recorder:
-    """One table per component; `write(index, time, values)` appends a row."""
+    """One table per component; `write_rows(index, rows)` appends rows (time first)."""
 
     def __init__(self, output, components, fmt="csv"):
         if fmt not in FORMATS:
@@ -91,8 +97,8 @@ class Recorder:
             table = _CsvTable if fmt == "csv" else _ParquetTable
             self._tables.append(table(path, columns, types))
 
-    def write(self, index, time, values):
-        self._tables[index].append([time, *values])
+    def write_rows(self, index, rows):
+        self._tables[index].append(rows)
 
     def close(self):
         for table in self._tables:

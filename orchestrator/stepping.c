@@ -1,0 +1,357 @@
+/*
+ * The stepping loop of the co-simulation master (SPEC §11), in C.
+ *
+ * orchestrator/master.py plans a run in Python (instantiation, initialization,
+ * messages) and hands the tick loop to this library: per tick it moves values
+ * along the connections, calls fmi2Set*, fmi2DoStep and fmi2Get* through the
+ * FMUs' own function pointers and appends the recorded rows, so the master
+ * costs no Python per call. Semantics, as master.py documents them:
+ *
+ *   tick k, t = start + k*h:
+ *     1. outputs read after a step that ended at k become visible;
+ *     2. feedthrough pass: due components in pass order set inputs, read outputs;
+ *     3. every due component records its row at t;
+ *     4. (not at the last tick) due components outside the pass set inputs, every
+ *        due component steps over [t, t + m*h], those outside the pass read
+ *        outputs, visible at k + m.
+ *
+ * Values are kept as doubles (Integer and Boolean exactly). A failing call or a
+ * non-finite Real output stops the loop with the culprit in `Failure`. The wall
+ * time of each component's calls is summed (two clock reads per call group).
+ */
+#include <math.h>
+#include <time.h>
+#include <stdlib.h>
+#include <string.h>
+
+enum { REAL = 0, INTEGER = 1, BOOLEAN = 2 };
+enum { OK = 0, FAILED_GET = 1, FAILED_SET = 2, FAILED_STEP = 3, NON_FINITE = 4, FAILED_RECORD = 5 };
+#define MAX_GROUPS 3
+
+typedef int (*GetFunction)(void *, const unsigned *, size_t, void *);
+typedef int (*SetFunction)(void *, const unsigned *, size_t, const void *);
+typedef int (*DoStepFunction)(void *, double, double, int);
+
+typedef struct {
+    int type;
+    void *function;
+    size_t n;
+    unsigned *vrs;
+    int *places;      /* outputs: output position; inputs: value index; extras: column */
+    double *reals;    /* call buffer for Real */
+    int *ints;        /* call buffer for Integer and Boolean */
+} Group;
+
+typedef struct {
+    void *component;
+    DoStepFunction do_step;
+    long m;
+    int in_pass;
+    int n_outputs, offset;
+    Group outputs[MAX_GROUPS], inputs[MAX_GROUPS], extras[MAX_GROUPS];
+    int n_outputs_groups, n_inputs_groups, n_extras_groups;
+    double *pending;
+    long pending_tick;
+    int n_columns;    /* recorded columns after time */
+    int *columns;     /* output position, or -1 for a variable read when recording */
+    double *rows;
+    int n_rows, capacity;
+    double seconds;   /* wall time in this component's FMI calls during loop_run */
+} Slot;
+
+typedef struct {
+    int slot, kind, group, status, position;
+    long tick;
+    double value;
+} Failure;
+
+typedef struct {
+    int n_slots;
+    Slot *slots;
+    double *values;   /* every component's visible outputs */
+    int n_passes;
+    int *passes;
+    long total, k;
+    double start, h;
+    Failure failure;
+} Loop;
+
+Loop *loop_new(int n_slots, int n_values, long total, double start, double h)
+{
+    Loop *loop = calloc(1, sizeof(Loop));
+    loop->n_slots = n_slots;
+    loop->slots = calloc(n_slots, sizeof(Slot));
+    loop->values = calloc(n_values > 0 ? n_values : 1, sizeof(double));
+    loop->total = total;
+    loop->start = start;
+    loop->h = h;
+    return loop;
+}
+
+void loop_slot(Loop *loop, int index, void *component, void *do_step, long m, int n_outputs,
+               int offset, int n_columns, const int *columns, int capacity)
+{
+    Slot *s = &loop->slots[index];
+    s->component = component;
+    s->do_step = (DoStepFunction)do_step;
+    s->m = m;
+    s->n_outputs = n_outputs;
+    s->offset = offset;
+    s->pending = calloc(n_outputs > 0 ? n_outputs : 1, sizeof(double));
+    s->pending_tick = -1;
+    s->n_columns = n_columns;
+    s->columns = malloc((n_columns > 0 ? n_columns : 1) * sizeof(int));
+    memcpy(s->columns, columns, n_columns * sizeof(int));
+    s->capacity = capacity;
+    s->rows = malloc((size_t)capacity * (n_columns + 1) * sizeof(double));
+}
+
+/* which: 0 outputs, 1 inputs, 2 variables read when recording; returns the group's index */
+int loop_group(Loop *loop, int index, int which, int type, void *function, int n,
+               const unsigned *vrs, const int *places)
+{
+    Slot *s = &loop->slots[index];
+    Group *groups = which == 0 ? s->outputs : which == 1 ? s->inputs : s->extras;
+    int *count = which == 0 ? &s->n_outputs_groups : which == 1 ? &s->n_inputs_groups : &s->n_extras_groups;
+    if (*count == MAX_GROUPS)
+        return -1;
+    Group *g = &groups[*count];
+    g->type = type;
+    g->function = function;
+    g->n = n;
+    g->vrs = malloc(n * sizeof(unsigned));
+    memcpy(g->vrs, vrs, n * sizeof(unsigned));
+    g->places = malloc(n * sizeof(int));
+    memcpy(g->places, places, n * sizeof(int));
+    g->reals = calloc(n, sizeof(double));
+    g->ints = calloc(n, sizeof(int));
+    return (*count)++;
+}
+
+void loop_passes(Loop *loop, int n, const int *order)
+{
+    loop->n_passes = n;
+    loop->passes = malloc((n > 0 ? n : 1) * sizeof(int));
+    memcpy(loop->passes, order, n * sizeof(int));
+    for (int i = 0; i < n; i++)
+        loop->slots[order[i]].in_pass = 1;
+}
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+static int fail(Loop *loop, int slot, int kind, int group, int status)
+{
+    loop->failure = (Failure){slot, kind, group, status, -1, loop->k, 0.0};
+    return -1;
+}
+
+/* fmi2Get* of a group into `into` (indexed by g->places); Real values must be finite */
+static int get_group(Loop *loop, int index, int kind, int gi, Group *g, double *into)
+{
+    Slot *s = &loop->slots[index];
+    void *buffer = g->type == REAL ? (void *)g->reals : (void *)g->ints;
+    int status = ((GetFunction)g->function)(s->component, g->vrs, g->n, buffer);
+    if (status > 1)
+        return fail(loop, index, kind, gi, status);
+    if (g->type == REAL) {
+        for (size_t i = 0; i < g->n; i++) {
+            double v = g->reals[i];
+            if (!isfinite(v)) {
+                fail(loop, index, NON_FINITE, gi, 0);
+                loop->failure.position = g->places[i];
+                loop->failure.value = v;
+                return -1;
+            }
+            into[g->places[i]] = v;
+        }
+    } else {
+        for (size_t i = 0; i < g->n; i++)
+            into[g->places[i]] = (double)g->ints[i];
+    }
+    return 0;
+}
+
+static int read_outputs(Loop *loop, int index, double *into)
+{
+    Slot *s = &loop->slots[index];
+    for (int gi = 0; gi < s->n_outputs_groups; gi++)
+        if (get_group(loop, index, FAILED_GET, gi, &s->outputs[gi], into))
+            return -1;
+    return 0;
+}
+
+static int write_inputs(Loop *loop, int index)
+{
+    Slot *s = &loop->slots[index];
+    for (int gi = 0; gi < s->n_inputs_groups; gi++) {
+        Group *g = &s->inputs[gi];
+        const void *buffer;
+        if (g->type == REAL) {
+            for (size_t i = 0; i < g->n; i++)
+                g->reals[i] = loop->values[g->places[i]];
+            buffer = g->reals;
+        } else {
+            for (size_t i = 0; i < g->n; i++) {
+                double v = loop->values[g->places[i]];
+                g->ints[i] = g->type == BOOLEAN ? v != 0.0 : (int)v;
+            }
+            buffer = g->ints;
+        }
+        int status = ((SetFunction)g->function)(s->component, g->vrs, g->n, buffer);
+        if (status > 1)
+            return fail(loop, index, FAILED_SET, gi, status);
+    }
+    return 0;
+}
+
+static int record(Loop *loop, int index, double t)
+{
+    Slot *s = &loop->slots[index];
+    double *row = s->rows + (size_t)s->n_rows * (s->n_columns + 1);
+    const double *visible = loop->values + s->offset;
+    row[0] = t;
+    for (int c = 0; c < s->n_columns; c++)
+        if (s->columns[c] >= 0)
+            row[c + 1] = visible[s->columns[c]];
+    for (int gi = 0; gi < s->n_extras_groups; gi++) {
+        Group *g = &s->extras[gi];
+        void *buffer = g->type == REAL ? (void *)g->reals : (void *)g->ints;
+        int status = ((GetFunction)g->function)(s->component, g->vrs, g->n, buffer);
+        if (status > 1)
+            return fail(loop, index, FAILED_RECORD, gi, status);
+        for (size_t i = 0; i < g->n; i++)
+            row[g->places[i] + 1] = g->type == REAL ? g->reals[i] : (double)g->ints[i];
+    }
+    s->n_rows++;
+    return 0;
+}
+
+/* Initialization helpers: set a component's inputs / read its outputs (visible now). */
+int loop_write_inputs(Loop *loop, int index)
+{
+    return write_inputs(loop, index);
+}
+
+int loop_read_outputs(Loop *loop, int index)
+{
+    return read_outputs(loop, index, loop->values + loop->slots[index].offset);
+}
+
+/* Run ticks k .. until (≤ total). Each component records at most one row per tick:
+   the caller empties the rows (loop_rows, loop_clear_rows) before they exceed capacity. */
+int loop_run(Loop *loop, long until)
+{
+    const long total = loop->total;
+    for (; loop->k <= until; loop->k++) {
+        const long k = loop->k;
+        const double t = loop->start + (double)k * loop->h;
+        for (int i = 0; i < loop->n_slots; i++) {
+            Slot *s = &loop->slots[i];
+            if (s->pending_tick == k) {
+                memcpy(loop->values + s->offset, s->pending, s->n_outputs * sizeof(double));
+                s->pending_tick = -1;
+            }
+        }
+        for (int p = 0; p < loop->n_passes; p++) {
+            int i = loop->passes[p];
+            Slot *s = &loop->slots[i];
+            if (k % s->m == 0) {
+                double started = now();
+                if (write_inputs(loop, i) || loop_read_outputs(loop, i))
+                    return -1;
+                s->seconds += now() - started;
+            }
+        }
+        for (int i = 0; i < loop->n_slots; i++)
+            if (k % loop->slots[i].m == 0 && record(loop, i, t))
+                return -1;
+        if (k == total)
+            continue;
+        for (int i = 0; i < loop->n_slots; i++) {
+            Slot *s = &loop->slots[i];
+            if (k % s->m != 0 || k + s->m > total)
+                continue;
+            double started = now();
+            if (!s->in_pass && write_inputs(loop, i))
+                return -1;
+            int status = s->do_step(s->component, t, (double)s->m * loop->h, 1);
+            if (status > 1)
+                return fail(loop, i, FAILED_STEP, 0, status);
+            s->seconds += now() - started;
+        }
+        for (int i = 0; i < loop->n_slots; i++) {
+            Slot *s = &loop->slots[i];
+            if (k % s->m == 0 && !s->in_pass && k + s->m <= total) {
+                double started = now();
+                if (read_outputs(loop, i, s->pending))
+                    return -1;
+                s->pending_tick = k + s->m;
+                s->seconds += now() - started;
+            }
+        }
+    }
+    return 0;
+}
+
+double loop_seconds(const Loop *loop, int index)
+{
+    return loop->slots[index].seconds;
+}
+
+long loop_tick(const Loop *loop)
+{
+    return loop->k;
+}
+
+const Failure *loop_failure(const Loop *loop)
+{
+    return &loop->failure;
+}
+
+const double *loop_values(const Loop *loop)
+{
+    return loop->values;
+}
+
+const double *loop_rows(const Loop *loop, int index, int *n_rows)
+{
+    *n_rows = loop->slots[index].n_rows;
+    return loop->slots[index].rows;
+}
+
+void loop_clear_rows(Loop *loop, int index)
+{
+    loop->slots[index].n_rows = 0;
+}
+
+static void free_groups(Group *groups, int n)
+{
+    for (int gi = 0; gi < n; gi++) {
+        free(groups[gi].vrs);
+        free(groups[gi].places);
+        free(groups[gi].reals);
+        free(groups[gi].ints);
+    }
+}
+
+void loop_free(Loop *loop)
+{
+    for (int i = 0; i < loop->n_slots; i++) {
+        Slot *s = &loop->slots[i];
+        free_groups(s->outputs, s->n_outputs_groups);
+        free_groups(s->inputs, s->n_inputs_groups);
+        free_groups(s->extras, s->n_extras_groups);
+        free(s->pending);
+        free(s->columns);
+        free(s->rows);
+    }
+    free(loop->slots);
+    free(loop->values);
+    free(loop->passes);
+    free(loop);
+}
