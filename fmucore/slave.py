@@ -15,7 +15,7 @@ Recoverable errors are *logged* at error status and never raised: pythonfmu turn
 a Python exception into fmi2Fatal and discards the instance, whereas the build's
 status shim (``fmi_status_shim.c``) turns a logged error into fmi2Error.
 """
-import math
+from math import isfinite
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -43,6 +43,8 @@ class Slave(Fmi2Slave):
         self._parameters = []
         self._real_inputs = []
         self._real_outputs = []
+        self._real_getters = {}        # value reference -> getter, every Real
+        self._real_input_names = {}    # value reference -> attribute, Real inputs
         self._initialized = False
         self._dirty = True
         self._failure = None
@@ -65,6 +67,7 @@ class Slave(Fmi2Slave):
         self._declare(var, unit)
         if type == "Real":
             self._real_inputs.append(name)
+            self._real_input_names[var.value_reference] = name
 
     def output(self, name, unit, description, depends_on=(), getter=None, type="Real"):
         """An output; `depends_on` lists the inputs it depends on directly."""
@@ -86,6 +89,7 @@ class Slave(Fmi2Slave):
         self.register_variable(var)
         if isinstance(var, Real):
             self.units[var.name] = unit
+            self._real_getters[var.value_reference] = var.getter
 
     # -- model hooks --------------------------------------------------------
     def build(self):
@@ -94,6 +98,10 @@ class Slave(Fmi2Slave):
     def advance(self, current_time, step_size):
         """Advance the model over [current_time, current_time + step_size]."""
         raise NotImplementedError
+
+    def update_outputs(self):
+        """Called before outputs are read (by the host, or by the checks after a step):
+        a model computing several outputs together does it here, once."""
 
     # -- FMI behaviour --------------------------------------------------------
     def error(self, message):
@@ -109,7 +117,7 @@ class Slave(Fmi2Slave):
         self._dirty = False
         for name in self._parameters:
             value = getattr(self, name)
-            if isinstance(value, float) and not math.isfinite(value):
+            if isinstance(value, float) and not isfinite(value):
                 self._failure = f"parameter '{name}' is not finite ({value})"
                 self.error(self._failure)
                 return
@@ -120,13 +128,14 @@ class Slave(Fmi2Slave):
             self.error(self._failure)
 
     def do_step(self, current_time, step_size):
-        self._refresh()
+        if self._dirty:
+            self._refresh()
         if self._failure is not None:
             self.error(f"{self._failure}; cannot step at t={current_time:g} s")
             return False
         for name in self._real_inputs:
             value = getattr(self, name)
-            if not math.isfinite(value):
+            if not isfinite(value):
                 self.error(f"input '{name}' is not finite ({value}) at t={current_time:g} s")
                 return False
         try:
@@ -134,13 +143,15 @@ class Slave(Fmi2Slave):
         except ModelError as exc:
             self.error(f"{exc} at t={current_time:g} s")
             return False
-        end = current_time + step_size
-        for var in self._real_outputs:
-            value = var.getter()
-            if not math.isfinite(value):
-                self._failure = f"output '{var.name}' became non-finite ({value}) at t={end:g} s"
-                self.error(self._failure)
-                return False
+        if self._real_outputs:
+            self.update_outputs()
+            for var in self._real_outputs:
+                value = var.getter()
+                if not isfinite(value):
+                    end = current_time + step_size
+                    self._failure = f"output '{var.name}' became non-finite ({value}) at t={end:g} s"
+                    self.error(self._failure)
+                    return False
         return True
 
     def _set(self, vrs, values, kind):
@@ -161,7 +172,14 @@ class Slave(Fmi2Slave):
             var.setter(value)
 
     def set_real(self, vrs, values):
-        self._set(vrs, values, Real)
+        # inputs, the values set every step, go straight to their attributes; anything
+        # else (parameters, wrong references) takes the checked path
+        names = self._real_input_names
+        try:
+            for vr, value in zip(vrs, values):
+                setattr(self, names[vr], value)
+        except KeyError:
+            self._set(vrs, values, Real)
 
     def set_integer(self, vrs, values):
         self._set(vrs, values, Integer)
@@ -170,13 +188,21 @@ class Slave(Fmi2Slave):
         self._set(vrs, values, Boolean)
 
     def get_real(self, vrs):
-        self._refresh()
-        return super().get_real(vrs)
+        if self._dirty:
+            self._refresh()
+        self.update_outputs()
+        getters = self._real_getters
+        try:
+            return [getters[vr]() for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
 
     def get_integer(self, vrs):
         self._refresh()
+        self.update_outputs()
         return super().get_integer(vrs)
 
     def get_boolean(self, vrs):
         self._refresh()
+        self.update_outputs()
         return super().get_boolean(vrs)

@@ -79,16 +79,15 @@ class PanTilt(Slave):
             self.output(name, unit, text, getter=lambda i=index: self._plant.state[i])
         for index, axis in enumerate("xyz"):
             self.output(f"w2{axis}", "rad/s", f"angular velocity of body 2, {axis}2 component",
-                        getter=lambda i=index: self._body2_rates()[i])
+                        getter=lambda i=index: self._w2[i])
         self.output("i1", "A", "armature current, motor 1", getter=lambda: self._plant.state[4])
         self.output("i2", "A", "armature current, motor 2", getter=lambda: self._plant.state[5])
         target = ("target_x", "target_y", "target_z")
         for index, axis in enumerate("xyz"):
             self.output(f"los_{axis}", "m", f"line of sight to the target, {axis}2 component (P3.5)",
-                        depends_on=target, getter=lambda i=index: self._line_of_sight()[i])
+                        depends_on=target, getter=lambda i=index: self._los[i])
         self.output("pointing_error", "rad", "angle between the optical axis y2 and the target",
-                    depends_on=target,
-                    getter=lambda: dynamics.pointing_error(self._line_of_sight()))
+                    depends_on=target, getter=lambda: self._pointing_error)
 
     def build(self):
         motors = [dynamics.Motor(**{name: float(getattr(self, f"{name}{k}"))
@@ -111,28 +110,23 @@ class PanTilt(Slave):
             raise ValueError("integrator must be 0 (exponential) or 1 (Dormand-Prince)")
         self._plant = dynamics.PanTiltPlant(gimbal, base, initial, self.rel_tol, self.abs_tol,
                                             ("exponential", "dopri5")[self.integrator], self.max_step)
-        self._los_key = self._w2_key = None
+        self._outputs_key = None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
 
-    def _body2_rates(self):
-        key = (self.time, *self._plant.state[:4])
-        if key != self._w2_key:
-            w0 = self._plant.base_rates(self.time)[0]
-            self._w2 = dynamics.body2_rates(*key[1:], w0)
-            self._w2_key = key
-        return self._w2
-
-    def _line_of_sight(self):
-        key = (self.time, self.target_x, self.target_y, self.target_z, self._plant.state[0],
-               self._plant.state[1])
-        if key != self._los_key:
-            position, transform = self._plant.base.pose(self.time)
-            self._los = dynamics.line_of_sight(self._plant.gimbal, key[4], key[5], position,
-                                               transform, key[1:4])
-            self._los_key = key
-        return self._los
+    def update_outputs(self):
+        """Body-2 rates (SPEC §3) and line of sight (P3.5–3.7), once per time, state and target."""
+        state = self._plant.state
+        key = (self.time, self.target_x, self.target_y, self.target_z, *state[:4])
+        if key == self._outputs_key:
+            return
+        self._outputs_key = key
+        alpha, beta, alpha_dot, beta_dot = state[:4]
+        self._w2 = dynamics.body2_rates(alpha, beta, alpha_dot, beta_dot, self._plant.base_rates(self.time)[0])
+        position, transform = self._plant.base.pose(self.time)
+        self._los = dynamics.line_of_sight(self._plant.gimbal, alpha, beta, position, transform, key[1:4])
+        self._pointing_error = dynamics.pointing_error(self._los)
 
     def advance(self, current_time, step_size):
         try:
