@@ -11,6 +11,15 @@
  *   - passes warnings and errors to the host always, other messages only when
  *     the host enabled debug logging (for the categories it named, if any).
  * The model code signals a recoverable error by logging it, never by raising.
+ *
+ * Fast path. pythonfmu's C++ layer costs about 1 µs per call (method looked up by
+ * name, a second Python call to collect log messages, ...), as much as a small
+ * model's step. fmi2SetReal, fmi2GetReal and fmi2DoStep therefore call the slave's
+ * Python methods directly: fmucore.Slave files each new slave under its thread in
+ * the module `_fmurig_slaves` (pythonfmu constructs it on the instantiating thread),
+ * the shim takes it from there after instantiation, and messages the slave queued
+ * are delivered by pythonfmu's own code (a zero-length fmi2SetReal). The Python C
+ * API is looked up in the process at run time; without it, every call is forwarded.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -28,8 +37,12 @@
 
 #define MAX_CATEGORIES 16
 
+typedef struct PyObjectOpaque PyObject;
+
 typedef struct {
     fmi2Component inner;
+    PyObject *slave, *set_real, *get_real, *do_step, *log_queue;  /* fast path, or NULL */
+    char name[256];
     fmi2CallbackFunctions host;
     fmi2CallbackFunctions own;
     int error_logged;
@@ -161,6 +174,200 @@ static void relay_logger(fmi2ComponentEnvironment env, fmi2String instance,
     w->host.logger(w->host.componentEnvironment, instance, status, category, text);
 }
 
+/* -- the fast path --------------------------------------------------------- */
+static struct {
+    int (*GILState_Ensure)(void);
+    void (*GILState_Release)(int);
+    int (*IsInitialized)(void);
+    PyObject *(*Import_ImportModule)(const char *);
+    PyObject *(*Object_GetAttrString)(PyObject *, const char *);
+    PyObject *(*Object_CallFunctionObjArgs)(PyObject *, ...);
+    PyObject *(*Dict_GetItem)(PyObject *, PyObject *);
+    int (*Dict_DelItem)(PyObject *, PyObject *);
+    PyObject *(*List_New)(long);
+    int (*List_SetItem)(PyObject *, long, PyObject *);
+    PyObject *(*List_GetItem)(PyObject *, long);
+    long (*List_Size)(PyObject *);
+    PyObject *(*Long_FromUnsignedLong)(unsigned long);
+    PyObject *(*Float_FromDouble)(double);
+    double (*Float_AsDouble)(PyObject *);
+    int (*Object_IsTrue)(PyObject *);
+    PyObject *(*Err_Occurred)(void);
+    void (*Err_Fetch)(PyObject **, PyObject **, PyObject **);
+    void (*Err_Clear)(void);
+    PyObject *(*Object_Str)(PyObject *);
+    const char *(*Unicode_AsUTF8)(PyObject *);
+    unsigned long (*Thread_get_thread_ident)(void);
+    void (*IncRef)(PyObject *);
+    void (*DecRef)(PyObject *);
+} py;
+static int py_found;
+static pthread_once_t py_once = PTHREAD_ONCE_INIT;
+
+#define PY(field, symbol)                                                     \
+    if (!(*(void **)&py.field = dlsym(RTLD_DEFAULT, symbol)))                 \
+        return;
+
+static void find_python(void)
+{
+    PY(GILState_Ensure, "PyGILState_Ensure") PY(GILState_Release, "PyGILState_Release")
+    PY(IsInitialized, "Py_IsInitialized") PY(Import_ImportModule, "PyImport_ImportModule")
+    PY(Object_GetAttrString, "PyObject_GetAttrString")
+    PY(Object_CallFunctionObjArgs, "PyObject_CallFunctionObjArgs")
+    PY(Dict_GetItem, "PyDict_GetItem") PY(Dict_DelItem, "PyDict_DelItem")
+    PY(List_New, "PyList_New") PY(List_SetItem, "PyList_SetItem")
+    PY(List_GetItem, "PyList_GetItem") PY(List_Size, "PyList_Size")
+    PY(Long_FromUnsignedLong, "PyLong_FromUnsignedLong") PY(Float_FromDouble, "PyFloat_FromDouble")
+    PY(Float_AsDouble, "PyFloat_AsDouble") PY(Object_IsTrue, "PyObject_IsTrue")
+    PY(Err_Occurred, "PyErr_Occurred") PY(Err_Fetch, "PyErr_Fetch") PY(Err_Clear, "PyErr_Clear")
+    PY(Object_Str, "PyObject_Str") PY(Unicode_AsUTF8, "PyUnicode_AsUTF8")
+    PY(Thread_get_thread_ident, "PyThread_get_thread_ident")
+    PY(IncRef, "Py_IncRef") PY(DecRef, "Py_DecRef")
+    py_found = 1;
+}
+
+static void release_fast_path(Wrapper *w)
+{
+    PyObject *refs[] = {w->set_real, w->get_real, w->do_step, w->log_queue, w->slave};
+    for (size_t i = 0; i < sizeof refs / sizeof refs[0]; i++)
+        if (refs[i])
+            py.DecRef(refs[i]);
+    w->slave = w->set_real = w->get_real = w->do_step = w->log_queue = NULL;
+}
+
+/* The slave fmucore.Slave filed for this thread, if it is the one just instantiated. */
+static void take_fast_path(Wrapper *w, const char *instance_name)
+{
+    pthread_once(&py_once, find_python);
+    if (!py_found || !py.IsInitialized())
+        return;
+    int gil = py.GILState_Ensure();
+    PyObject *registry = py.Import_ImportModule("_fmurig_slaves");
+    PyObject *by_thread = registry ? py.Object_GetAttrString(registry, "by_thread") : NULL;
+    PyObject *key = py.Long_FromUnsignedLong(py.Thread_get_thread_ident());
+    PyObject *slave = by_thread && key ? py.Dict_GetItem(by_thread, key) : NULL;
+    PyObject *name = slave ? py.Object_GetAttrString(slave, "instance_name") : NULL;
+    const char *text = name ? py.Unicode_AsUTF8(name) : NULL;
+    if (text && !strcmp(text, instance_name)) {
+        py.IncRef(slave);
+        w->slave = slave;
+        w->set_real = py.Object_GetAttrString(slave, "set_real");
+        w->get_real = py.Object_GetAttrString(slave, "get_real");
+        w->do_step = py.Object_GetAttrString(slave, "do_step");
+        /* pythonfmu appends to this list and empties it in place, never replaces it */
+        w->log_queue = py.Object_GetAttrString(slave, "log_queue");
+        if (!w->set_real || !w->get_real || !w->do_step || !w->log_queue)
+            release_fast_path(w);
+        py.Dict_DelItem(by_thread, key);
+    }
+    PyObject *owned[] = {name, key, by_thread, registry};
+    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
+        if (owned[i])
+            py.DecRef(owned[i]);
+    py.Err_Clear();
+    py.GILState_Release(gil);
+}
+
+/* After a fast call (GIL held): report a raised exception as an error, deliver the
+   messages the slave queued. */
+static fmi2Status finish_fast_call(Wrapper *w, const char *function, fmi2Status status)
+{
+    if (py.Err_Occurred()) {
+        PyObject *type, *value, *trace;
+        py.Err_Fetch(&type, &value, &trace);
+        PyObject *text = value ? py.Object_Str(value) : NULL;
+        const char *message = text ? py.Unicode_AsUTF8(text) : NULL;
+        char line[4096];
+        snprintf(line, sizeof line, "%s: %s", function, message ? message : "Python exception");
+        if (w->host.logger)
+            w->host.logger(w->host.componentEnvironment, w->name, fmi2Error, "logStatusError", line);
+        PyObject *owned[] = {text, type, value, trace};
+        for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
+            if (owned[i])
+                py.DecRef(owned[i]);
+        py.Err_Clear();
+        status = fmi2Error;
+    }
+    if (py.List_Size(w->log_queue) > 0) {
+        fmi2Status delivery = api.SetReal(w->inner, NULL, 0, NULL);
+        if (delivery > status)
+            status = delivery;
+    }
+    return status;
+}
+
+static PyObject *references(const fmi2ValueReference vr[], size_t n)
+{
+    PyObject *list = py.List_New((long)n);
+    for (size_t i = 0; list && i < n; i++)
+        py.List_SetItem(list, (long)i, py.Long_FromUnsignedLong(vr[i]));
+    return list;
+}
+
+static fmi2Status fast_set_real(Wrapper *w, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
+{
+    int gil = py.GILState_Ensure();
+    PyObject *vrs = references(vr, n), *values = py.List_New((long)n);
+    for (size_t i = 0; values && i < n; i++)
+        py.List_SetItem(values, (long)i, py.Float_FromDouble(v[i]));
+    PyObject *result = vrs && values ? py.Object_CallFunctionObjArgs(w->set_real, vrs, values, NULL) : NULL;
+    PyObject *owned[] = {result, values, vrs};
+    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
+        if (owned[i])
+            py.DecRef(owned[i]);
+    fmi2Status status = finish_fast_call(w, "fmi2SetReal", fmi2OK);
+    py.GILState_Release(gil);
+    return status;
+}
+
+static fmi2Status fast_get_real(Wrapper *w, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+{
+    int gil = py.GILState_Ensure();
+    PyObject *vrs = references(vr, n);
+    PyObject *result = vrs ? py.Object_CallFunctionObjArgs(w->get_real, vrs, NULL) : NULL;
+    fmi2Status status = fmi2OK;
+    if (result) {
+        if (py.List_Size(result) != (long)n) {
+            py.Err_Clear();
+            if (w->host.logger)
+                w->host.logger(w->host.componentEnvironment, w->name, fmi2Error, "logStatusError",
+                               "fmi2GetReal: get_real returned a wrong number of values");
+            status = fmi2Error;
+        }
+        for (size_t i = 0; status == fmi2OK && i < n; i++) {
+            v[i] = py.Float_AsDouble(py.List_GetItem(result, (long)i));
+            if (v[i] == -1.0 && py.Err_Occurred())
+                break;
+        }
+    }
+    PyObject *owned[] = {result, vrs};
+    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
+        if (owned[i])
+            py.DecRef(owned[i]);
+    status = finish_fast_call(w, "fmi2GetReal", status);
+    py.GILState_Release(gil);
+    return status;
+}
+
+static fmi2Status fast_do_step(Wrapper *w, fmi2Real t, fmi2Real h)
+{
+    int gil = py.GILState_Ensure();
+    PyObject *time = py.Float_FromDouble(t), *step = py.Float_FromDouble(h);
+    PyObject *result = time && step ? py.Object_CallFunctionObjArgs(w->do_step, time, step, NULL) : NULL;
+    fmi2Status status = fmi2OK;
+    if (result) {
+        int done = py.Object_IsTrue(result);
+        status = done > 0 ? fmi2OK : fmi2Discard;  /* pythonfmu: a refused step discards */
+    }
+    PyObject *owned[] = {result, step, time};
+    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
+        if (owned[i])
+            py.DecRef(owned[i]);
+    status = finish_fast_call(w, "fmi2DoStep", status);
+    py.GILState_Release(gil);
+    return status;
+}
+
 /* A call during which the slave logged an error answers fmi2Error. */
 #define GUARDED(call)                                                         \
     Wrapper *w = (Wrapper *)c;                                                \
@@ -199,6 +406,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         free(w);
         return NULL;
     }
+    snprintf(w->name, sizeof w->name, "%s", instanceName ? instanceName : "");
+    take_fast_path(w, w->name);
     return w;
 }
 
@@ -207,6 +416,11 @@ void fmi2FreeInstance(fmi2Component c)
     Wrapper *w = (Wrapper *)c;
     if (!w)
         return;
+    if (w->slave && py.IsInitialized()) {
+        int gil = py.GILState_Ensure();
+        release_fast_path(w);
+        py.GILState_Release(gil);
+    }
     api.FreeInstance(w->inner);
     free(w);
 }
@@ -235,7 +449,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
 fmi2Status fmi2Reset(fmi2Component c)
 { GUARDED(api.Reset(w->inner)) }
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
-{ GUARDED(api.GetReal(w->inner, vr, n, v)) }
+{ GUARDED(((Wrapper *)c)->slave ? fast_get_real(w, vr, n, v) : api.GetReal(w->inner, vr, n, v)) }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
 { GUARDED(api.GetInteger(w->inner, vr, n, v)) }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
@@ -243,7 +457,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
 { GUARDED(api.GetString(w->inner, vr, n, v)) }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
-{ GUARDED(api.SetReal(w->inner, vr, n, v)) }
+{ GUARDED(((Wrapper *)c)->slave ? fast_set_real(w, vr, n, v) : api.SetReal(w->inner, vr, n, v)) }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
 { GUARDED(api.SetInteger(w->inner, vr, n, v)) }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
@@ -273,7 +487,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Integer order[], fmi2Real v[])
 { GUARDED(api.GetRealOutputDerivatives(w->inner, vr, n, order, v)) }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior)
-{ GUARDED(api.DoStep(w->inner, t, h, no_prior)) }
+{ GUARDED(((Wrapper *)c)->slave ? fast_do_step(w, t, h) : api.DoStep(w->inner, t, h, no_prior)) }
 fmi2Status fmi2CancelStep(fmi2Component c)
 { GUARDED(api.CancelStep(w->inner)) }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)

@@ -14,13 +14,29 @@ Conventions it enforces (SPEC §1):
 Recoverable errors are *logged* at error status and never raised: pythonfmu turns
 a Python exception into fmi2Fatal and discards the instance, whereas the build's
 status shim (``fmi_status_shim.c``) turns a logged error into fmi2Error.
+
+Each new slave is filed under its thread in the module ``_fmurig_slaves``, where
+the status shim takes it to call set_real, get_real and do_step without pythonfmu's
+C++ layer.
 """
+import sys
+import threading
+import types
 from math import isfinite
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+
+
+def _filed_slaves():
+    """{thread ident: newest slave}, shared by every FMU's copy of this module."""
+    registry = sys.modules.get("_fmurig_slaves")
+    if registry is None:
+        registry = sys.modules.setdefault("_fmurig_slaves", types.ModuleType("_fmurig_slaves"))
+        registry.by_thread = {}
+    return registry.by_thread
 
 
 class ModelError(Exception):
@@ -44,10 +60,11 @@ class Slave(Fmi2Slave):
         self._real_inputs = []
         self._real_outputs = []
         self._real_getters = {}        # value reference -> getter, every Real
-        self._real_input_names = {}    # value reference -> attribute, Real inputs
+        self._input_names = {Real: {}, Integer: {}, Boolean: {}}   # type -> {vr: attribute}
         self._initialized = False
         self._dirty = True
         self._failure = None
+        _filed_slaves()[threading.get_ident()] = self
 
     # -- declarations -----------------------------------------------------
     def parameter(self, name, start, unit, description, type="Real"):
@@ -67,7 +84,7 @@ class Slave(Fmi2Slave):
         self._declare(var, unit)
         if type == "Real":
             self._real_inputs.append(name)
-            self._real_input_names[var.value_reference] = name
+        self._input_names[_TYPES[type]][var.value_reference] = name
 
     def output(self, name, unit, description, depends_on=(), getter=None, type="Real"):
         """An output; `depends_on` lists the inputs it depends on directly."""
@@ -171,21 +188,24 @@ class Slave(Fmi2Slave):
                 self._dirty = True
             var.setter(value)
 
-    def set_real(self, vrs, values):
+    def _set_inputs(self, vrs, values, kind):
         # inputs, the values set every step, go straight to their attributes; anything
         # else (parameters, wrong references) takes the checked path
-        names = self._real_input_names
+        names = self._input_names[kind]
         try:
             for vr, value in zip(vrs, values):
                 setattr(self, names[vr], value)
         except KeyError:
-            self._set(vrs, values, Real)
+            self._set(vrs, values, kind)
+
+    def set_real(self, vrs, values):
+        self._set_inputs(vrs, values, Real)
 
     def set_integer(self, vrs, values):
-        self._set(vrs, values, Integer)
+        self._set_inputs(vrs, values, Integer)
 
     def set_boolean(self, vrs, values):
-        self._set(vrs, values, Boolean)
+        self._set_inputs(vrs, values, Boolean)
 
     def get_real(self, vrs):
         if self._dirty:

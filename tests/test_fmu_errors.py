@@ -90,3 +90,24 @@ def test_slave_declarations_reject_a_real_without_unit():
 
     with pytest.raises(ValueError, match="unitless"):
         Bad(instance_name="bad")
+
+
+def test_the_shim_calls_the_slave_directly_and_reports_its_exceptions_as_errors(fmu_dir):
+    """The status shim's fast path (fmi2SetReal/GetReal/DoStep straight to the slave's
+    methods): it took the slave filed for this thread, values go through it, and a
+    Python exception — here a Real read of an Integer parameter — answers fmi2Error
+    with the exception's text instead of pythonfmu's fmi2Fatal."""
+    import sys
+
+    from plants.encoder.quantization import encoder_reading
+
+    fmu = open_instance(fmu_dir / "Encoder.fmu", nf=360)
+    assert not sys.modules["_fmurig_slaves"].by_thread     # taken by the shim
+    fmu.set(angle=0.7)
+    fmu.step(0.0, 1e-3)
+    assert fmu.get("angle_meas") == encoder_reading(0.7, 360)
+    nf = fmu.vars["nf"].valueReference
+    assert _status(lambda: fmu.fmu.getReal([nf])) == fmi2Error
+    assert any(status == "error" and "fmi2GetReal" in m and "not of type Real" in m
+               for status, m in fmu.messages)
+    fmu.close()

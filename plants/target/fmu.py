@@ -18,12 +18,18 @@ class Target(Slave):
         prescribed.declare(self, "y", "m", "target y in G", offset=10.0)
         prescribed.declare(self, "z", "m", "target z in G", amp=0.5, freq=0.1)
         self.time = 0.0
-        for axis in "xyz":
+        for index, axis in enumerate("xyz"):
             self.output(axis, "m", f"target {axis} coordinate in G",
-                        getter=lambda axis=axis: self._motion[axis].evaluate(self.time)[0])
+                        getter=lambda i=index: self._position[i])
 
     def build(self):
-        self._motion = {axis: prescribed.from_attributes(self, axis) for axis in "xyz"}
+        self._motion = [prescribed.from_attributes(self, axis) for axis in "xyz"]
+        self._evaluated_at = None
+
+    def update_outputs(self):
+        if self.time != self._evaluated_at:
+            self._position = [signal.evaluate(self.time)[0] for signal in self._motion]
+            self._evaluated_at = self.time
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
