@@ -1,8 +1,9 @@
 """`python -m benchmarks [NAME ...]`: run the benchmarks, print their tables and update
 their sections of `benchmarks/RESULTS.md` (each with the machine and date it ran on).
-The default runs all but `long-run` (the 1-hour flagship, about 10 minutes by itself)."""
+The default runs them all (under 10 minutes here, about 6 of them the 1-hour run)."""
 import argparse
 import re
+import time
 from pathlib import Path
 
 from benchmarks import flagship, fmu_costs, long_run, machine, sweep_speedup
@@ -11,7 +12,7 @@ BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop 
               "fmu-costs": ("Cost of one FMU step (issue 7)", fmu_costs),
               "sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup),
               "long-run": ("One simulated hour of the flagship (issue 7)", long_run)}
-DEFAULT = ("flagship", "fmu-costs", "sweep")
+DEFAULT = tuple(BENCHMARKS)
 HEADER = ("# Benchmark results\n\nWritten by `python -m benchmarks` (see `benchmarks/__main__.py`). "
           "Each section says when and where it was measured; ratios are measured within one run.\n")
 
@@ -33,6 +34,7 @@ def main(argv=None):
         parser.error(f"no benchmark named {', '.join(unknown)} (choose from {', '.join(BENCHMARKS)})")
     results = Path(args.results)
     sections = _sections(results.read_text()) if results.exists() else {}
+    started = time.perf_counter()
     for name in args.names or DEFAULT:
         title, module = BENCHMARKS[name]
         described = machine.describe()
@@ -42,7 +44,15 @@ def main(argv=None):
                  (module.__doc__ or "").strip() + "\n", "| measurement | value | note |", "|---|---|---|"]
         sections[title] = "\n".join(lines + [f"| {a} | {b} | {c} |" for a, b, c in rows]) + "\n"
     ordered = [sections[t] for t, _ in BENCHMARKS.values() if t in sections]
-    results.write_text(HEADER + "\n" + "\n".join(ordered))
+    header = HEADER
+    previous = re.search(r"(?m)^The whole bench .*$", results.read_text()) if results.exists() else None
+    if not args.names:
+        minutes = (time.perf_counter() - started) / 60.0
+        header += f"\nThe whole bench (`python -m benchmarks`) took {minutes:.1f} min on {machine.describe()}.\n"
+        print(f"the whole bench took {minutes:.1f} min")
+    elif previous:
+        header += "\n" + previous.group(0) + "\n"
+    results.write_text(header + "\n" + "\n".join(ordered))
     print(f"wrote {results}")
 
 

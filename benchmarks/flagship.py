@@ -3,9 +3,8 @@
 (a) fmurig against libcosim on the same archive in Jacobi mode (target ratio ≤ 0.25),
 after checking that both give equal results over the first 0.4 s; (b) fmurig (default
 feedthrough) against the monolithic loop of `benchmarks/monolithic.py` (target ≤ 2.0),
-after checking they agree; (d) the peak resident memory of long recorded runs in fresh
-processes. Each time is the best of three, runs interleaved, because this machine is
-shared.
+after checking they agree. Each time is the best of three, runs interleaved, because
+this machine is shared. (c) is `fmu-costs`, (d) `long-run`.
 
 Where fmurig's time goes beyond the models' (per 1 ms tick of the flagship, from (c) and
 py-spy profiles): about 17 FMI calls (set, doStep, get for six 1 kHz components), each
@@ -17,10 +16,6 @@ finiteness checks, recording) about 30 µs; against about 55 µs of model work. 
 floor alone puts the ratio to the monolithic loop near 1.8, so the ≤ 2.0 target needs the
 wrapper and master overheads almost gone; not reached yet.
 """
-import json
-import resource
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -77,17 +72,6 @@ def _ours(archive, stop, output, algorithm="jacobi"):
     return time.perf_counter() - start, result
 
 
-def peak_memory(stop):
-    """Peak RSS [MB] of a fresh process running the flagship for `stop` s, recording on."""
-    script = ("import orchestrator, resource, sys, tempfile\n"
-              "with tempfile.TemporaryDirectory() as d:\n"
-              f"    orchestrator.run({SYSTEM!r}, parameter_set={PARAMETER_SET!r}, stop_time={stop!r},"
-              " output=d, format='parquet')\n"
-              "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    return int(out.stdout.split()[-1]) / 1024.0
-
-
 REPEATS = 3
 
 
@@ -111,16 +95,13 @@ def measure(log=print):
             times["mono"].append(time.perf_counter() - start)
         agreement = float(np.abs(result["PanTilt"]["alpha"] - trajectory[:, 0]).max())
     best = {k: min(v) for k, v in times.items()}
-    memory = {stop: peak_memory(stop) for stop in (60.0, 600.0)}
     rows = [("(a) results equal first (max abs difference)", f"{difference:.1e}", "PanTilt outputs, 0.4 s, Jacobi"),
             ("(a) libcosim, Jacobi", f"{best['libcosim']:.2f} s", ""),
             ("(a) fmurig, Jacobi", f"{best['ours']:.2f} s", ""),
             ("(a) fmurig / libcosim (target ≤ 0.25)", f"{best['ours'] / best['libcosim']:.2f}", "same archive, same FMUs"),
             ("(b) monolithic loop, no FMI", f"{best['mono']:.2f} s", f"agrees to {agreement:.1e} rad in α"),
             ("(b) fmurig, default feedthrough", f"{best['default']:.2f} s", ""),
-            ("(b) fmurig / monolithic (target ≤ 2.0)", f"{best['default'] / best['mono']:.2f}", "FMI and orchestration"),
-            ("(d) peak RSS, 60 s recorded (Parquet)", f"{memory[60.0]:.0f} MB", "fresh process"),
-            ("(d) peak RSS, 600 s recorded (Parquet)", f"{memory[600.0]:.0f} MB", "1 h: `long-run`")]
+            ("(b) fmurig / monolithic (target ≤ 2.0)", f"{best['default'] / best['mono']:.2f}", "FMI and orchestration")]
     for a, b, c in rows:
         log(f"  {a:<48} {b:>10}  {c}")
     return rows

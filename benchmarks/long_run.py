@@ -1,18 +1,36 @@
 """One simulated hour of the flagship (`pantilt_gyro_fuzzy` on `ship`, 3.6 million
 1-ms ticks) recorded to Parquet, in a fresh process (issue 7 (d), target peak resident
 memory ≤ 300 MB): the master holds no history; tables are flushed in 4096-row blocks."""
+import subprocess
+import sys
 import time
 
-from benchmarks.flagship import peak_memory
+from benchmarks.flagship import PARAMETER_SET, SYSTEM
 
 HOUR = 3600.0
 
 
+def peak_memory(stop):
+    """(peak RSS [MB], rows recorded for the gimbal) of a fresh process running the
+    flagship for `stop` s with recording on."""
+    script = ("import orchestrator, resource, sys, tempfile\n"
+              "import pyarrow.parquet as pq\n"
+              "with tempfile.TemporaryDirectory() as d:\n"
+              f"    orchestrator.run({SYSTEM!r}, parameter_set={PARAMETER_SET!r}, stop_time={stop!r},"
+              " output=d, format='parquet')\n"
+              "    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+              "    print(peak, pq.ParquetFile(d + '/PanTilt.parquet').metadata.num_rows)\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    peak, rows = out.stdout.split()[-2:]
+    return int(peak) / 1024.0, int(rows)
+
+
 def measure(log=print):
     start = time.perf_counter()
-    memory = peak_memory(HOUR)
+    memory, gimbal_rows = peak_memory(HOUR)
     wall = time.perf_counter() - start
-    rows = [("(d) peak RSS, 1 h simulated, recorded (Parquet)", f"{memory:.0f} MB", "target ≤ 300 MB"),
+    rows = [("(d) peak RSS, 1 h simulated, recorded (Parquet)", f"{memory:.0f} MB",
+             f"target ≤ 300 MB; {gimbal_rows} gimbal rows on disk"),
             ("(d) wall time of that run", f"{wall / 60:.1f} min", f"{wall / HOUR:.3f} s per simulated s")]
     for a, b, c in rows:
         log(f"  {a:<48} {b:>10}  {c}")
