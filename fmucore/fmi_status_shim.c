@@ -14,8 +14,8 @@
  *
  * Fast path. pythonfmu's C++ layer costs about 1 µs per call (method looked up by
  * name, a second Python call to collect log messages, ...), as much as a small
- * model's step. fmi2SetReal, fmi2GetReal and fmi2DoStep therefore call the slave's
- * Python methods directly: fmucore.Slave files each new slave under its thread in
+ * model's step. fmi2Set/Get of Real, Integer and Boolean and fmi2DoStep therefore
+ * call the slave's Python methods directly: fmucore.Slave files each new slave under its thread in
  * the module `_fmurig_slaves` (pythonfmu constructs it on the instantiating thread),
  * the shim takes it from there after instantiation, and messages the slave queued
  * are delivered by pythonfmu's own code (a zero-length fmi2SetReal). The Python C
@@ -41,7 +41,8 @@ typedef struct PyObjectOpaque PyObject;
 
 typedef struct {
     fmi2Component inner;
-    PyObject *slave, *set_real, *get_real, *do_step, *log_queue;  /* fast path, or NULL */
+    PyObject *slave, *log_queue, *do_step;   /* fast path, or NULL */
+    PyObject *set[3], *get[3];               /* bound set_/get_real, _integer, _boolean */
     char name[256];
     fmi2CallbackFunctions host;
     fmi2CallbackFunctions own;
@@ -190,6 +191,9 @@ static struct {
     long (*List_Size)(PyObject *);
     PyObject *(*Long_FromUnsignedLong)(unsigned long);
     PyObject *(*Float_FromDouble)(double);
+    PyObject *(*Long_FromLong)(long);
+    long (*Long_AsLong)(PyObject *);
+    PyObject *(*Bool_FromLong)(long);
     double (*Float_AsDouble)(PyObject *);
     int (*Object_IsTrue)(PyObject *);
     PyObject *(*Err_Occurred)(void);
@@ -218,6 +222,7 @@ static void find_python(void)
     PY(List_New, "PyList_New") PY(List_SetItem, "PyList_SetItem")
     PY(List_GetItem, "PyList_GetItem") PY(List_Size, "PyList_Size")
     PY(Long_FromUnsignedLong, "PyLong_FromUnsignedLong") PY(Float_FromDouble, "PyFloat_FromDouble")
+    PY(Long_FromLong, "PyLong_FromLong") PY(Long_AsLong, "PyLong_AsLong") PY(Bool_FromLong, "PyBool_FromLong")
     PY(Float_AsDouble, "PyFloat_AsDouble") PY(Object_IsTrue, "PyObject_IsTrue")
     PY(Err_Occurred, "PyErr_Occurred") PY(Err_Fetch, "PyErr_Fetch") PY(Err_Clear, "PyErr_Clear")
     PY(Object_Str, "PyObject_Str") PY(Unicode_AsUTF8, "PyUnicode_AsUTF8")
@@ -226,13 +231,22 @@ static void find_python(void)
     py_found = 1;
 }
 
+enum { REAL, INTEGER, BOOLEAN };
+static const char *const set_methods[] = {"set_real", "set_integer", "set_boolean"};
+static const char *const get_methods[] = {"get_real", "get_integer", "get_boolean"};
+static const char *const set_functions[] = {"fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean"};
+static const char *const get_functions[] = {"fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean"};
+
 static void release_fast_path(Wrapper *w)
 {
-    PyObject *refs[] = {w->set_real, w->get_real, w->do_step, w->log_queue, w->slave};
+    PyObject *refs[] = {w->set[0], w->set[1], w->set[2], w->get[0], w->get[1], w->get[2],
+                        w->do_step, w->log_queue, w->slave};
     for (size_t i = 0; i < sizeof refs / sizeof refs[0]; i++)
         if (refs[i])
             py.DecRef(refs[i]);
-    w->slave = w->set_real = w->get_real = w->do_step = w->log_queue = NULL;
+    memset(w->set, 0, sizeof w->set);
+    memset(w->get, 0, sizeof w->get);
+    w->slave = w->do_step = w->log_queue = NULL;
 }
 
 /* The slave fmucore.Slave filed for this thread, if it is the one just instantiated. */
@@ -251,12 +265,16 @@ static void take_fast_path(Wrapper *w, const char *instance_name)
     if (text && !strcmp(text, instance_name)) {
         py.IncRef(slave);
         w->slave = slave;
-        w->set_real = py.Object_GetAttrString(slave, "set_real");
-        w->get_real = py.Object_GetAttrString(slave, "get_real");
+        int complete = 1;
+        for (int k = REAL; k <= BOOLEAN; k++) {
+            w->set[k] = py.Object_GetAttrString(slave, set_methods[k]);
+            w->get[k] = py.Object_GetAttrString(slave, get_methods[k]);
+            complete = complete && w->set[k] && w->get[k];
+        }
         w->do_step = py.Object_GetAttrString(slave, "do_step");
         /* pythonfmu appends to this list and empties it in place, never replaces it */
         w->log_queue = py.Object_GetAttrString(slave, "log_queue");
-        if (!w->set_real || !w->get_real || !w->do_step || !w->log_queue)
+        if (!complete || !w->do_step || !w->log_queue)
             release_fast_path(w);
         py.Dict_DelItem(by_thread, key);
     }
@@ -304,39 +322,54 @@ static PyObject *references(const fmi2ValueReference vr[], size_t n)
     return list;
 }
 
-static fmi2Status fast_set_real(Wrapper *w, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
+/* slave.set_*(vrs, values) with `values` fmi2Real, fmi2Integer or fmi2Boolean */
+static fmi2Status fast_set(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n, const void *v)
 {
     int gil = py.GILState_Ensure();
     PyObject *vrs = references(vr, n), *values = py.List_New((long)n);
-    for (size_t i = 0; values && i < n; i++)
-        py.List_SetItem(values, (long)i, py.Float_FromDouble(v[i]));
-    PyObject *result = vrs && values ? py.Object_CallFunctionObjArgs(w->set_real, vrs, values, NULL) : NULL;
+    for (size_t i = 0; values && i < n; i++) {
+        PyObject *item = kind == REAL ? py.Float_FromDouble(((const fmi2Real *)v)[i])
+                       : kind == INTEGER ? py.Long_FromLong(((const fmi2Integer *)v)[i])
+                       : py.Bool_FromLong(((const fmi2Boolean *)v)[i]);
+        py.List_SetItem(values, (long)i, item);
+    }
+    PyObject *result = vrs && values ? py.Object_CallFunctionObjArgs(w->set[kind], vrs, values, NULL) : NULL;
     PyObject *owned[] = {result, values, vrs};
     for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
         if (owned[i])
             py.DecRef(owned[i]);
-    fmi2Status status = finish_fast_call(w, "fmi2SetReal", fmi2OK);
+    fmi2Status status = finish_fast_call(w, set_functions[kind], fmi2OK);
     py.GILState_Release(gil);
     return status;
 }
 
-static fmi2Status fast_get_real(Wrapper *w, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+/* values = slave.get_*(vrs), into fmi2Real, fmi2Integer or fmi2Boolean `v` */
+static fmi2Status fast_get(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n, void *v)
 {
     int gil = py.GILState_Ensure();
     PyObject *vrs = references(vr, n);
-    PyObject *result = vrs ? py.Object_CallFunctionObjArgs(w->get_real, vrs, NULL) : NULL;
+    PyObject *result = vrs ? py.Object_CallFunctionObjArgs(w->get[kind], vrs, NULL) : NULL;
     fmi2Status status = fmi2OK;
     if (result) {
         if (py.List_Size(result) != (long)n) {
             py.Err_Clear();
-            if (w->host.logger)
-                w->host.logger(w->host.componentEnvironment, w->name, fmi2Error, "logStatusError",
-                               "fmi2GetReal: get_real returned a wrong number of values");
+            if (w->host.logger) {
+                char line[256];
+                snprintf(line, sizeof line, "%s: %s returned a wrong number of values",
+                         get_functions[kind], get_methods[kind]);
+                w->host.logger(w->host.componentEnvironment, w->name, fmi2Error, "logStatusError", line);
+            }
             status = fmi2Error;
         }
         for (size_t i = 0; status == fmi2OK && i < n; i++) {
-            v[i] = py.Float_AsDouble(py.List_GetItem(result, (long)i));
-            if (v[i] == -1.0 && py.Err_Occurred())
+            PyObject *item = py.List_GetItem(result, (long)i);
+            if (kind == REAL)
+                ((fmi2Real *)v)[i] = py.Float_AsDouble(item);
+            else if (kind == INTEGER)
+                ((fmi2Integer *)v)[i] = (fmi2Integer)py.Long_AsLong(item);
+            else
+                ((fmi2Boolean *)v)[i] = py.Object_IsTrue(item) > 0 ? fmi2True : fmi2False;
+            if (py.Err_Occurred())
                 break;
         }
     }
@@ -344,7 +377,7 @@ static fmi2Status fast_get_real(Wrapper *w, const fmi2ValueReference vr[], size_
     for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
         if (owned[i])
             py.DecRef(owned[i]);
-    status = finish_fast_call(w, "fmi2GetReal", status);
+    status = finish_fast_call(w, get_functions[kind], status);
     py.GILState_Release(gil);
     return status;
 }
@@ -449,19 +482,19 @@ fmi2Status fmi2Terminate(fmi2Component c)
 fmi2Status fmi2Reset(fmi2Component c)
 { GUARDED(api.Reset(w->inner)) }
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
-{ GUARDED(((Wrapper *)c)->slave ? fast_get_real(w, vr, n, v) : api.GetReal(w->inner, vr, n, v)) }
+{ GUARDED(w->slave ? fast_get(w, REAL, vr, n, v) : api.GetReal(w->inner, vr, n, v)) }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
-{ GUARDED(api.GetInteger(w->inner, vr, n, v)) }
+{ GUARDED(w->slave ? fast_get(w, INTEGER, vr, n, v) : api.GetInteger(w->inner, vr, n, v)) }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
-{ GUARDED(api.GetBoolean(w->inner, vr, n, v)) }
+{ GUARDED(w->slave ? fast_get(w, BOOLEAN, vr, n, v) : api.GetBoolean(w->inner, vr, n, v)) }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
 { GUARDED(api.GetString(w->inner, vr, n, v)) }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
-{ GUARDED(((Wrapper *)c)->slave ? fast_set_real(w, vr, n, v) : api.SetReal(w->inner, vr, n, v)) }
+{ GUARDED(w->slave ? fast_set(w, REAL, vr, n, v) : api.SetReal(w->inner, vr, n, v)) }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
-{ GUARDED(api.SetInteger(w->inner, vr, n, v)) }
+{ GUARDED(w->slave ? fast_set(w, INTEGER, vr, n, v) : api.SetInteger(w->inner, vr, n, v)) }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
-{ GUARDED(api.SetBoolean(w->inner, vr, n, v)) }
+{ GUARDED(w->slave ? fast_set(w, BOOLEAN, vr, n, v) : api.SetBoolean(w->inner, vr, n, v)) }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
 { GUARDED(api.SetString(w->inner, vr, n, v)) }
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
@@ -487,7 +520,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Integer order[], fmi2Real v[])
 { GUARDED(api.GetRealOutputDerivatives(w->inner, vr, n, order, v)) }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior)
-{ GUARDED(((Wrapper *)c)->slave ? fast_do_step(w, t, h) : api.DoStep(w->inner, t, h, no_prior)) }
+{ GUARDED(w->slave ? fast_do_step(w, t, h) : api.DoStep(w->inner, t, h, no_prior)) }
 fmi2Status fmi2CancelStep(fmi2Component c)
 { GUARDED(api.CancelStep(w->inner)) }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)

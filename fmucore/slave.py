@@ -116,9 +116,10 @@ class Slave(Fmi2Slave):
         """Advance the model over [current_time, current_time + step_size]."""
         raise NotImplementedError
 
-    def update_outputs(self):
-        """Called before outputs are read (by the host, or by the checks after a step):
-        a model computing several outputs together does it here, once."""
+    def update_outputs(self, state_only=False):
+        """Called before outputs are read: a model computing several outputs together
+        does it here, once. `state_only`: only the outputs that depend on no input are
+        read (the check after a step)."""
 
     # -- FMI behaviour --------------------------------------------------------
     def error(self, message):
@@ -161,7 +162,7 @@ class Slave(Fmi2Slave):
             self.error(f"{exc} at t={current_time:g} s")
             return False
         if self._real_outputs:
-            self.update_outputs()
+            self.update_outputs(state_only=True)
             for var in self._real_outputs:
                 value = var.getter()
                 if not isfinite(value):

@@ -93,7 +93,7 @@ def test_slave_declarations_reject_a_real_without_unit():
 
 
 def test_the_shim_calls_the_slave_directly_and_reports_its_exceptions_as_errors(fmu_dir):
-    """The status shim's fast path (fmi2SetReal/GetReal/DoStep straight to the slave's
+    """The status shim's fast path (fmi2Set/Get* and fmi2DoStep straight to the slave's
     methods): it took the slave filed for this thread, values go through it, and a
     Python exception — here a Real read of an Integer parameter — answers fmi2Error
     with the exception's text instead of pythonfmu's fmi2Fatal."""
@@ -107,6 +107,7 @@ def test_the_shim_calls_the_slave_directly_and_reports_its_exceptions_as_errors(
     fmu.step(0.0, 1e-3)
     assert fmu.get("angle_meas") == encoder_reading(0.7, 360)
     nf = fmu.vars["nf"].valueReference
+    assert fmu.fmu.getInteger([nf]) == [360]
     assert _status(lambda: fmu.fmu.getReal([nf])) == fmi2Error
     assert any(status == "error" and "fmi2GetReal" in m and "not of type Real" in m
                for status, m in fmu.messages)

@@ -110,23 +110,28 @@ class PanTilt(Slave):
             raise ValueError("integrator must be 0 (exponential) or 1 (Dormand-Prince)")
         self._plant = dynamics.PanTiltPlant(gimbal, base, initial, self.rel_tol, self.abs_tol,
                                             ("exponential", "dopri5")[self.integrator], self.max_step)
-        self._outputs_key = None
+        self._w2_key = self._los_key = None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
 
-    def update_outputs(self):
-        """Body-2 rates (SPEC §3) and line of sight (P3.5–3.7), once per time, state and target."""
+    def update_outputs(self, state_only=False):
+        """Body-2 rates (SPEC §3) once per time and state; line of sight (P3.5–3.7) once
+        per time, state and target."""
         state = self._plant.state
-        key = (self.time, self.target_x, self.target_y, self.target_z, *state[:4])
-        if key == self._outputs_key:
+        motion = (self.time, *state[:4])
+        if motion != self._w2_key:
+            self._w2_key = motion
+            self._w2 = dynamics.body2_rates(*state[:4], self._plant.base_rates(self.time)[0])
+        if state_only:
             return
-        self._outputs_key = key
-        alpha, beta, alpha_dot, beta_dot = state[:4]
-        self._w2 = dynamics.body2_rates(alpha, beta, alpha_dot, beta_dot, self._plant.base_rates(self.time)[0])
-        position, transform = self._plant.base.pose(self.time)
-        self._los = dynamics.line_of_sight(self._plant.gimbal, alpha, beta, position, transform, key[1:4])
-        self._pointing_error = dynamics.pointing_error(self._los)
+        key = (motion, self.target_x, self.target_y, self.target_z)
+        if key != self._los_key:
+            self._los_key = key
+            position, transform = self._plant.base.pose(self.time)
+            self._los = dynamics.line_of_sight(self._plant.gimbal, state[0], state[1], position, transform,
+                                               key[1:])
+            self._pointing_error = dynamics.pointing_error(self._los)
 
     def advance(self, current_time, step_size):
         try:

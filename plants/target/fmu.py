@@ -26,7 +26,7 @@ class Target(Slave):
         self._motion = [prescribed.from_attributes(self, axis) for axis in "xyz"]
         self._evaluated_at = None
 
-    def update_outputs(self):
+    def update_outputs(self, state_only=False):
         if self.time != self._evaluated_at:
             self._position = [signal.evaluate(self.time)[0] for signal in self._motion]
             self._evaluated_at = self.time
