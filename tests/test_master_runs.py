@@ -1,6 +1,7 @@
 """Whole runs: equality with libcosim on every shipped archive, reproducibility, failure
 handling and the results layout (issue 3)."""
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -70,6 +71,20 @@ def test_results_layout_and_metadata(fmu_dir, tmp_path):
     assert meta["algorithm"] == "feedthrough" and meta["status"] == "completed"
     assert set(meta["seeds"]) == {"Camera", "gyro_x2", "gyro_z2"}
     assert meta["versions"]["fmpy"] and meta["wall_time"] > 0
+    spent = meta["component_wall_time"]
+    assert set(spent) == set(meta["step_sizes"]) and 0 < sum(spent.values()) < meta["wall_time"]
+    assert set(camera["in_view"]) <= {0.0, 1.0} and "in_view" in (tmp_path / "out" / "Camera.csv").read_text()
+
+
+def test_the_stepping_loop_is_compiled_into_the_users_cache(fmu_dir, tmp_path):
+    """A fresh cache (as on a new machine or worker): the first run compiles stepping.c
+    with the C compiler and runs with it."""
+    script = ("import orchestrator, sys\n"
+              f"orchestrator.run({str(fmu_dir / 'pantilt_sensors.ssp')!r}, stop_time=0.05, output=sys.argv[1])\n")
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    subprocess.run([sys.executable, "-c", script, str(tmp_path / "out")], check=True, env=env)
+    assert [p.name.split("-")[0] for p in (tmp_path / "cache" / "fmurig").glob("*.so")] == ["stepping"]
+    assert json.loads((tmp_path / "out" / "run.json").read_text())["status"] == "completed"
 
 
 def _failing_archive(tmp_path, test_fmu_dir):
