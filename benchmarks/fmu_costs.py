@@ -1,69 +1,115 @@
 """(c) Cost of one communication step of each flagship FMU — set its inputs, doStep, get
 its outputs — measured by the master's own clock inside the flagship run (the wall time
-of each component's FMI calls, `component_wall_time` in run.json; best of three 20 s
-runs), against the model work alone for the gimbal: its plant module's step plus the
-outputs it computes (line of sight, body-2 rates) with the ship's base motion. What the
-components' calls do not account for is the stepping loop's own time and recording."""
-import json
+of each component's FMI calls, `component_wall_time` in run.json), against the model work
+alone: the same laws called directly as the monolithic loop calls them (for the gimbal its
+plant module's step and the outputs it computes, line of sight and body-2 rates, with the
+ship's base motion, driven by the voltages and target the run recorded). Best of three
+rounds, runs and direct calls interleaved. What the components' calls do not account for
+is the stepping loop's own time and recording."""
 import math
 import tempfile
 import time
-from pathlib import Path
 
-ROUNDS, STEPS = 7, 2000
+ROUNDS, STEPS, STOP = 3, 2000, 20.0
 
 
-def _flagship_costs(stop=20.0, repeats=3):
-    """{component: best seconds per step}, and the best run's wall time."""
+def _flagship_run():
+    """({component: seconds per step}, wall time, step sizes, {recorded table: columns})."""
     import orchestrator
 
-    best, wall = {}, float("inf")
-    for _ in range(repeats):
-        with tempfile.TemporaryDirectory(prefix="fmurig_bench_costs_") as output:
-            orchestrator.run("pantilt_gyro_fuzzy", parameter_set="ship", stop_time=stop, output=output,
-                             format="parquet")
-            meta = json.loads((Path(output) / "run.json").read_text())
-        wall = min(wall, meta["wall_time"])
-        for name, seconds in meta["component_wall_time"].items():
-            steps = round(stop / meta["step_sizes"][name])
-            best[name] = min(best.get(name, float("inf")), seconds / steps)
-    return best, wall, meta["step_sizes"]
+    with tempfile.TemporaryDirectory(prefix="fmurig_bench_costs_") as output:
+        result = orchestrator.run("pantilt_gyro_fuzzy", parameter_set="ship", stop_time=STOP, output=output,
+                                  format="parquet")
+        meta = result.metadata
+        recorded = {"u": result["RateStabilizer"], "target": result["Target"], "camera": result["Camera"]}
+    costs = {name: seconds / round(STOP / meta["step_sizes"][name])
+             for name, seconds in meta["component_wall_time"].items()}
+    return costs, meta["wall_time"], meta["step_sizes"], recorded
 
 
-def _gimbal_model_step(h=1e-3):
-    """The PanTilt FMU's model work per step, without FMI: plant step and outputs."""
+def _per_call(call):
+    start = time.perf_counter()
+    for _ in range(STEPS):
+        call()
+    return (time.perf_counter() - start) / STEPS
+
+
+def _gimbal(recorded, h=1e-3):
+    """The PanTilt FMU's model work per step (plant step and outputs), along the run."""
     from plants.pantilt import dynamics
     from plants.prescribed import Prescribed
 
     base = dynamics.BaseMotion(roll=Prescribed(amp=math.radians(10.0), freq=0.2),
                                pitch=Prescribed(amp=math.radians(5.0), freq=0.15))
     plant = dynamics.PanTiltPlant(dynamics.Gimbal(), base, [0.0] * 6)
-    target = (0.0, 10.0, 0.0)
-    best, t = float("inf"), 0.0
-    for _ in range(ROUNDS):
-        start = time.perf_counter()
-        for _ in range(STEPS):
-            plant.step(t, h, 1.0, 0.5)
-            t += h
-            alpha, beta, ad, bd = plant.state[:4]
-            position, transform = base.pose(t)
-            dynamics.line_of_sight(plant.gimbal, alpha, beta, position, transform, target)
-            dynamics.body2_rates(alpha, beta, ad, bd, plant.base_rates(t)[0])
-        best = min(best, (time.perf_counter() - start) / STEPS)
-    return best
+    u, target = recorded["u"], recorded["target"]
+    clock = [0]
+
+    def step():
+        k = clock[0] % (len(u["u1"]) - 1)
+        t = k * h
+        plant.step(t, h, float(u["u1"][k]), float(u["u2"][k]))
+        clock[0] += 1
+        alpha, beta, ad, bd = plant.state[:4]
+        position, transform = base.pose(t + h)
+        point = (float(target["x"][k + 1]), float(target["y"][k + 1]), float(target["z"][k + 1]))
+        dynamics.line_of_sight(plant.gimbal, alpha, beta, position, transform, point)
+        dynamics.body2_rates(alpha, beta, ad, bd, plant.base_rates(t + h)[0])
+    return step
+
+
+def _laws(recorded):
+    """{component: one step of its model work, called directly}."""
+    from controllers.fuzzy_pursuit.mamdani import PursuitAxis
+    from controllers.gains import fuzzy_gains
+    from controllers.pid import DiscretePID
+    from plants.camera.vision import angular_errors
+    from plants.encoder.quantization import encoder_reading
+    from plants.prescribed import Prescribed
+    from plants.rate_gyro.gyro import quantize
+
+    target = (Prescribed(amp=2.0, freq=0.05), Prescribed(offset=10.0), Prescribed(amp=0.5, freq=0.1))
+    m1, m2, _ = fuzzy_gains(0.3, 0.04)
+    pursuit = (PursuitAxis(m1, m2, 0.46875, -1.0), PursuitAxis(m1, m2, 0.46875, 1.0))
+    camera, u = recorded["camera"], recorded["u"]
+    frames = [(float(camera["e_az"][j]), float(camera["e_el"][j]), float(u["u1"][40 * j]) / 12.0,
+               float(u["u2"][40 * j]) / 12.0) for j in range(len(camera["e_az"])) if camera["in_view"][j]]
+    frame = [0]
+
+    def pursue():
+        e_az, e_el, s1, s2 = frames[frame[0] % len(frames)]
+        frame[0] += 1
+        return pursuit[0].update(e_az, -s1, 0.04), pursuit[1].update(e_el, s2, 0.04)
+
+    pids = (DiscretePID(10.0, 100.0, 0.0, 12.0), DiscretePID(10.0, 100.0, 0.0, 12.0))
+    return {
+        "Target": lambda: [signal.evaluate(0.3)[0] for signal in target],
+        "PanTilt": _gimbal(recorded),
+        "Camera": lambda: angular_errors((0.05, 10.0, -0.02), 0.3, 0.3),
+        "enc_beta": lambda: encoder_reading(0.123, 4096),
+        "gyro_x2": lambda: quantize(0.2 + 0.0, 0.0),
+        "gyro_z2": lambda: quantize(0.2 + 0.0, 0.0),
+        "FuzzyPursuit": pursue,
+        "RateStabilizer": lambda: (pids[0].update((0.1 - 0.05) / max(math.cos(0.2), math.cos(1.396)), 1e-3),
+                                   pids[1].update(0.02, 1e-3)),
+    }
 
 
 def measure(log=print):
-    costs, wall, step_sizes = _flagship_costs()
-    ticks = round(20.0 / 1e-3)
+    costs, models, walls = {}, {}, []
+    for _ in range(ROUNDS):
+        run_costs, wall, step_sizes, recorded = _flagship_run()
+        walls.append(wall)
+        for name, cost in run_costs.items():
+            costs[name] = min(costs.get(name, float("inf")), cost)
+        for name, law in _laws(recorded).items():
+            models[name] = min(models.get(name, float("inf")), _per_call(law))
+    wall, ticks = min(walls), round(STOP / 1e-3)
     rows = []
     for name, cost in costs.items():
-        note = ""
-        if name == "PanTilt":
-            model = _gimbal_model_step()
-            note = f"model alone {model * 1e6:.1f} µs, FMI and wrapper {(cost - model) * 1e6:.1f} µs"
         rows.append((f"(c) {name}: set + doStep + get, one step of {step_sizes[name] * 1e3:g} ms",
-                     f"{cost * 1e6:.1f} µs", note))
+                     f"{cost * 1e6:.1f} µs",
+                     f"model alone {models[name] * 1e6:.1f} µs, FMI and wrapper {(cost - models[name]) * 1e6:.1f} µs"))
     per_tick = sum(cost * 1e-3 / step_sizes[name] for name, cost in costs.items())
     rows.append(("(c) all components, per 1 ms tick", f"{per_tick * 1e6:.1f} µs",
                  f"of {wall / ticks * 1e6:.1f} µs per tick in the run"))

@@ -9,7 +9,9 @@ Time is integer ticks of the base step h; component i steps every m_i ticks.
   depend directly on inputs are visited in dependency order — set inputs, read
   outputs — and those outputs are visible at tick k already.
 
-The master runs any FMI 2.0 co-simulation FMU through fmpy and imports no model code.
+The master runs any FMI 2.0 co-simulation FMU through FMI and imports no model code:
+fmpy loads, instantiates and initializes the FMUs, and the ticks run in the C loop of
+`orchestrator.stepping`, which calls the FMUs' own fmi2Set*/fmi2DoStep/fmi2Get*.
 """
 import atexit
 import hashlib
