@@ -231,6 +231,19 @@ static void find_python(void)
     py_found = 1;
 }
 
+/* Drop the references given (NULL ones skipped); GIL held. */
+static void release_all(PyObject *const *refs, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (refs[i])
+            py.DecRef(refs[i]);
+}
+#define RELEASE(...)                                                          \
+    do {                                                                      \
+        PyObject *const refs_[] = {__VA_ARGS__};                              \
+        release_all(refs_, sizeof refs_ / sizeof refs_[0]);                   \
+    } while (0)
+
 enum { REAL, INTEGER, BOOLEAN };
 static const char *const set_methods[] = {"set_real", "set_integer", "set_boolean"};
 static const char *const get_methods[] = {"get_real", "get_integer", "get_boolean"};
@@ -239,11 +252,8 @@ static const char *const get_functions[] = {"fmi2GetReal", "fmi2GetInteger", "fm
 
 static void release_fast_path(Wrapper *w)
 {
-    PyObject *refs[] = {w->set[0], w->set[1], w->set[2], w->get[0], w->get[1], w->get[2],
-                        w->do_step, w->log_queue, w->slave};
-    for (size_t i = 0; i < sizeof refs / sizeof refs[0]; i++)
-        if (refs[i])
-            py.DecRef(refs[i]);
+    RELEASE(w->set[0], w->set[1], w->set[2], w->get[0], w->get[1], w->get[2],
+            w->do_step, w->log_queue, w->slave);
     memset(w->set, 0, sizeof w->set);
     memset(w->get, 0, sizeof w->get);
     w->slave = w->do_step = w->log_queue = NULL;
@@ -278,10 +288,7 @@ static void take_fast_path(Wrapper *w, const char *instance_name)
             release_fast_path(w);
         py.Dict_DelItem(by_thread, key);
     }
-    PyObject *owned[] = {name, key, by_thread, registry};
-    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
-        if (owned[i])
-            py.DecRef(owned[i]);
+    RELEASE(name, key, by_thread, registry);
     py.Err_Clear();
     py.GILState_Release(gil);
 }
@@ -299,10 +306,7 @@ static fmi2Status finish_fast_call(Wrapper *w, const char *function, fmi2Status 
         snprintf(line, sizeof line, "%s: %s", function, message ? message : "Python exception");
         if (w->host.logger)
             w->host.logger(w->host.componentEnvironment, w->name, fmi2Error, "logStatusError", line);
-        PyObject *owned[] = {text, type, value, trace};
-        for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
-            if (owned[i])
-                py.DecRef(owned[i]);
+        RELEASE(text, type, value, trace);
         py.Err_Clear();
         status = fmi2Error;
     }
@@ -334,10 +338,7 @@ static fmi2Status fast_set(Wrapper *w, int kind, const fmi2ValueReference vr[], 
         py.List_SetItem(values, (long)i, item);
     }
     PyObject *result = vrs && values ? py.Object_CallFunctionObjArgs(w->set[kind], vrs, values, NULL) : NULL;
-    PyObject *owned[] = {result, values, vrs};
-    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
-        if (owned[i])
-            py.DecRef(owned[i]);
+    RELEASE(result, values, vrs);
     fmi2Status status = finish_fast_call(w, set_functions[kind], fmi2OK);
     py.GILState_Release(gil);
     return status;
@@ -373,10 +374,7 @@ static fmi2Status fast_get(Wrapper *w, int kind, const fmi2ValueReference vr[], 
                 break;
         }
     }
-    PyObject *owned[] = {result, vrs};
-    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
-        if (owned[i])
-            py.DecRef(owned[i]);
+    RELEASE(result, vrs);
     status = finish_fast_call(w, get_functions[kind], status);
     py.GILState_Release(gil);
     return status;
@@ -392,10 +390,7 @@ static fmi2Status fast_do_step(Wrapper *w, fmi2Real t, fmi2Real h)
         int done = py.Object_IsTrue(result);
         status = done > 0 ? fmi2OK : fmi2Discard;  /* pythonfmu: a refused step discards */
     }
-    PyObject *owned[] = {result, step, time};
-    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; i++)
-        if (owned[i])
-            py.DecRef(owned[i]);
+    RELEASE(result, step, time);
     status = finish_fast_call(w, "fmi2DoStep", status);
     py.GILState_Release(gil);
     return status;
