@@ -6,15 +6,13 @@ feedthrough) against the monolithic loop of `benchmarks/monolithic.py` (target �
 after checking they agree. Each time is the best of three, runs interleaved, because
 this machine is shared. (c) is `fmu-costs`, (d) `long-run`.
 
-Where fmurig's time goes beyond the models' (per 1 ms tick of the flagship, from (c) and
-py-spy profiles): about 17 FMI calls (set, doStep, get for six 1 kHz components), each
-1.5–3 µs in native code alone — ctypes, the status shim, and pythonfmu's C++ layer, which
-builds Python lists, takes the GIL and looks the slave's method up by name on every call
-— about 40 µs; the FMUs' Python wrappers (pythonfmu's get/set loops, the input and state
-checks of `fmucore.Slave`) about 20 µs; the master's own Python (schedule, wiring,
-finiteness checks, recording) about 30 µs; against about 55 µs of model work. The FMI
-floor alone puts the ratio to the monolithic loop near 1.8, so the ≤ 2.0 target needs the
-wrapper and master overheads almost gone; not reached yet.
+Where fmurig's time goes beyond the models' (per 1 ms tick, see (c)): the tick loop runs
+in C (`orchestrator/stepping.c`: values moved, the FMUs' functions called through their
+pointers, rows recorded in blocks), about 3 µs with recording; each FMI call enters the
+slave's Python method straight from the FMU's shim (well under 1 µs of native work); what
+remains is the FMUs' own Python around the laws — argument lists, value-reference tables,
+the finiteness checks on inputs and state outputs — about 1.5–3 µs for each small
+component and 10–20 µs for the gimbal (three calls, 18 values), for about 17 calls a tick.
 """
 import tempfile
 import time
