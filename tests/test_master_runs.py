@@ -2,6 +2,8 @@
 handling and the results layout (issue 3)."""
 import json
 import os
+import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +14,7 @@ import pytest
 import orchestrator
 from libcosim_runner import run_libcosim
 from orchestrator.errors import RunFailure
+from orchestrator.recording import read_table
 from ssp_writer import ssd_text, write_archive
 
 BIN = Path(sys.executable).parent
@@ -128,3 +131,21 @@ def test_cli_run_prints_a_summary_and_plot_writes_figures(fmu_dir, tmp_path):
     assert plotted.returncode == 0, plotted.stderr
     pngs = sorted((out / "plots").glob("*.png"))
     assert len(pngs) == 9 and all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+def test_the_stepping_loop_makes_no_invalid_memory_access(fmu_dir, tmp_path):
+    """A short run of the flagship under valgrind: no report involves the C tick loop or
+    the FMUs' binaries (CPython's own reports without its suppressions are ignored)."""
+    script = ("import orchestrator, sys\n"
+              f"orchestrator.run({str(fmu_dir / 'pantilt_gyro_fuzzy.ssp')!r}, parameter_set='ship',"
+              " stop_time=0.1, output=sys.argv[1], format='parquet')\n")
+    result = subprocess.run(["valgrind", "--num-callers=30", sys.executable, "-c", script, str(tmp_path)],
+                            capture_output=True, text=True, timeout=900,
+                            env={**os.environ, "PYTHONMALLOC": "malloc"})
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "ERROR SUMMARY" in result.stderr
+    reports = re.split(r"\n==\d+== \n", result.stderr)
+    ours = [r for r in reports if "stepping-" in r or "binaries/linux64" in r]
+    assert not ours, ours[0]
+    assert len(read_table(tmp_path / "PanTilt.parquet")["time"]) == 101
