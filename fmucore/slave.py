@@ -12,8 +12,9 @@ Conventions it enforces (SPEC §1):
   variable.
 
 Recoverable errors are *logged* at error status and never raised: pythonfmu turns
-a Python exception into fmi2Fatal and discards the instance, whereas the build's
-status shim (``fmi_status_shim.c``) turns a logged error into fmi2Error.
+a Python exception into fmi2Fatal and discards the instance (the shim's fast path
+below answers one in set/get/doStep with fmi2Error, as a last resort), whereas the
+build's status shim (``fmi_status_shim.c``) turns a logged error into fmi2Error.
 
 Each new slave is filed under its thread in the module ``_fmurig_slaves``, where
 the status shim takes it to call set_real, get_real and do_step without pythonfmu's
