@@ -93,24 +93,27 @@ class SteppingLoop:
                 columns.append(positions[id(variable)])
             else:
                 columns.append(-1)
-                extras.setdefault(variable.type, []).append((variable.vr, column))
+                extras.setdefault(_FUNCTION_TYPE[variable.type], []).append((variable.vr, column))
         self._lib.loop_slot(self._handle, index, instance.component, instance.function("fmi2DoStep"),
                             plan.step_multiple, len(plan.outputs), offsets[index], len(columns),
                             _ints(columns), self.capacity)
         outputs, inputs = {}, {}
+        # one call group per FMI function: Enumerations travel as Integers
         for position, variable in enumerate(plan.outputs):
-            outputs.setdefault(variable.type, []).append((variable.vr, position))
+            outputs.setdefault(_FUNCTION_TYPE[variable.type], []).append((variable.vr, position))
         for variable, source, position in plan.inputs:
-            inputs.setdefault(variable.type, []).append((variable.vr, offsets[source.index] + position))
+            inputs.setdefault(_FUNCTION_TYPE[variable.type], []).append(
+                (variable.vr, offsets[source.index] + position))
         groups = {}
         for kind, by_type, prefix in ((_OUTPUTS, outputs, "Get"), (_INPUTS, inputs, "Set"),
                                       (_EXTRAS, extras, "Get")):
             groups[kind] = []
             for typ, members in by_type.items():
-                name = f"fmi2{prefix}{_FUNCTION_TYPE[typ]}"
+                name = f"fmi2{prefix}{typ}"
                 vrs = (c_uint * len(members))(*(vr for vr, _ in members))
-                self._lib.loop_group(self._handle, index, kind, _CODES[typ], instance.function(name),
-                                     len(members), vrs, _ints([p for _, p in members]))
+                added = self._lib.loop_group(self._handle, index, kind, _CODES[typ], instance.function(name),
+                                             len(members), vrs, _ints([p for _, p in members]))
+                assert added == len(groups[kind]), "one group per FMI type"
                 groups[kind].append((name, f"{prefix.lower()}{typ}"))
         self._groups.append(groups)
 
