@@ -1,8 +1,9 @@
 """One FMI 2.0 co-simulation instance hosted through fmpy, with its log captured.
 
-The master and the tests drive FMUs through this class: values by value reference,
-log messages kept per instance (so an error can be reported with the FMU's own words),
-and every FMI status other than OK raised as fmpy's `FMICallException`.
+The master (to instantiate and initialize; its tick loop then calls the library's
+functions itself) and the tests drive FMUs through this class: values by value
+reference, log messages kept per instance (so an error can be reported with the FMU's
+own words), and every FMI status other than OK raised as fmpy's `FMICallException`.
 
 Each instance gets its own logger callback. fmpy's `addLoggerProxy` (which formats
 printf-style arguments) keeps one process-wide target, so with several instances the

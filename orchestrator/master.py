@@ -27,7 +27,7 @@ from orchestrator.errors import RunFailure
 from orchestrator.fmi import FmuInstance
 from orchestrator.plan import FEEDTHROUGH
 from orchestrator.recording import BLOCK_ROWS
-from orchestrator.stepping import SteppingLoop
+from orchestrator.stepping import SteppingLoop, call_failure
 
 _UNPACKED = {}
 
@@ -75,9 +75,8 @@ class Master:
         try:
             return function(*args)
         except FMICallException as exc:
-            detail = self.instances[index].last_error()
-            raise RunFailure(f"component '{self.plan.components[index].name}': {what} failed at "
-                             f"t={self.time:.9g} s ({exc})" + (f": {detail}" if detail else "")) from None
+            raise call_failure(self.plan.components[index].name, what, self.time, exc,
+                               self.instances[index].last_error()) from None
 
     # -- phases -----------------------------------------------------------------
     def _instantiate(self):

@@ -313,11 +313,6 @@ const Failure *loop_failure(const Loop *loop)
     return &loop->failure;
 }
 
-const double *loop_values(const Loop *loop)
-{
-    return loop->values;
-}
-
 const double *loop_rows(const Loop *loop, int index, int *n_rows)
 {
     *n_rows = loop->slots[index].n_rows;

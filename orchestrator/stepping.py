@@ -41,7 +41,6 @@ _SIGNATURES = {
     "loop_tick": (c_long, [c_void_p]),
     "loop_seconds": (c_double, [c_void_p, c_int]),
     "loop_failure": (POINTER(_Failure), [c_void_p]),
-    "loop_values": (POINTER(c_double), [c_void_p]),
     "loop_rows": (POINTER(c_double), [c_void_p, c_int, POINTER(c_int)]),
     "loop_clear_rows": (None, [c_void_p, c_int]),
     "loop_free": (None, [c_void_p]),
@@ -56,6 +55,12 @@ def _library():
             function.restype, function.argtypes = restype, argtypes
         library._fmurig_bound = True
     return library
+
+
+def call_failure(component, what, time, error, detail):
+    """The RunFailure of a failed FMI call, with the FMU's last error message."""
+    return RunFailure(f"component '{component}': {what} failed at t={time:.9g} s ({error})"
+                      + (f": {detail}" if detail else ""))
 
 
 def _ints(values):
@@ -143,12 +148,6 @@ class SteppingLoop:
     def time_at(self, tick):
         return self.start_time + tick * self.base_step
 
-    def visible(self, index):
-        """The component's visible output values (a list, in `plan.outputs` order)."""
-        values = self._lib.loop_values(self._handle)
-        start = self.offsets[index]
-        return values[start:start + len(self.plans[index].outputs)]
-
     def collect_rows(self, index):
         """The rows recorded since the last collection, as an array (time first)."""
         count = c_int()
@@ -171,9 +170,8 @@ class SteppingLoop:
         else:
             kind = {_FAILED_GET: _OUTPUTS, _FAILED_SET: _INPUTS, _FAILED_RECORD: _EXTRAS}[failure.kind]
             function, what = self._groups[failure.slot][kind][failure.group]
-        detail = instance.last_error()
-        return RunFailure(f"component '{plan.name}': {what} failed {when} "
-                          f"({FMICallException(function, failure.status)})" + (f": {detail}" if detail else ""))
+        return call_failure(plan.name, what, self.time_at(failure.tick),
+                            FMICallException(function, failure.status), instance.last_error())
 
     def close(self):
         if self._handle:
