@@ -20,20 +20,44 @@
  * the shim takes it from there after instantiation, and messages the slave queued
  * are delivered by pythonfmu's own code (a zero-length fmi2SetReal). The Python C
  * API is looked up in the process at run time; without it, every call is forwarded.
+ *
+ * A Python for any host. pythonfmu's library leaves the Python C API unresolved, so
+ * it loads only into a process that already has a Python (fmpy, libcosimpy). In any
+ * other host (a C/C++ FMI tool) fmi2Instantiate first finds a CPython 3.10+ shared
+ * library, loads it RTLD_GLOBAL and initializes it with that install's own standard
+ * library as its home, before pythonfmu's library is loaded. Discovery, in order:
+ * FMURIG_PYTHON (a python executable or a libpython shared library; when set it is
+ * the only candidate), the interpreter that built the FMU (BUILD_PYTHON), python3 on
+ * PATH, then the sonames libpython3.14 ... 3.10.so.1.0. The interpreter is never
+ * finalized: pythonfmu finalizes only an interpreter it started itself, so once one
+ * is running, freeing or unloading any FMU leaves the others' Python intact.
+ *
+ * fmi2Instantiate also checks its arguments: the GUID must be this FMU's (FMU_GUID)
+ * and the resource location must hold this FMU's resources (its entry module,
+ * ENTRY_MODULE, named in slavemodule.txt); otherwise it logs why and returns NULL.
  */
 #define _GNU_SOURCE
+#include <ctype.h>
 #include <dlfcn.h>
+#include <fcntl.h>
+#include <limits.h>
 #include <pthread.h>
+#include <spawn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 
-#ifndef INNER_LIBRARY
-#error "INNER_LIBRARY (file name of the pythonfmu library) must be defined"
+#if !defined(INNER_LIBRARY) || !defined(FMU_GUID) || !defined(ENTRY_MODULE) || !defined(BUILD_PYTHON)
+#error "INNER_LIBRARY, FMU_GUID, ENTRY_MODULE and BUILD_PYTHON must be defined"
 #endif
+
+extern char **environ;
 
 #define MAX_CATEGORIES 16
 
@@ -145,6 +169,340 @@ static void load_inner(void)
     release_python_state = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
     if (release_python_state)
         atexit(release_inner_python_state);
+}
+
+/* -- a Python for hosts that have none ---------------------------------------- */
+static pthread_once_t python_once = PTHREAD_ONCE_INIT;
+static int python_ready;
+static char python_tried[3072];     /* what discovery tried, for the message */
+static char python_started[PATH_MAX * 2 + 128];   /* which Python runs, for debug logging */
+
+static void tried(const char *format, ...)
+{
+    size_t used = strlen(python_tried);
+    if (used && used + 3 < sizeof python_tried) {
+        strcat(python_tried, "; ");
+        used += 2;
+    }
+    va_list args;
+    va_start(args, format);
+    vsnprintf(python_tried + used, sizeof python_tried - used, format, args);
+    va_end(args);
+}
+
+static int is_file(const char *path)
+{
+    struct stat info;
+    return stat(path, &info) == 0 && S_ISREG(info.st_mode);
+}
+
+/* A home holds the standard library of CPython 3.`minor`: lib/python3.M/os.py and the
+   encodings package, without which Py_Initialize aborts the process. */
+static int holds_stdlib(const char *home, int minor)
+{
+    char path[PATH_MAX + 64];
+    snprintf(path, sizeof path, "%s/lib/python3.%d/os.py", home, minor);
+    if (!is_file(path))
+        return 0;
+    snprintf(path, sizeof path, "%s/lib/python3.%d/encodings/__init__.py", home, minor);
+    return is_file(path);
+}
+
+/* The install a shared library belongs to: the nearest folder above it holding the
+   standard library (prefix/lib/libpython3.M.so, or prefix/lib/<multiarch>/...). */
+static int home_of_library(const char *library, int minor, char *home, size_t size)
+{
+    char path[PATH_MAX];
+    if (!realpath(library, path))
+        return 0;
+    for (int level = 0; level < 4; level++) {
+        char *slash = strrchr(path, '/');
+        if (!slash || slash == path)
+            return 0;
+        *slash = '\0';
+        if (holds_stdlib(path, minor)) {
+            snprintf(home, size, "%s", path);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Load `library`, check it is CPython 3.10+ and start it with `home` (found beside the
+   library when NULL). `origin` names the candidate in messages. */
+static int start_library(const char *origin, const char *library, const char *home)
+{
+    void *handle = dlopen(library, RTLD_NOW | RTLD_LOCAL);
+    if (!handle) {
+        tried("%s: %s", origin, dlerror());
+        return 0;
+    }
+    const char *(*get_version)(void) = (const char *(*)(void))dlsym(handle, "Py_GetVersion");
+    int (*is_initialized)(void) = (int (*)(void))dlsym(handle, "Py_IsInitialized");
+    void (*initialize)(int) = (void (*)(int))dlsym(handle, "Py_InitializeEx");
+    void *(*save_thread)(void) = (void *(*)(void))dlsym(handle, "PyEval_SaveThread");
+    int major = 0, minor = 0;
+    if (!get_version || !is_initialized || !initialize || !save_thread
+        || sscanf(get_version(), "%d.%d", &major, &minor) != 2) {
+        tried("%s: %s is not a CPython library", origin, library);
+        dlclose(handle);
+        return 0;
+    }
+    if (major != 3 || minor < 10) {
+        tried("%s: %s is Python %d.%d, 3.10 or newer is needed", origin, library, major, minor);
+        dlclose(handle);
+        return 0;
+    }
+    char found[PATH_MAX];
+    if (!home) {
+        Dl_info info;
+        if (!dladdr((void *)get_version, &info) || !info.dli_fname
+            || !home_of_library(info.dli_fname, minor, found, sizeof found)) {
+            tried("%s: no standard library of Python 3.%d found above %s", origin, minor, library);
+            dlclose(handle);
+            return 0;
+        }
+        home = found;
+    } else {
+        char first[PATH_MAX];
+        snprintf(first, sizeof first, "%s", home);
+        char *colon = strchr(first, ':');
+        if (colon)
+            *colon = '\0';
+        if (!holds_stdlib(first, minor)) {
+            tried("%s: %s holds no standard library of Python 3.%d", origin, first, minor);
+            dlclose(handle);
+            return 0;
+        }
+    }
+    /* its symbols become the process's, for pythonfmu's library and the fast path */
+    if (!dlopen(library, RTLD_NOW | RTLD_GLOBAL | RTLD_NOLOAD | RTLD_NODELETE)) {
+        tried("%s: %s", origin, dlerror());
+        dlclose(handle);
+        return 0;
+    }
+    if (!is_initialized()) {
+        /* the home is passed the one way every version from 3.10 on reads */
+        const char *previous = getenv("PYTHONHOME");
+        char *saved = previous ? strdup(previous) : NULL;
+        setenv("PYTHONHOME", home, 1);
+        initialize(0);   /* 0: the host keeps its signal handlers */
+        if (saved) {
+            setenv("PYTHONHOME", saved, 1);
+            free(saved);
+        } else {
+            unsetenv("PYTHONHOME");
+        }
+        if (!is_initialized()) {
+            tried("%s: %s did not initialize", origin, library);
+            return 0;
+        }
+        save_thread();   /* release the GIL: every call takes it with PyGILState_Ensure */
+        snprintf(python_started, sizeof python_started, "started Python %d.%d from %s (home %s), "
+                 "found through %s", major, minor, library, home, origin);
+    } else {
+        snprintf(python_started, sizeof python_started, "Python %d.%d of %s was running already",
+                 major, minor, library);
+    }
+    return 1;
+}
+
+/* Ask a python executable for its version, home and shared library, then start that. */
+static const char ASK_PYTHON[] =
+    "import os, sys, sysconfig\n"
+    "v = sysconfig.get_config_var\n"
+    "lib = os.path.join(v('LIBDIR') or '', v('INSTSONAME') or '')\n"
+    "print(sys.implementation.name, '%d.%d' % sys.version_info[:2])\n"
+    "print(sys.base_prefix if sys.base_prefix == sys.base_exec_prefix\n"
+    "      else sys.base_prefix + ':' + sys.base_exec_prefix)\n"
+    "print(lib if '.so' in lib and os.path.isfile(lib) else '')\n";
+
+static int start_executable(const char *origin, const char *executable)
+{
+    if (access(executable, X_OK) != 0) {
+        tried("%s: %s is not an executable file", origin, executable);
+        return 0;
+    }
+    int out[2];
+    if (pipe(out) != 0) {
+        tried("%s: no pipe to ask %s", origin, executable);
+        return 0;
+    }
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_adddup2(&actions, out[1], STDOUT_FILENO);
+    posix_spawn_file_actions_addclose(&actions, out[0]);
+    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
+    char *const argv[] = {(char *)executable, "-I", "-c", (char *)ASK_PYTHON, NULL};
+    pid_t child;
+    int spawned = posix_spawn(&child, executable, &actions, NULL, argv, environ);
+    posix_spawn_file_actions_destroy(&actions);
+    close(out[1]);
+    char answer[3 * PATH_MAX] = "";
+    size_t length = 0;
+    ssize_t got;
+    while (spawned == 0 && length + 1 < sizeof answer
+           && (got = read(out[0], answer + length, sizeof answer - 1 - length)) > 0)
+        length += (size_t)got;
+    answer[length] = '\0';
+    close(out[0]);
+    int code = -1;
+    if (spawned == 0 && waitpid(child, &code, 0) < 0)
+        code = 0;   /* reaped by the host's own SIGCHLD handling: judge by the answer */
+    char implementation[32], version[16], home[PATH_MAX] = "", library[PATH_MAX] = "";
+    char *home_line = strchr(answer, '\n');
+    char *library_line = home_line ? strchr(home_line + 1, '\n') : NULL;
+    if (spawned != 0 || code != 0 || !library_line
+        || sscanf(answer, "%31s %15s", implementation, version) != 2) {
+        tried("%s: %s did not run", origin, executable);
+        return 0;
+    }
+    *library_line = '\0';
+    snprintf(home, sizeof home, "%s", home_line + 1);
+    snprintf(library, sizeof library, "%.*s", (int)strcspn(library_line + 1, "\n"), library_line + 1);
+    if (strcmp(implementation, "cpython") != 0) {
+        tried("%s: %s is %s, not CPython", origin, executable, implementation);
+        return 0;
+    }
+    if (!library[0]) {
+        tried("%s: %s (Python %s) has no shared library libpython3.x.so", origin, executable, version);
+        return 0;
+    }
+    return start_library(origin, library, home);
+}
+
+static int names_library(const char *path)
+{
+    const char *name = strrchr(path, '/');
+    name = name ? name + 1 : path;
+    return strncmp(name, "libpython", 9) == 0 || strstr(name, ".so") != NULL;
+}
+
+static int python3_on_path(char *found, size_t size)
+{
+    const char *path = getenv("PATH");
+    if (!path)
+        return 0;
+    char copy[8192];
+    snprintf(copy, sizeof copy, "%s", path);
+    for (char *save = NULL, *dir = strtok_r(copy, ":", &save); dir; dir = strtok_r(NULL, ":", &save)) {
+        snprintf(found, size, "%s/python3", *dir ? dir : ".");
+        if (access(found, X_OK) == 0 && is_file(found))
+            return 1;
+    }
+    return 0;
+}
+
+static void start_python(void)
+{
+    int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    if (is_initialized && is_initialized()) {
+        python_ready = 1;   /* a Python host: its interpreter runs the FMU */
+        snprintf(python_started, sizeof python_started, "the host's Python runs the FMU");
+        return;
+    }
+    if (is_initialized) {
+        Dl_info info;   /* the process has a Python that nobody started yet */
+        if (dladdr((void *)is_initialized, &info) && info.dli_fname) {
+            python_ready = start_library("the Python loaded in this process", info.dli_fname, NULL);
+            return;
+        }
+    }
+    const char *chosen = getenv("FMURIG_PYTHON");
+    if (chosen && *chosen) {
+        python_ready = names_library(chosen) ? start_library("FMURIG_PYTHON", chosen, NULL)
+                                             : start_executable("FMURIG_PYTHON", chosen);
+        return;
+    }
+    tried("FMURIG_PYTHON: not set");
+    if (is_file(BUILD_PYTHON)) {
+        if ((python_ready = start_executable("the interpreter that built the FMU", BUILD_PYTHON)))
+            return;
+    } else {
+        tried("the interpreter that built the FMU: %s is gone", BUILD_PYTHON);
+    }
+    char found[PATH_MAX];
+    if (python3_on_path(found, sizeof found)) {
+        if ((python_ready = start_executable("python3 on PATH", found)))
+            return;
+    } else {
+        tried("python3 on PATH: none");
+    }
+    for (int minor = 14; minor >= 10; minor--) {
+        char soname[32], origin[48];
+        snprintf(soname, sizeof soname, "libpython3.%d.so.1.0", minor);
+        snprintf(origin, sizeof origin, "soname %s", soname);
+        void *present = dlopen(soname, RTLD_LAZY | RTLD_LOCAL);
+        if (!present)
+            continue;
+        dlclose(present);
+        if ((python_ready = start_library(origin, soname, NULL)))
+            return;
+    }
+    tried("sonames libpython3.14 ... 3.10.so.1.0: none loadable");
+}
+
+/* -- the arguments of fmi2Instantiate ------------------------------------------ */
+static int hex_digit(int c)
+{
+    return isdigit(c) ? c - '0' : tolower(c) - 'a' + 10;
+}
+
+/* The folder a resource location names: a file URI (file:///p, file://localhost/p,
+   file:/p; percent-encoded) or a plain absolute path. */
+static int resource_folder(const char *location, char *folder, size_t size)
+{
+    const char *p = location;
+    if (strncmp(p, "file://localhost/", 17) == 0)
+        p += 16;
+    else if (strncmp(p, "file:///", 8) == 0)
+        p += 7;
+    else if (strncmp(p, "file:/", 6) == 0)
+        p += 5;
+    if (*p != '/')
+        return 0;
+    size_t n = 0;
+    for (; *p && n + 1 < size; p++) {
+        if (p[0] == '%' && isxdigit((unsigned char)p[1]) && isxdigit((unsigned char)p[2])) {
+            folder[n++] = (char)(hex_digit((unsigned char)p[1]) * 16 + hex_digit((unsigned char)p[2]));
+            p += 2;
+        } else {
+            folder[n++] = *p;
+        }
+    }
+    folder[n] = '\0';
+    while (n > 1 && folder[n - 1] == '/')
+        folder[--n] = '\0';
+    return *p == '\0';
+}
+
+/* The folder holds this FMU's resources: slavemodule.txt names its entry module. */
+static int holds_own_resources(const char *folder)
+{
+    char path[PATH_MAX + 32], text[256] = "";
+    snprintf(path, sizeof path, "%s/slavemodule.txt", folder);
+    FILE *file = fopen(path, "r");
+    if (!file)
+        return 0;
+    size_t length = fread(text, 1, sizeof text - 1, file);
+    fclose(file);
+    text[length] = '\0';
+    text[strcspn(text, "\r\n")] = '\0';
+    return strcmp(text, ENTRY_MODULE) == 0;
+}
+
+static fmi2Component refuse(const fmi2CallbackFunctions *functions, fmi2String instance,
+                            const char *format, ...)
+{
+    char text[4096];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(text, sizeof text, format, args);
+    va_end(args);
+    if (functions && functions->logger)
+        functions->logger(functions->componentEnvironment, instance ? instance : "", fmi2Error,
+                          "logStatusError", "%s", text);
+    return NULL;
 }
 
 static void relay_logger(fmi2ComponentEnvironment env, fmi2String instance,
@@ -413,13 +771,33 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
                               const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    pthread_once(&load_once, load_inner);
-    if (load_error[0]) {
-        if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
-                              "logStatusFatal", load_error);
+    if (!functions)
         return NULL;
-    }
+    if (fmuType != fmi2CoSimulation)
+        return refuse(functions, instanceName, "fmi2Instantiate: this FMU supports co-simulation only");
+    if (!fmuGUID || strcmp(fmuGUID, FMU_GUID) != 0)
+        return refuse(functions, instanceName, "fmi2Instantiate: GUID '%s' is not this FMU's (%s)",
+                      fmuGUID ? fmuGUID : "(null)", FMU_GUID);
+    char folder[PATH_MAX];
+    if (!fmuResourceLocation || !resource_folder(fmuResourceLocation, folder, sizeof folder))
+        return refuse(functions, instanceName, "fmi2Instantiate: resource location '%s' is not a "
+                      "file URI", fmuResourceLocation ? fmuResourceLocation : "(null)");
+    if (!holds_own_resources(folder))
+        return refuse(functions, instanceName, "fmi2Instantiate: resource location '%s' does not "
+                      "hold this FMU's resources (%s/slavemodule.txt naming %s)",
+                      fmuResourceLocation, folder, ENTRY_MODULE);
+    pthread_once(&python_once, start_python);
+    if (!python_ready)
+        return refuse(functions, instanceName, "fmi2Instantiate: no usable Python found. This FMU "
+                      "needs a CPython 3.10 or newer with its shared library (libpython3.x.so); "
+                      "tried: %s. Set FMURIG_PYTHON to a python executable or a libpython3.x.so "
+                      "file.", python_tried);
+    if (loggingOn == fmi2True && functions->logger)
+        functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2OK,
+                          "logAll", "fmi2Instantiate: %s", python_started);
+    pthread_once(&load_once, load_inner);
+    if (load_error[0])
+        return refuse(functions, instanceName, "fmi2Instantiate: %s", load_error);
     Wrapper *w = calloc(1, sizeof *w);
     if (!w)
         return NULL;
@@ -428,8 +806,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     w->own.logger = relay_logger;
     w->own.componentEnvironment = w;
     w->debug_logging = loggingOn == fmi2True;
-    w->inner = api.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
-                               &w->own, visible, fmi2True);
+    /* pythonfmu reads a file:// URI (only %20 decoded): give it the folder in that form */
+    char location[PATH_MAX + 8];
+    snprintf(location, sizeof location, "file://%s", folder);
+    w->inner = api.Instantiate(instanceName, fmuType, fmuGUID, location, &w->own, visible, fmi2True);
     if (!w->inner) {
         free(w);
         return NULL;

@@ -11,8 +11,10 @@ For each FMU class the build
    Output `dependencies` from the class's declarations, InitialUnknowns, a
    DefaultExperiment and the model description;
 4. replaces the FMU binary by the status shim (`fmucore/fmi_status_shim.c`,
-   compiled here with the C compiler), which answers fmi2Error where the model
-   logged an error instead of pythonfmu's fmi2Discard/fmi2Fatal.
+   compiled here for each FMU with its GUID, its entry module and this interpreter's
+   path), which starts a Python in hosts that have none, checks fmi2Instantiate's
+   arguments and answers fmi2Error where the model logged an error instead of
+   pythonfmu's fmi2Discard/fmi2Fatal.
 
 This is the only module of the orchestrator that imports model code.
 """
@@ -20,6 +22,7 @@ import ast
 import hashlib
 import importlib
 import io
+import json
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
@@ -214,18 +217,25 @@ def _fmi_headers():
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def compile_shim(directory):
-    """Compile the status shim into `directory`; returns the library path."""
+def _c_string(text):
+    return json.dumps(text, ensure_ascii=False)
+
+
+def compile_shim(directory, guid, entry_module):
+    """Compile the status shim for the FMU with `guid` and `entry_module` into
+    `directory`; returns the library path."""
+    defines = {"INNER_LIBRARY": INNER_LIBRARY, "FMU_GUID": guid, "ENTRY_MODULE": entry_module,
+               "BUILD_PYTHON": sys.executable}
     try:
         return compile_library([SHIM_SOURCE], Path(directory) / "shim.so",
-                               [f'-DINNER_LIBRARY="{INNER_LIBRARY}"', f"-I{_fmi_headers()}",
-                                "-ldl", "-lpthread"])
+                               [f"-D{name}={_c_string(value)}" for name, value in defines.items()]
+                               + [f"-I{_fmi_headers()}", "-ldl", "-lpthread"])
     except CompileError as exc:
         raise BuildError(str(exc)) from None
 
 
 # -- one FMU --------------------------------------------------------------------
-def build_fmu(module, class_name, dest, shim, root=ROOT):
+def build_fmu(module, class_name, dest, root=ROOT):
     """Build `class_name` from `module` into `dest`/<class_name>.fmu."""
     files = bundle_files(module, root)
     bundle = f"_fmurig_{class_name}_{_bundle_tag(files, root)}"
@@ -250,6 +260,10 @@ def build_fmu(module, class_name, dest, shim, root=ROOT):
                 sys.path.remove(str(temp))
             for name in [m for m in sys.modules if m.split(".")[0] in (bundle, script.stem)]:
                 del sys.modules[name]
+        with zipfile.ZipFile(raw) as fmu:
+            guid = ET.fromstring(fmu.read("modelDescription.xml")).get("guid")
+            entry = fmu.read("resources/slavemodule.txt").decode().strip()
+        shim = compile_shim(temp, guid, entry)
         target = Path(dest) / f"{class_name}.fmu"
         _repack(raw, target, class_name, slave, shim)
     return target
@@ -278,11 +292,9 @@ def build_all(dest=ROOT / "fmus", names=None, log=print):
     if unknown:
         raise BuildError(f"no FMU named {', '.join(sorted(unknown))} in the catalogue")
     built = []
-    with tempfile.TemporaryDirectory(prefix="fmurig_shim_") as temp:
-        shim = compile_shim(temp)
-        for module, class_name in wanted:
-            built.append(build_fmu(module, class_name, dest, shim))
-            log(f"built {built[-1]}")
+    for module, class_name in wanted:
+        built.append(build_fmu(module, class_name, dest))
+        log(f"built {built[-1]}")
     if names is None:
         from orchestrator.pack import pack_all
         built.extend(pack_all(ROOT / "ssp", dest, log))

@@ -24,13 +24,13 @@ def _validate(args):
         return EXIT_USAGE
     results = validate(paths)
     bad = 0
-    for path, findings in results.items():
-        print(f"{path.name}: {'ok' if not findings else f'{len(findings)} finding(s)'}")
-        for finding in findings:
-            print(f"  {finding}")
-        bad += bool(findings)
+    for path, report in results.items():
+        print(f"{path.name}: {'ok' if not report.findings else f'{len(report.findings)} finding(s)'}")
+        for line in report.findings or [report.c_host]:
+            print(f"  {line}")
+        bad += bool(report.findings)
     print(f"{len(results) - bad} of {len(results)} FMUs valid, "
-          f"{sum(len(f) for f in results.values())} findings")
+          f"{sum(len(r.findings) for r in results.values())} findings")
     return 1 if bad else 0
 
 
@@ -198,7 +198,7 @@ def parser():
     b.add_argument("names", nargs="*", help="build only these FMUs (default: all)")
     b.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="output folder")
     b.set_defaults(run=_build)
-    v = sub.add_parser("validate", help="check FMUs with fmpy's validation and libcosim")
+    v = sub.add_parser("validate", help="check FMUs with fmpy's validation, libcosim and a plain C host")
     v.add_argument("fmus", nargs="*", help="FMU files (default: every FMU in --dest)")
     v.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
     v.set_defaults(run=_validate)

@@ -1,8 +1,10 @@
 """The project's C sources, compiled with the machine's C compiler.
 
-Two libraries: the FMUs' status shim (compiled by the build into every FMU) and the
-master's stepping loop (`stepping.c`, compiled on first use into a per-user cache,
-keyed by the source's hash, so a fresh checkout or a Dask worker needs only gcc).
+Two libraries and a program: the FMUs' status shim (compiled by the build into every
+FMU), the master's stepping loop (`stepping.c`) and the plain C FMI host that checks
+the FMUs the way C tools load them (`fmi_host.c`). The last two are compiled on first
+use into a per-user cache, keyed by the source's hash, so a fresh checkout or a Dask
+worker needs only gcc.
 """
 import ctypes
 import hashlib
@@ -17,12 +19,14 @@ class CompileError(Exception):
     """The C compiler refused one of the project's sources."""
 
 
-def compile_library(sources, target, flags=()):
-    """Compile `sources` into the shared library `target` (replaced atomically)."""
+def compile_library(sources, target, flags=(), shared=True):
+    """Compile `sources` into the shared library (or, not `shared`, the program) `target`,
+    replaced atomically."""
     target = Path(target)
     cc = (sysconfig.get_config_var("CC") or "cc").split()[0]
     partial = target.with_name(f".{target.name}.{os.getpid()}")
-    command = [cc, "-shared", "-fPIC", "-O2", "-Wall", "-Werror", *map(str, sources),
+    kind = ["-shared", "-fPIC"] if shared else []
+    command = [cc, *kind, "-O2", "-Wall", "-Werror", *map(str, sources),
                "-o", str(partial), *flags]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode:
@@ -48,13 +52,23 @@ def _cache():
 _LOADED = {}
 
 
+def _cached(source, flags, suffix, shared):
+    digest = hashlib.sha256(source.read_bytes() + repr(flags).encode()).hexdigest()[:16]
+    target = _cache() / f"{source.stem}-{digest}{suffix}"
+    if not target.exists():
+        compile_library([source], target, flags, shared=shared)
+    return target
+
+
 def cached_library(source, flags=()):
     """`source` compiled into the user's cache (once per content) and loaded."""
     source = Path(source)
-    digest = hashlib.sha256(source.read_bytes() + repr(flags).encode()).hexdigest()[:16]
-    if digest not in _LOADED:
-        target = _cache() / f"{source.stem}-{digest}.so"
-        if not target.exists():
-            compile_library([source], target, flags)
-        _LOADED[digest] = ctypes.CDLL(str(target))
-    return _LOADED[digest]
+    target = _cached(source, flags, ".so", shared=True)
+    if target not in _LOADED:
+        _LOADED[target] = ctypes.CDLL(str(target))
+    return _LOADED[target]
+
+
+def cached_program(source, flags=()):
+    """The path of `source` compiled into a program in the user's cache (once per content)."""
+    return _cached(Path(source), flags, "", shared=False)

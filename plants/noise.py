@@ -5,10 +5,10 @@
 
 The random part e_ξ,AL is uniform on ±noise_level (P3.57, noise_type 1) or
 gaussian with σ = noise_level (P3.58, noise_type 2); noise_type 0 is none.
-Draws come from numpy's PCG64 seeded with `seed`: the same seed gives the same
-sequence bit for bit (SPEC §1).
+Draws come from the standard library's Mersenne Twister, `random.Random(seed)`: the
+same seed gives the same sequence bit for bit, in any CPython (SPEC §1).
 """
-import numpy as np
+import random
 
 NONE, UNIFORM, GAUSSIAN = 0, 1, 2
 
@@ -19,16 +19,18 @@ class SensorError:
     def __init__(self, noise_type=NONE, seed=0):
         if noise_type not in (NONE, UNIFORM, GAUSSIAN):
             raise ValueError(f"noise_type must be 0, 1 or 2, not {noise_type}")
+        if seed < 0:
+            raise ValueError(f"seed must be >= 0, not {seed}")
         self.noise_type = noise_type
-        self._rng = np.random.Generator(np.random.PCG64(seed))
+        self._rng = random.Random(seed)
 
     def draw(self, level):
         if level < 0.0:
             raise ValueError(f"a noise level must be >= 0, not {level}")
         if self.noise_type == UNIFORM:
-            return float(self._rng.uniform(-level, level))
+            return self._rng.uniform(-level, level)
         if self.noise_type == GAUSSIAN:
-            return float(self._rng.normal(0.0, level))
+            return self._rng.gauss(0.0, level)
         return 0.0
 
 
@@ -57,7 +59,7 @@ class SampledError:
 
 def declare(slave, unit, what, bias=0.0, noise_type=NONE, noise_level=0.0, seed=0):
     """Declare the error parameters `seed noise_type noise_level bias` on an FMU."""
-    slave.parameter("seed", seed, None, "seed of the PCG64 noise generator", type="Integer")
+    slave.parameter("seed", seed, None, "seed of the noise generator (Mersenne Twister, Python's random)", type="Integer")
     slave.parameter("noise_type", noise_type, None,
                     "random error: 0 none, 1 uniform on ±noise_level (P3.57), "
                     "2 gaussian with σ = noise_level (P3.58)", type="Integer")

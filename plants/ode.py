@@ -73,30 +73,86 @@ def dopri5(f, t, y, t_end, h, rtol, atol, project=None, h_min=1e-12):
     return y, h
 
 
+def _product(a, b):
+    """a·b of two square matrices given as lists of rows."""
+    columns = list(zip(*b))
+    return [[sum(x * y for x, y in zip(row, column)) for column in columns] for row in a]
+
+
+def _identity(n):
+    return [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+
+
 def phi_functions(matrix, h):
-    """(e^{hA}, φ1(hA), φ2(hA), φ3(hA)) of a small square matrix A, with
+    """(e^{hA}, φ1(hA), φ2(hA), φ3(hA)) of a small square matrix A (lists of rows), with
     φ1(z) = (e^z − 1)/z, φ2(z) = (e^z − 1 − z)/z², φ3(z) = (e^z − 1 − z − z²/2)/z³
     (defined for singular A too): the exponential of the block matrix
     [[hA, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]] holds them in its first block
     row (Sidje 1998, Thm. 1), computed by scaling and squaring a Taylor series.
     """
-    import numpy as np
-
-    a = np.asarray(matrix, float)
-    n = a.shape[0]
-    block = np.zeros((4 * n, 4 * n))
-    block[:n, :n] = h * a
-    for k in range(3):
-        block[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = np.eye(n)
-    squarings = max(0, int(np.ceil(np.log2(max(np.abs(block).sum(axis=1).max(), 1e-300) / 0.25))))
-    scaled = block / 2.0 ** squarings
-    result, term = np.eye(4 * n), np.eye(4 * n)
+    n = len(matrix)
+    size = 4 * n
+    block = [[0.0] * size for _ in range(size)]
+    for i in range(n):
+        for j in range(n):
+            block[i][j] = h * matrix[i][j]
+        for k in range(3):
+            block[k * n + i][(k + 1) * n + i] = 1.0
+    norm = max(sum(abs(x) for x in row) for row in block)
+    squarings = max(0, math.ceil(math.log2(max(norm, 1e-300) / 0.25)))
+    scale = 2.0 ** -squarings
+    scaled = [[x * scale for x in row] for row in block]
+    result, term = _identity(size), _identity(size)
     for k in range(1, 20):
-        term = term @ scaled / k
-        result = result + term
+        term = [[x / k for x in row] for row in _product(term, scaled)]
+        result = [[r + t for r, t in zip(rr, tr)] for rr, tr in zip(result, term)]
     for _ in range(squarings):
-        result = result @ result
-    return tuple(result[:n, k * n:(k + 1) * n] for k in range(4))
+        result = _product(result, result)
+    return tuple([row[k * n:(k + 1) * n] for row in result[:n]] for k in range(4))
+
+
+def _blocks(matrix):
+    """The index sets of the diagonal blocks of `matrix` (states coupled by its nonzero
+    entries, in either direction), each sorted."""
+    n = len(matrix)
+    owner = list(range(n))
+
+    def root(i):
+        while owner[i] != i:
+            i = owner[i]
+        return i
+
+    for i in range(n):
+        for j in range(n):
+            if matrix[i][j] != 0.0:
+                owner[root(i)] = root(j)
+    groups = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return sorted(groups.values())
+
+
+def _linear_map(rows):
+    """A function v ↦ M·v for a sparse M given row by row as ((column, coefficient), ...).
+
+    The products are written out as one Python expression per row (coefficients by their
+    exact repr): for a handful of states this is several times faster than looping over
+    the nonzeros, and faster than numpy."""
+    terms = [" + ".join(f"{x!r} * v[{c}]" for c, x in row) or "0.0" for row in rows]
+    namespace = {}
+    exec(f"def apply(v):\n    return [{', '.join(terms)}]\n", namespace)
+    return namespace["apply"]
+
+
+def _block_diagonal(n, blocks, matrices, width=1):
+    """The map of `width` stacked n-vectors to an n-vector whose block `blocks[b]` is
+    `matrices[b]` applied to that block's states of each stacked vector."""
+    rows = [()] * n
+    for indices, matrix in zip(blocks, matrices):
+        columns = [k * n + j for k in range(width) for j in indices]
+        for i, row in zip(indices, matrix):
+            rows[i] = tuple((c, x) for c, x in zip(columns, row) if x != 0.0)
+    return _linear_map(rows)
 
 
 class ExponentialRK4:
@@ -109,60 +165,72 @@ class ExponentialRK4:
         c = E2·a + P·(2N(t + h/2, b) − N(t, y))
         y⁺ = E·y + h·[(φ1 − 3φ2 + 4φ3)·Ny + 2(φ2 − 2φ3)·(Na + Nb) + (4φ3 − φ2)·Nc]
 
-    Steps of at most `max_step` cover each call's interval.
+    A is split into its diagonal blocks (for the pan-tilt, one armature and joint per
+    axis), whose φ-functions are computed apart; every product is with plain lists, which
+    for a handful of states is faster than numpy. Steps of at most `max_step` cover each
+    call's interval.
     """
 
     def __init__(self, f, linear, max_step):
-        import numpy as np
-
         if max_step <= 0.0:
             raise ValueError("max_step must be positive")
-        self.f, self.A, self.max_step = f, np.asarray(linear, float), max_step
+        self.f, self.max_step = f, max_step
+        self.A = [[float(x) for x in row] for row in linear]
+        self._n = len(self.A)
+        self._block_indices = _blocks(self.A)
+        self._linear = _block_diagonal(self._n, self._block_indices,
+                                       [[[self.A[i][j] for j in b] for i in b] for b in self._block_indices])
         self._coefficients = {}
 
     def _for(self, h):
         key = round(h, 15)
         if key not in self._coefficients:
-            e, p1, p2, p3 = phi_functions(self.A, h)
-            e2, q1, _, _ = phi_functions(self.A, h / 2.0)
-            import numpy as np
-
-            # the update as one product with the stacked (y, Ny, Na + Nb, Nc)
-            update = np.hstack([e, h * (p1 - 3 * p2 + 4 * p3), 2.0 * h * (p2 - 2 * p3), h * (4 * p3 - p2)])
-            self._coefficients[key] = (e2, (h / 2.0) * q1, update)
+            halves, propagators, updates = [], [], []
+            for b in self._block_indices:
+                sub = [[self.A[i][j] for j in b] for i in b]
+                e, p1, p2, p3 = phi_functions(sub, h)
+                e2, q1, _, _ = phi_functions(sub, h / 2.0)
+                halves.append(e2)
+                propagators.append([[(h / 2.0) * x for x in row] for row in q1])
+                # the update as one product with the stacked (y, Ny, Na + Nb, Nc)
+                updates.append([
+                    list(re) + [h * (x1 - 3 * x2 + 4 * x3) for x1, x2, x3 in zip(r1, r2, r3)]
+                    + [2.0 * h * (x2 - 2 * x3) for x2, x3 in zip(r2, r3)]
+                    + [h * (4 * x3 - x2) for x2, x3 in zip(r2, r3)]
+                    for re, r1, r2, r3 in zip(e, p1, p2, p3)])
+            n, blocks = self._n, self._block_indices
+            self._coefficients[key] = (_block_diagonal(n, blocks, halves),
+                                       _block_diagonal(n, blocks, propagators),
+                                       _block_diagonal(n, blocks, updates, width=4))
         return self._coefficients[key]
 
     def _remainder(self, t, y):
-        import numpy as np
-
-        derivative = self.f(t, y.tolist())
+        derivative = self.f(t, y)
         if not all(map(math.isfinite, derivative)):
             raise IntegrationFailure("the state became non-finite")
-        return np.array(derivative) - self.A @ y
+        return [d - ay for d, ay in zip(derivative, self._linear(y))]
 
     def integrate(self, t, y, t_end, project=None):
         """y(t_end) from y(t), as a list."""
-        import numpy as np
-
-        y = np.array(y, float)
-        count = max(1, int(np.ceil((t_end - t) / self.max_step - 1e-9)))
+        y = [float(x) for x in y]
+        count = max(1, math.ceil((t_end - t) / self.max_step - 1e-9))
         h = (t_end - t) / count
         e2, p, update = self._for(h)
         for step in range(count):
             t0 = t + step * h
             n_y = self._remainder(t0, y)
-            e2y = e2 @ y
-            a = e2y + p @ n_y
+            e2y = e2(y)
+            a = [u + v for u, v in zip(e2y, p(n_y))]
             n_a = self._remainder(t0 + h / 2, a)
-            b = e2y + p @ n_a
+            b = [u + v for u, v in zip(e2y, p(n_a))]
             n_b = self._remainder(t0 + h / 2, b)
-            c = e2 @ a + p @ (2.0 * n_b - n_y)
+            c = [u + v for u, v in zip(e2(a), p([2.0 * nb - ny for nb, ny in zip(n_b, n_y)]))]
             n_c = self._remainder(t0 + h, c)
-            y = update @ np.concatenate((y, n_y, n_a + n_b, n_c))
-            if not all(map(math.isfinite, y.tolist())):
+            y = update(y + n_y + [u + v for u, v in zip(n_a, n_b)] + n_c)
+            if not all(map(math.isfinite, y)):
                 raise IntegrationFailure("the state became non-finite")
             if project is not None:
-                projected = project(y.tolist())
+                projected = project(y)
                 if projected is not None:
-                    y = np.array(projected, float)
-        return y.tolist()
+                    y = list(projected)
+        return y

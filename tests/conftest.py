@@ -21,7 +21,7 @@ def fmu_dir(tmp_path_factory):
 def test_fmu_dir(tmp_path_factory):
     """The purpose-built FMUs of tests/testmodels, built with the project's build."""
     import shutil
-    from orchestrator.build import build_fmu, compile_shim
+    from orchestrator.build import build_fmu
 
     base = tmp_path_factory.mktemp("testmodels")
     root = base / "src"
@@ -29,10 +29,9 @@ def test_fmu_dir(tmp_path_factory):
         shutil.copytree(ROOT / package, root / package, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(ROOT / "tests" / "testmodels", root / "testmodels",
                     ignore=shutil.ignore_patterns("__pycache__"))
-    shim = compile_shim(base)
     dest = base / "fmus"
     for name in ("Clock", "Sampler", "Gain", "FailAt"):
-        build_fmu("testmodels.timing", name, dest, shim, root=root)
+        build_fmu("testmodels.timing", name, dest, root=root)
     for name in ("OuterStandIn", "InnerStandIn", "ThirdOrderLag"):
-        build_fmu("testmodels.standins", name, dest, shim, root=root)
+        build_fmu("testmodels.standins", name, dest, root=root)
     return dest

@@ -23,8 +23,24 @@ def test_fmurig_validate_reports_zero_findings(fmu_dir):
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     for name in NAMES:
-        assert f"{name}.fmu: ok" in result.stdout
+        assert f"{name}.fmu: ok\n  C host (no Python in the process, clean environment): " in result.stdout
+    assert result.stdout.count("equal to fmpy bit for bit, foreign GUID refused") == len(NAMES)
     assert f"{len(NAMES)} of {len(NAMES)} FMUs valid, 0 findings" in result.stdout
+
+
+def test_validate_reports_an_fmu_the_c_host_cannot_run(fmu_dir, tmp_path):
+    """A model description whose GUID is not the binary's: every host is refused."""
+    broken = tmp_path / "Signal.fmu"
+    with zipfile.ZipFile(fmu_dir / "Signal.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb'guid="[^"]*"', b'guid="{00000000-1111-2222-3333-444444444444}"', data)
+            dst.writestr(item, data)
+    result = subprocess.run([str(BIN / "fmurig"), "validate", str(broken)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    assert "C host: " in result.stdout and "GUID" in result.stdout, result.stdout
 
 
 def test_validate_fails_on_a_finding(fmu_dir, tmp_path):
@@ -39,7 +55,7 @@ def test_validate_fails_on_a_finding(fmu_dir, tmp_path):
     result = subprocess.run([str(BIN / "fmurig"), "validate", str(broken)],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 1
-    assert "Encoder.fmu: 2 finding(s)" in result.stdout
+    assert "Encoder.fmu: 1 finding(s)" in result.stdout   # fmpy's; libcosim and the C host run it
     assert "InitialUnknownsX" in result.stdout
 
 

@@ -10,7 +10,7 @@ import textwrap
 import pytest
 
 from fmu_driver import open_instance
-from orchestrator.build import ROOT, build_fmu, compile_shim
+from orchestrator.build import ROOT, build_fmu
 
 OFFSET = 100.0  # what the altered build adds to every reading
 
@@ -18,7 +18,6 @@ OFFSET = 100.0  # what the altered build adds to every reading
 @pytest.fixture(scope="module")
 def two_encoders(tmp_path_factory):
     base = tmp_path_factory.mktemp("isolation")
-    shim = compile_shim(base)
     built = {}
     for variant in ("original", "altered"):
         root = base / variant / "src"
@@ -30,7 +29,7 @@ def two_encoders(tmp_path_factory):
             source = module.read_text()
             module.write_text(source.replace("return counts * p if", f"return {OFFSET} + counts * p if"))
             assert module.read_text() != source
-        built[variant] = build_fmu("plants.encoder.fmu", "Encoder", base / variant, shim, root=root)
+        built[variant] = build_fmu("plants.encoder.fmu", "Encoder", base / variant, root=root)
     return built
 
 

@@ -1,0 +1,171 @@
+"""The project's plain C FMI 2.0 host (`fmi_host.c`), driven from Python.
+
+Most FMI tools are C or C++ programs with no Python in their process. This host is
+one: compiled with the machine's C compiler on first use, it dlopens an FMU's binary
+and calls its fmi2 functions, nothing else. `simulate` runs an FMU on fmpy's
+communication points (t_n = start + n·step, a row after initialization and after each
+step), so its rows can be compared with fmpy's bit for bit; `run_script` runs any
+sequence of the host's commands (several FMUs, frees and unloads in any order).
+`clean_environment` is what a tool started from a desktop sees: no PYTHONHOME,
+PYTHONPATH or virtual environment, PATH the system's only.
+"""
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from orchestrator.archive import extract_zip
+from orchestrator.native import cached_program
+
+HOST_SOURCE = Path(__file__).with_name("fmi_host.c")
+KINDS = {"Real": "r", "Integer": "i", "Enumeration": "i", "Boolean": "b"}
+
+
+def _fmi_headers():
+    import fmpy
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def host_program():
+    """Path of the compiled host (cached per source)."""
+    return cached_program(HOST_SOURCE, (f"-I{_fmi_headers()}", "-ldl", "-lm"))
+
+
+def clean_environment(python=None, home=None, **extra):
+    """The environment of a tool started outside any Python set-up: PATH=/usr/bin:/bin,
+    HOME, and FMURIG_PYTHON when `python` is given."""
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(home or tempfile.gettempdir())}
+    if python is not None:
+        env["FMURIG_PYTHON"] = str(python)
+    env.update({k: str(v) for k, v in extra.items()})
+    return env
+
+
+@dataclass
+class HostRun:
+    """What the host printed: its exit code, every line, and the FMU's log messages."""
+
+    returncode: int
+    lines: list
+    stderr: str = ""
+    logs: list = field(default_factory=list)
+
+    def answers(self, slot, word):
+        """The lines `word slot ...` (word: ok, null, row, values, status)."""
+        prefix = f"{word} {slot}"
+        return [line for line in self.lines if line == prefix or line.startswith(prefix + " ")]
+
+    def failures(self):
+        """Calls that did not return fmi2OK, malformed commands and refusals."""
+        return [line for line in self.lines if line.startswith(("status ", "error ", "null "))]
+
+    def describe(self):
+        """A short account for error messages: exit code, failures, the FMU's messages."""
+        parts = [f"exit code {self.returncode}"] + self.failures() + self.logs[-5:]
+        if self.stderr.strip():
+            parts.append(self.stderr.strip()[-500:])
+        return "; ".join(parts)
+
+
+def run_script(commands, env=None, timeout=600):
+    """Run the host on `commands` (lines); returns a HostRun."""
+    result = subprocess.run([str(host_program())], input="\n".join(commands) + "\n",
+                            capture_output=True, text=True, env=env, timeout=timeout)
+    lines = result.stdout.splitlines()
+    logs = [line for line in lines if line.startswith("log ")]
+    return HostRun(result.returncode, [line for line in lines if not line.startswith("log ")],
+                   result.stderr, logs)
+
+
+@dataclass
+class UnpackedFMU:
+    """An FMU extracted into a folder, with what the host needs to load it."""
+
+    folder: Path
+    description: object
+
+    @property
+    def identifier(self):
+        return self.description.coSimulation.modelIdentifier
+
+    @property
+    def guid(self):
+        return self.description.guid
+
+    @property
+    def resource_uri(self):
+        return (self.folder / "resources").as_uri()
+
+    def variable(self, name):
+        for v in self.description.modelVariables:
+            if v.name == name:
+                return v
+        raise KeyError(f"{self.identifier} has no variable '{name}'")
+
+    def outputs(self):
+        return [v for v in self.description.modelVariables if v.causality == "output"]
+
+    def load(self, slot, instance="instance", guid=None):
+        """Commands loading and instantiating this FMU in `slot`."""
+        return [f"load {slot} {self.folder} {self.identifier}",
+                f"instantiate {slot} {instance} {guid or self.guid} {self.resource_uri}"]
+
+    def set_commands(self, slot, start_values):
+        commands = []
+        for name, value in (start_values or {}).items():
+            v = self.variable(name)
+            kind = KINDS[v.type]
+            text = float(value).hex() if kind == "r" else str(int(value))
+            commands.append(f"set {slot} {kind} {v.valueReference} {text}")
+        return commands
+
+    def record_commands(self, slot, variables):
+        commands = []
+        for kind in "rib":
+            refs = [str(v.valueReference) for v in variables if KINDS[v.type] == kind]
+            if refs:
+                commands.append(f"record {slot} {kind} {' '.join(refs)}")
+        return commands
+
+
+def unpack(fmu, folder):
+    """Extract `fmu` (checked for unsafe entries) into `folder`; returns an UnpackedFMU."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    extract_zip(fmu, folder, what=str(fmu))
+    return UnpackedFMU(folder, read_model_description(str(folder / "modelDescription.xml"), validate=False))
+
+
+def parse_rows(run, slot, fmu, variables):
+    """{'time': [...], name: [...]} from the host's rows, columns in `variables` order."""
+    ordered = [v for kind in "rib" for v in variables if KINDS[v.type] == kind]
+    columns = {"time": []}
+    columns.update({v.name: [] for v in ordered})
+    for line in run.answers(slot, "row"):
+        words = line.split()[2:]
+        columns["time"].append(float.fromhex(words[0]))
+        for v, word in zip(ordered, words[1:]):
+            columns[v.name].append(float.fromhex(word) if KINDS[v.type] == "r" else int(word))
+    return columns
+
+
+def simulate(fmu, folder=None, start_values=None, env=None, start_time=None, stop_time=None,
+             step_size=None):
+    """Run `fmu` alone in the C host on fmpy's communication points, recording every
+    output; returns (columns, HostRun). Defaults from the FMU's DefaultExperiment."""
+    with tempfile.TemporaryDirectory(prefix="fmurig_chost_") as temp:
+        unpacked = unpack(fmu, Path(folder or temp) / Path(fmu).stem)
+        experiment = unpacked.description.defaultExperiment
+        start = start_time if start_time is not None else float(experiment.startTime or 0.0)
+        stop = stop_time if stop_time is not None else float(experiment.stopTime)
+        step = step_size if step_size is not None else float(experiment.stepSize)
+        outputs = unpacked.outputs()
+        commands = (unpacked.load(0) + unpacked.set_commands(0, start_values)
+                    + unpacked.record_commands(0, outputs)
+                    + [f"simulate 0 {start.hex()} {stop.hex()} {step.hex()}", "terminate 0", "free 0",
+                       "unload 0"])
+        run = run_script(commands, env=env)
+        return parse_rows(run, 0, unpacked, outputs), run
+
