@@ -773,6 +773,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
 {
     if (!functions)
         return NULL;
+    if (!instanceName || !*instanceName)
+        return refuse(functions, "", "fmi2Instantiate: the instance needs a name");
     if (fmuType != fmi2CoSimulation)
         return refuse(functions, instanceName, "fmi2Instantiate: this FMU supports co-simulation only");
     if (!fmuGUID || strcmp(fmuGUID, FMU_GUID) != 0)

@@ -107,10 +107,11 @@ class UnpackedFMU:
     def outputs(self):
         return [v for v in self.description.modelVariables if v.causality == "output"]
 
-    def load(self, slot, instance="instance", guid=None):
+    def load(self, slot, instance="instance", guid=None, debug_logging=False):
         """Commands loading and instantiating this FMU in `slot`."""
         return [f"load {slot} {self.folder} {self.identifier}",
-                f"instantiate {slot} {instance} {guid or self.guid} {self.resource_uri}"]
+                f"instantiate {slot} {instance} {guid or self.guid} {self.resource_uri}"
+                + (" log" if debug_logging else "")]
 
     def set_commands(self, slot, start_values):
         commands = []

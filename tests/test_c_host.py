@@ -100,13 +100,30 @@ def test_fmurig_python_selects_a_second_cpython(fmu_dir, fmpy_reference, tmp_pat
 @pytest.mark.skipif(SECOND_PYTHON is None, reason="no second CPython install with a shared library")
 def test_the_started_python_is_the_one_chosen(unpacked, tmp_path):
     fmu = unpacked["Encoder"]
-    commands = [f"load 0 {fmu.folder} Encoder", f"instantiate 0 e {fmu.guid} {fmu.resource_uri} log"]
+    commands = fmu.load(0, debug_logging=True)
     prefix = _install(SECOND_PYTHON)[0]
     for python, expected in ((SECOND_PYTHON, prefix), (None, os.path.realpath(sys.base_prefix))):
         run = fmi_host.run_script(commands, env=fmi_host.clean_environment(python=python, home=tmp_path))
         started = [line for line in run.logs if "started Python" in line]
         assert started and f"(home {expected}" in started[0], run.logs
         assert ("FMURIG_PYTHON" in started[0]) == (python is not None)
+
+
+@pytest.mark.skipif(SECOND_PYTHON is None, reason="no second CPython install with a shared library")
+def test_a_preloaded_libpython_is_started_with_its_own_home(unpacked, tmp_path):
+    """A host started with LD_PRELOAD=libpython3.x.so (the old workaround) has the C API
+    but no interpreter: the FMU starts that library with that library's own stdlib."""
+    library = subprocess.run([SECOND_PYTHON, "-I", "-c", "import sysconfig as s, os; print(os.path.join("
+                              "s.get_config_var('LIBDIR'), s.get_config_var('INSTSONAME')))"],
+                             capture_output=True, text=True, timeout=60).stdout.strip()
+    fmu = unpacked["Target"]
+    env = fmi_host.clean_environment(home=tmp_path, LD_PRELOAD=library, PYTHONHOME=tmp_path / "wrong")
+    run = fmi_host.run_script(fmu.load(0, debug_logging=True) + fmu.record_commands(0, fmu.outputs())
+                              + ["simulate 0 0 0.1 0.01"], env=env)
+    assert run.returncode == 0 and not run.failures(), run.describe()
+    assert any(f"(home {_install(SECOND_PYTHON)[0]})" in line and "loaded in this process" in line
+               for line in run.logs), run.logs
+    assert len(run.answers(0, "row")) == 11
 
 
 def _lifecycle(first, second, free_first_loaded):
@@ -185,9 +202,10 @@ def test_soname_discovery_when_the_build_interpreter_is_gone(tmp_path, monkeypat
     fmu = fmi_host.unpack(built, tmp_path / "Signal")
     env = fmi_host.clean_environment(home=tmp_path)
     env["PATH"] = str(tmp_path / "empty")
-    run = fmi_host.run_script(fmu.load(0) + fmu.record_commands(0, fmu.outputs()) + ["simulate 0 0 0.05 0.01"],
-                              env=env)
+    run = fmi_host.run_script(fmu.load(0, debug_logging=True) + fmu.record_commands(0, fmu.outputs())
+                              + ["simulate 0 0 0.05 0.01"], env=env)
     assert run.returncode == 0 and not run.failures(), run.describe()
+    assert any("found through soname libpython3." in line for line in run.logs), run.logs
     assert len(run.answers(0, "row")) == 6
 
 
