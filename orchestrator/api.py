@@ -1,5 +1,6 @@
 """The Python API of the orchestrator; `fmurig run` is its command-line mirror."""
 import json
+import os
 import platform
 import tempfile
 import time
@@ -7,7 +8,8 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from orchestrator import ssp
-from orchestrator.errors import InputError, RunFailure
+from orchestrator.errors import InputError, RunFailure, RunInterrupted
+from orchestrator.interrupts import DeferredSignals
 from orchestrator.master import Master
 from orchestrator.plan import FEEDTHROUGH, build_plan
 from orchestrator.recording import FORMATS, Recorder, read_table, write_metadata
@@ -20,14 +22,22 @@ class RunResult:
 
     def __init__(self, output):
         self.output = Path(output)
-        self.metadata = json.loads((self.output / "run.json").read_text())
+        try:
+            self.metadata = json.loads((self.output / "run.json").read_text())
+            self.metadata["step_sizes"].items()
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise InputError(f"{self.output}: not a results folder (run.json: {exc})") from None
 
     @property
     def components(self):
         return list(self.metadata["step_sizes"])
 
     def __getitem__(self, component):
-        fmt = self.metadata["format"]
+        if component not in self.metadata["step_sizes"]:
+            raise KeyError(component)
+        fmt = self.metadata.get("format")
+        if fmt not in FORMATS:
+            raise InputError(f"{self.output}/run.json: unknown table format {fmt!r}")
         return read_table(self.output / f"{component}.{fmt}")
 
 
@@ -69,9 +79,11 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
         output=None, format="csv", record=(), progress=None, step_sizes=()):
     """Run `system` and return its `RunResult`.
 
-    Raises `InputError` for malformed input (nothing is instantiated, nothing written)
-    and `RunFailure` when the run stops early (what was recorded is on disk, and
-    run.json says why).
+    Raises `InputError` for malformed input (nothing is instantiated, nothing written),
+    `RunFailure` when the run stops early (what was recorded is on disk, and run.json
+    says why) and `RunInterrupted` when SIGINT or SIGTERM stopped it (every table
+    complete up to the tick run.json names, status `interrupted`). run.json is written
+    with status `running` as the run starts, so a killed run can be recognized.
     """
     if format not in FORMATS:
         raise InputError(f"--format '{format}': choose one of {', '.join(FORMATS)}")
@@ -81,7 +93,8 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
         plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
         output = Path(output) if output is not None else ROOT / "results" / description.name
         recorder = Recorder(output, plan.components, format)
-        master = Master(plan, recorder, progress)
+        signals = DeferredSignals()
+        master = Master(plan, recorder, progress, signals)
         metadata = {
             "system": description.name, "archive": str(path), "archive_sha256": description.sha256,
             "parameter_set": plan.parameter_set, "overrides": plan.overrides,
@@ -91,18 +104,21 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
             "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         }
         failure = None
-        try:
-            master.run()
-        except RunFailure as exc:
-            failure = exc
-        finally:
-            recorder.close()
-            metadata.update(status="failed" if failure else "completed",
-                            message=str(failure) if failure else None,
-                            wall_time=getattr(master, "wall_time", None),
-                            component_wall_time=master.component_seconds,
-                            ticks=master.ticks_done)
-            write_metadata(output, metadata)
+        with signals:
+            try:
+                write_metadata(output, dict(metadata, status="running", pid=os.getpid()))
+                master.run()
+            except RunFailure as exc:
+                failure = exc
+            finally:
+                recorder.close()
+                status = ("interrupted" if isinstance(failure, RunInterrupted)
+                          else "failed" if failure else "completed")
+                metadata.update(status=status, message=str(failure) if failure else None,
+                                wall_time=getattr(master, "wall_time", None),
+                                component_wall_time=master.component_seconds,
+                                ticks=master.ticks_done, time=plan.start_time + master.ticks_done * plan.base_step)
+                write_metadata(output, metadata)
         if failure:
             raise failure
     return RunResult(output)

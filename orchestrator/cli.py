@@ -1,10 +1,11 @@
 """The `fmurig` command line."""
 import argparse
+import signal
 import sys
 from pathlib import Path
 
 from orchestrator import build as build_module
-from orchestrator.errors import InputError, RunFailure
+from orchestrator.errors import InputError, RunFailure, RunInterrupted
 
 EXIT_USAGE = 2
 EXIT_FAILED = 1
@@ -291,16 +292,36 @@ def parser():
     return p
 
 
+class Terminated(BaseException):
+    """SIGTERM outside a run (a run defers it and stops at a tick boundary)."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None):
     args = parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.run(args)
     except (build_module.BuildError, InputError) as exc:
         print(f"fmurig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except RunInterrupted as exc:
+        print(f"fmurig: {exc}", file=sys.stderr)
+        return 128 + exc.signal
     except RunFailure as exc:
         print(f"fmurig: run failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("fmurig: interrupted by SIGINT", file=sys.stderr)
+        return 128 + signal.SIGINT
+    except Terminated:
+        print("fmurig: interrupted by SIGTERM", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

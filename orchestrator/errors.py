@@ -11,3 +11,13 @@ class RunFailure(Exception):
     """A run stopped: an FMU error, a non-finite value or an interruption.
 
     Results recorded up to the failure are on disk; the CLI exits with status 1."""
+
+
+class RunInterrupted(RunFailure):
+    """A run stopped by SIGINT or SIGTERM at a tick boundary; `signal` is the number.
+
+    Every table holds the rows up to that tick; the CLI exits with 128 + the signal."""
+
+    def __init__(self, message, signal):
+        super().__init__(message)
+        self.signal = signal

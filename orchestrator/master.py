@@ -23,7 +23,7 @@ from pathlib import Path
 from fmpy.fmi1 import FMICallException
 
 from orchestrator.archive import extract_zip
-from orchestrator.errors import RunFailure
+from orchestrator.errors import RunFailure, RunInterrupted
 from orchestrator.fmi import FmuInstance
 from orchestrator.plan import FEEDTHROUGH
 from orchestrator.recording import BLOCK_ROWS
@@ -55,16 +55,20 @@ class Master:
     """Runs a validated `Plan`, writing to a `Recorder`.
 
     Python instantiates and initializes the components; the ticks run in the C loop of
-    `orchestrator.stepping`, in chunks of `CHUNK` ticks after each of which the recorded
-    rows go to the recorder and the progress callback is called.
+    `orchestrator.stepping`, in chunks of at most `CHUNK` ticks and 0.1 s of wall time,
+    after each of which the recorded rows go to the recorder, which flushes them at
+    least every 2 s, and the progress callback is called. `signals` (an
+    `interrupts.DeferredSignals`) is checked between phases and chunks: a signal stops
+    the run at the next tick boundary with `RunInterrupted`.
     """
 
     CHUNK = BLOCK_ROWS
 
-    def __init__(self, plan, recorder, progress=None):
+    def __init__(self, plan, recorder, progress=None, signals=None):
         self.plan = plan
         self.recorder = recorder
         self.progress = progress
+        self.signals = signals
         self.instances = []
         self.loop = None
         self.time = plan.start_time
@@ -125,6 +129,13 @@ class Master:
             rows = self.loop.collect_rows(index)
             if len(rows):
                 self.recorder.write_rows(index, rows)
+        self.recorder.flush_if_due()
+
+    def _check_signals(self):
+        if self.signals is not None and self.signals.signal is not None:
+            done = self.loop is not None and self.loop.tick > 0
+            where = f"after t={self.time:.9g} s" if done else "before the first step"
+            raise RunInterrupted(f"interrupted by {self.signals.name} {where}", self.signals.signal)
 
     def _step(self):
         total, loop = self.plan.total_ticks, self.loop
@@ -133,24 +144,29 @@ class Master:
             try:
                 loop.run(until)
             finally:
-                self.time = loop.time_at(loop.tick)
+                # the rows up to the last whole tick
+                self.ticks_done = loop.tick - 1
+                self.time = loop.time_at(max(self.ticks_done, 0))
                 self._collect()
-            self.ticks_done = until
+            self._check_signals()
             if self.progress is not None:
-                self.progress(until, total)
+                self.progress(self.ticks_done, total)
 
     def run(self):
-        """Run to the stop time; raises RunFailure (results so far stay recorded)."""
+        """Run to the stop time; raises RunFailure (results so far stay recorded) or
+        RunInterrupted (every table complete up to `ticks_done`)."""
         started = time.perf_counter()
         try:
             self._instantiate()
+            self._check_signals()
             self._initialize()
+            self._check_signals()
             self._step()
+        except RunInterrupted:
+            raise
         except RunFailure:
             self.ticks_done = max(self.loop.tick - 1, 0) if self.loop is not None else 0
             raise
-        except KeyboardInterrupt:
-            raise RunFailure(f"interrupted at t={self.time:.9g} s") from None
         finally:
             self.wall_time = time.perf_counter() - started
             if self.loop is not None:

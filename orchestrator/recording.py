@@ -2,23 +2,45 @@
 
 Layout (a public interface): `<output>/<component>.csv` (or `.parquet`) with a `time`
 column first and one column per recorded variable named as in the FMU, each row a
-communication point of that component; `<output>/run.json` with the run's metadata.
-Rows are flushed in blocks, so a long run never holds its history in memory and a
-failed run leaves what it recorded readable.
+communication point of that component; `<output>/run.json` with the run's metadata,
+written with status `running` when the run starts and rewritten when it ends.
+
+Crash safety. Rows are flushed in blocks and at least every `FLUSH_SECONDS` of wall
+time, so a long run never holds its history in memory and a killed process (SIGKILL)
+leaves every table readable up to its last flush: a CSV table is appended to (its
+header written at once); a Parquet table, whose footer exists only once its writer is
+closed, is written as complete part files under `<output>/.parts/<component>/` and
+joined into `<component>.parquet` when the run ends. `read_table` reads the parts of a
+table whose run was killed before that.
+
+One run per folder: a `Recorder` holds an exclusive lock on `<output>/.lock` for the
+run (the kernel releases it when the process dies), and before writing removes the
+tables of the run that used the folder before (those its run.json lists, and any parts).
 """
 import csv
+import fcntl
 import json
+import os
+import shutil
+import time
 from pathlib import Path
 
 import numpy as np
 
+from orchestrator.errors import InputError
+
 FORMATS = ("csv", "parquet")
 BLOCK_ROWS = 4096
+FLUSH_SECONDS = 2.0
+PARQUET_PART_ROWS = 65536
+PARTS = ".parts"
 
 
 class _Table:
     """Rows arrive as arrays of doubles (time first; Integer and Boolean values exact)
-    and are written once `BLOCK_ROWS` have gathered."""
+    and are written once `block_rows` have gathered, or when flushed."""
+
+    block_rows = BLOCK_ROWS
 
     def __init__(self, types):
         self._types = types
@@ -27,7 +49,7 @@ class _Table:
     def append(self, rows):
         self._blocks.append(rows)
         self._count += len(rows)
-        if self._count >= BLOCK_ROWS:
+        if self._count >= self.block_rows:
             self.flush()
 
     def flush(self):
@@ -44,6 +66,7 @@ class _CsvTable(_Table):
         self._file = open(path, "w", newline="")
         self._writer = csv.writer(self._file, lineterminator="\n")
         self._writer.writerow(columns)
+        self._file.flush()
         self._whole = [i for i, t in enumerate(types) if t != "Real"]
 
     def _write(self, rows):
@@ -58,71 +81,182 @@ class _CsvTable(_Table):
         self._file.close()
 
 
+def _arrow_schema(columns, types):
+    import pyarrow as pa
+
+    arrow = {"Real": pa.float64(), "Integer": pa.int64(), "Enumeration": pa.int64(), "Boolean": pa.bool_()}
+    return pa.schema([(c, arrow[t]) for c, t in zip(columns, types)])
+
+
 class _ParquetTable(_Table):
+    """Complete part files while the run goes, one file at the end."""
+
+    block_rows = PARQUET_PART_ROWS
+
     def __init__(self, path, columns, types):
+        super().__init__(types)
+        self._path = Path(path)
+        self._parts = self._path.parent / PARTS / self._path.stem
+        self._parts.mkdir(parents=True, exist_ok=True)
+        self._schema = _arrow_schema(columns, types)
+        self._written = 0
+        self._write(np.zeros((0, len(columns))))   # a readable, empty table at once
+
+    def _write(self, rows):
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        super().__init__(types)
-        arrow = {"Real": pa.float64(), "Integer": pa.int64(), "Enumeration": pa.int64(), "Boolean": pa.bool_()}
-        self._pa = pa
-        self._schema = pa.schema([(c, arrow[t]) for c, t in zip(columns, types)])
-        self._writer = pq.ParquetWriter(str(path), self._schema)
-
-    def _write(self, rows):
         convert = {"Real": lambda c: c, "Integer": lambda c: c.astype(np.int64),
                    "Enumeration": lambda c: c.astype(np.int64), "Boolean": lambda c: c != 0.0}
-        arrays = [self._pa.array(convert[t](rows[:, i])) for i, t in enumerate(self._types)]
-        self._writer.write_table(self._pa.Table.from_arrays(arrays, schema=self._schema))
+        arrays = [pa.array(convert[t](rows[:, i])) for i, t in enumerate(self._types)]
+        part = self._parts / f"part-{self._written:06d}.parquet"
+        partial = part.with_suffix(".partial")
+        pq.write_table(pa.Table.from_arrays(arrays, schema=self._schema), str(partial))
+        os.replace(partial, part)   # a part is either absent or complete
+        self._written += 1
 
     def close(self):
+        import pyarrow.parquet as pq
+
         self.flush()
-        self._writer.close()
+        partial = self._path.with_name(f".{self._path.name}.partial")
+        with pq.ParquetWriter(str(partial), self._schema) as writer:
+            for part in sorted(self._parts.glob("part-*.parquet")):
+                table = pq.read_table(part)
+                if table.num_rows or self._written == 1:
+                    writer.write_table(table)
+        os.replace(partial, self._path)
+        shutil.rmtree(self._parts)
+        if self._parts.parent.exists() and not any(self._parts.parent.iterdir()):
+            self._parts.parent.rmdir()
+
+
+def _previous_tables(output):
+    """Files of the run that used `output` before: its tables (from its run.json) and parts."""
+    found = [output / PARTS] if (output / PARTS).exists() else []
+    try:
+        previous = json.loads((output / "run.json").read_text())
+        names, fmt = list(previous["step_sizes"]), previous["format"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return found
+    if fmt in FORMATS and all(isinstance(n, str) and "/" not in n and n not in ("", ".", "..") for n in names):
+        found.extend(output / f"{name}.{fmt}" for name in names)
+    return found
+
+
+def _lock(output):
+    """An exclusive lock on the folder for this process, or InputError naming it."""
+    handle = open(output / ".lock", "a+")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        raise InputError(f"--output {output}: another run is writing to this folder") from None
+    return handle
 
 
 class Recorder:
-    """One table per component; `write_rows(index, rows)` appends rows (time first)."""
+    """One table per component; `write_rows(index, rows)` appends rows (time first).
+
+    Raises InputError when `output` cannot be a results folder (a file, unwritable) or
+    another run is writing to it."""
 
     def __init__(self, output, components, fmt="csv"):
         if fmt not in FORMATS:
             raise ValueError(fmt)
         self.output = Path(output)
-        self.output.mkdir(parents=True, exist_ok=True)
+        try:
+            self.output.mkdir(parents=True, exist_ok=True)
+            self._lock = _lock(self.output)
+        except (FileExistsError, NotADirectoryError):
+            raise InputError(f"--output {output}: exists and is not a folder") from None
+        except OSError as exc:
+            raise InputError(f"--output {output}: cannot write there ({exc.strerror})") from None
         self.format = fmt
         self._tables = []
-        for component in components:
-            columns = ["time"] + [v.name for v in component.recorded]
-            path = self.output / f"{component.name}.{fmt}"
-            types = ["Real"] + [v.type for v in component.recorded]
-            table = _CsvTable if fmt == "csv" else _ParquetTable
-            self._tables.append(table(path, columns, types))
+        self._flushed = time.monotonic()
+        try:
+            for stale in _previous_tables(self.output):
+                if stale.is_dir() and not stale.is_symlink():
+                    shutil.rmtree(stale)
+                elif stale.exists() or stale.is_symlink():
+                    stale.unlink()
+            (self.output / "run.json").unlink(missing_ok=True)
+            for component in components:
+                columns = ["time"] + [v.name for v in component.recorded]
+                path = self.output / f"{component.name}.{fmt}"
+                types = ["Real"] + [v.type for v in component.recorded]
+                table = _CsvTable if fmt == "csv" else _ParquetTable
+                self._tables.append(table(path, columns, types))
+        except OSError as exc:
+            self._lock.close()
+            raise InputError(f"--output {output}: cannot write there ({exc.strerror}: "
+                             f"{exc.filename})") from None
 
     def write_rows(self, index, rows):
         self._tables[index].append(rows)
 
+    def flush_if_due(self):
+        """Write every table's pending rows if `FLUSH_SECONDS` passed since the last time."""
+        if time.monotonic() - self._flushed >= FLUSH_SECONDS:
+            for table in self._tables:
+                table.flush()
+            self._flushed = time.monotonic()
+
     def close(self):
-        for table in self._tables:
-            table.close()
+        try:
+            for table in self._tables:
+                table.close()
+        finally:
+            self._lock.close()
 
 
 def write_metadata(output, metadata):
+    """Write run.json atomically (a reader never sees half of it)."""
     path = Path(output) / "run.json"
-    path.write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
+    partial = path.with_name(".run.json.partial")
+    partial.write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
+    os.replace(partial, path)
     return path
 
 
-def read_table(path):
-    """{column: numpy array} of a recorded table (CSV or Parquet)."""
-    import numpy as np
+def _read_parquet(path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
-    path = Path(path)
-    if path.suffix == ".parquet":
-        import pyarrow.parquet as pq
-        table = pq.read_table(path)
-        return {name: table.column(name).to_numpy() for name in table.column_names}
-    with open(path, newline="") as handle:
-        reader = csv.reader(handle)
-        columns = next(reader)
-        rows = list(reader)
+    if path.exists():
+        return pq.read_table(path)
+    parts = sorted((path.parent / PARTS / path.stem).glob("part-*.parquet"))
+    if not parts:
+        raise FileNotFoundError(f"no such table (nor parts of one in {PARTS}/{path.stem})")
+    return pa.concat_tables([pq.read_table(p) for p in parts])   # a killed run's parts
+
+
+def _read_csv(path):
+    text = path.read_text(encoding="utf-8")
+    if text and not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]   # a row cut short by a killed writer
+    lines = list(csv.reader(text.splitlines()))
+    if not lines:
+        raise ValueError("no header")
+    columns, rows = lines[0], lines[1:]
+    for number, row in enumerate(rows, start=2):
+        if len(row) != len(columns):
+            raise ValueError(f"line {number} has {len(row)} fields, the header {len(columns)}")
     data = np.array(rows, dtype=float) if rows else np.zeros((0, len(columns)))
     return {name: data[:, i] for i, name in enumerate(columns)}
+
+
+def read_table(path):
+    """{column: numpy array} of a recorded table (CSV or Parquet); InputError naming the
+    file if it is missing or damaged."""
+    path = Path(path)
+    try:
+        if path.suffix == ".parquet":
+            table = _read_parquet(path)
+            return {name: table.column(name).to_numpy() for name in table.column_names}
+        return _read_csv(path)
+    except FileNotFoundError as exc:
+        raise InputError(f"{path}: {exc.strerror or exc}") from None
+    except (OSError, ValueError, csv.Error) as exc:   # what pyarrow, csv and numpy raise on damage
+        raise InputError(f"{path}: not a readable table ({exc})") from None

@@ -16,7 +16,11 @@
  *        outputs, visible at k + m.
  *
  * Values are kept as doubles (Integer and Boolean exactly). A failing call or a
- * non-finite Real output stops the loop with the culprit in `Failure`. The wall
+ * non-finite Real output stops the loop with the culprit in `Failure`. The loop also
+ * returns between two ticks when `stepping_stop_requested` is set (by the master's
+ * signal handler, which may run inside an FMU's Python call) or when a time slice of
+ * wall time has passed, so that the master answers a signal promptly and stops at one
+ * consistent tick. The wall
  * time of each component's calls is summed (two clock reads per call group).
  */
 #include <math.h>
@@ -27,6 +31,9 @@
 enum { REAL = 0, INTEGER = 1, BOOLEAN = 2 };
 enum { OK = 0, FAILED_GET = 1, FAILED_SET = 2, FAILED_STEP = 3, NON_FINITE = 4, FAILED_RECORD = 5 };
 #define MAX_GROUPS 3
+#define TIME_SLICE 0.1   /* s of wall time per loop_run call at most */
+
+volatile int stepping_stop_requested;
 
 typedef int (*GetFunction)(void *, const unsigned *, size_t, void *);
 typedef int (*SetFunction)(void *, const unsigned *, size_t, const void *);
@@ -242,13 +249,18 @@ int loop_read_outputs(Loop *loop, int index)
     return read_outputs(loop, index, loop->values + loop->slots[index].offset);
 }
 
-/* Run ticks k .. until (≤ total). Each component records at most one row per tick:
-   the caller empties the rows (loop_rows, loop_clear_rows) before they exceed capacity. */
+/* Run ticks k .. until (≤ total); returns 0 when done, 1 when it returned earlier
+   between two ticks (stop requested, or the time slice used), -1 on a failure. Each
+   component records at most one row per tick: the caller empties the rows
+   (loop_rows, loop_clear_rows) before they exceed capacity. */
 int loop_run(Loop *loop, long until)
 {
     const long total = loop->total;
+    const double deadline = now() + TIME_SLICE;
     for (; loop->k <= until; loop->k++) {
         const long k = loop->k;
+        if (stepping_stop_requested || now() > deadline)
+            return 1;
         const double t = loop->start + (double)k * loop->h;
         for (int i = 0; i < loop->n_slots; i++) {
             Slot *s = &loop->slots[i];

@@ -57,6 +57,12 @@ def _library():
     return library
 
 
+def request_stop(requested=True):
+    """Make (or stop making) every running loop return before its next tick; safe to
+    call from a signal handler."""
+    c_int.in_dll(_library(), "stepping_stop_requested").value = int(requested)
+
+
 def call_failure(component, what, time, error, detail):
     """The RunFailure of a failed FMI call, with the FMU's last error message."""
     return RunFailure(f"component '{component}': {what} failed at t={time:.9g} s ({error})"
@@ -132,9 +138,13 @@ class SteppingLoop:
             raise self.failure()
 
     def run(self, until):
-        """Run ticks up to `until` (inclusive); raises RunFailure (rows so far stay)."""
-        if self._lib.loop_run(self._handle, until):
+        """Run ticks up to `until` (inclusive), or fewer: the loop returns between two
+        ticks after a time slice of 0.1 s or when a stop was requested. Returns whether
+        `until` was reached; raises RunFailure (rows so far stay)."""
+        status = self._lib.loop_run(self._handle, until)
+        if status < 0:
             raise self.failure()
+        return status == 0
 
     @property
     def tick(self):
