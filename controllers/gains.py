@@ -6,6 +6,7 @@ Fuzzy gains (P3.46–3.54): ê_M = ρ, ė_M = ρ/(4Δ1), ωd_inc_M = ρ/(8Δ1); 
 M2 = 1/ė_M, M3 = ωd_inc_M.
 """
 from controllers.pid import DiscretePID
+from fmucore import NON_NEGATIVE
 
 ZIEGLER_NICHOLS = {"P": (0.5, 0.0, 0.0), "PI": (0.4, 0.5, 0.0), "PID": (0.6, 1.2, 0.075)}
 
@@ -30,7 +31,7 @@ def declare_pid(slave, suffix, what, units, kp=0.0, ki=0.0, kd=0.0):
     of (kp, ki, kd) for its error (ANGLE_ERROR_UNITS or RATE_ERROR_UNITS)."""
     for name, value, unit, text in zip(("kp", "ki", "kd"), (kp, ki, kd), units,
                                        ("proportional", "integral", "derivative")):
-        slave.parameter(f"{name}{suffix}", value, unit, f"{what}: {text} gain")
+        slave.parameter(f"{name}{suffix}", value, unit, f"{what}: {text} gain", domain=NON_NEGATIVE)
 
 
 def pid_from(slave, suffix):

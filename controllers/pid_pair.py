@@ -5,7 +5,7 @@ the inputs present at the start of the step, and the saturated commands u1, u2 a
 outputs at its end. Out of view the outputs are 0 and both sums reset (P3 §3.2.2).
 """
 from controllers.gains import declare_pid, pid_from
-from fmucore import Slave
+from fmucore import POSITIVE, Slave
 
 
 class PidPair(Slave):
@@ -14,7 +14,7 @@ class PidPair(Slave):
     def declare_pids(self, units, what, kp, ki, kd):
         for suffix, motor in (("1", "motor 1 (azimuth)"), ("2", "motor 2 (elevation)")):
             declare_pid(self, suffix, f"{motor}, {what[int(suffix) - 1]}", units, kp=kp, ki=ki, kd=kd)
-        self.parameter("U_L", 12.0, "V", "supply limit: commands saturate at ±U_L")
+        self.parameter("U_L", 12.0, "V", "supply limit: commands saturate at ±U_L", domain=POSITIVE)
 
     def declare_commands(self):
         self.input("in_view", True, None, "target inside the field of view", type="Boolean")

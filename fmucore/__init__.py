@@ -4,6 +4,6 @@
 forbids, and turns non-finite values into FMI errors. It imports nothing from the
 orchestrator and needs no numpy, so controller FMUs stay numpy-free.
 """
-from fmucore.slave import ModelError, Slave
+from fmucore.slave import ACUTE_ANGLE, NON_NEGATIVE, POSITIVE, Domain, ModelError, Slave
 
-__all__ = ["ModelError", "Slave"]
+__all__ = ["ACUTE_ANGLE", "Domain", "ModelError", "NON_NEGATIVE", "POSITIVE", "Slave"]

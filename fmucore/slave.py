@@ -7,6 +7,9 @@ Conventions it enforces (SPEC §1):
   output's ``dependencies`` in ModelStructure (empty = no direct feedthrough);
 - fixed parameters are refused after initialization (FMI 2.0 §2.2.7): the call
   logs an error and answers fmi2Error;
+- a parameter may declare its physical `Domain` (an inertia is positive, a friction
+  non-negative): a value outside it makes initialization answer fmi2Error naming the
+  parameter; the build writes the bounds as the variable's min/max;
 - a non-finite input or parameter, or a non-finite output that depends on no input
   after a step, makes the call answer fmi2Error with a logged message naming the
   variable.
@@ -23,7 +26,8 @@ C++ layer.
 import sys
 import threading
 import types
-from math import isfinite
+from dataclasses import dataclass
+from math import inf, isfinite, pi
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -44,6 +48,33 @@ class ModelError(Exception):
     """Raised by model code for a condition the FMU reports as fmi2Error."""
 
 
+@dataclass(frozen=True)
+class Domain:
+    """The admissible values of a parameter: an interval, each end open or closed."""
+
+    low: float = -inf
+    high: float = inf
+    low_open: bool = False
+    high_open: bool = False
+
+    def admits(self, value):
+        return ((value > self.low if self.low_open else value >= self.low)
+                and (value < self.high if self.high_open else value <= self.high))
+
+    def __str__(self):
+        if self.high == inf:
+            return f"{'>' if self.low_open else '>='} {self.low:g}"
+        if self.low == -inf:
+            return f"{'<' if self.high_open else '<='} {self.high:g}"
+        return (f"in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}"
+                f"{')' if self.high_open else ']'}")
+
+
+POSITIVE = Domain(0.0, low_open=True)
+NON_NEGATIVE = Domain(0.0)
+ACUTE_ANGLE = Domain(0.0, pi / 2, low_open=True, high_open=True)
+
+
 class Slave(Fmi2Slave):
     """An FMU whose variables carry units, descriptions and dependencies.
 
@@ -55,6 +86,7 @@ class Slave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.units = {}
+        self.domains = {}
         self.dependencies = {}
         self._fixed = set()
         self._parameters = []
@@ -68,8 +100,13 @@ class Slave(Fmi2Slave):
         _filed_slaves()[threading.get_ident()] = self
 
     # -- declarations -----------------------------------------------------
-    def parameter(self, name, start, unit, description, type="Real"):
-        """A fixed parameter; Integer parameters take no unit (FMI 2.0)."""
+    def parameter(self, name, start, unit, description, type="Real", domain=None):
+        """A fixed parameter; Integer parameters take no unit (FMI 2.0). `domain`: the
+        values that make physical sense (checked at initialization)."""
+        if domain is not None:
+            if not domain.admits(start):
+                raise ValueError(f"start value {start} of '{name}' is not {domain}")
+            self.domains[name] = domain
         setattr(self, name, start)
         var = _TYPES[type](name, causality=Fmi2Causality.parameter,
                            variability=Fmi2Variability.fixed, description=description)
@@ -134,16 +171,23 @@ class Slave(Fmi2Slave):
         if not self._dirty:
             return
         self._dirty = False
+        self._failure = None
         for name in self._parameters:
             value = getattr(self, name)
             if isinstance(value, float) and not isfinite(value):
                 self._failure = f"parameter '{name}' is not finite ({value})"
+            elif name in self.domains and not self.domains[name].admits(value):
+                self._failure = f"parameter '{name}' = {value:g} must be {self.domains[name]}"
+            if self._failure is not None:
                 self.error(self._failure)
                 return
         try:
             self.build()
         except (ModelError, ValueError) as exc:
             self._failure = str(exc)
+            self.error(self._failure)
+        except ArithmeticError as exc:   # overflow: parameters beyond what floats represent
+            self._failure = f"the parameters are out of the representable range ({exc})"
             self.error(self._failure)
 
     def do_step(self, current_time, step_size):
@@ -161,6 +205,10 @@ class Slave(Fmi2Slave):
             self.advance(current_time, step_size)
         except ModelError as exc:
             self.error(f"{exc} at t={current_time:g} s")
+            return False
+        except ArithmeticError as exc:
+            self._failure = f"the model's arithmetic failed ({exc}) at t={current_time:g} s"
+            self.error(self._failure)
             return False
         if self._real_outputs:
             self.update_outputs(state_only=True)

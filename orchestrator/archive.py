@@ -3,26 +3,46 @@
 SSP and FMU archives are zip files from anywhere. Before extraction every entry is
 checked: no absolute path, no `..` component, no symbolic link, no device or other
 special file, and bounded total size, entry count and compression ratio (zip bombs).
-XML that declares a DTD or entities is refused before any parser sees it (entity
-expansion and external entities).
+XML that declares a DTD or entities is refused before any other parser sees it
+(entity expansion and external entities): the standard library's expat parses the
+document, in whatever encoding it declares, and any document type declaration stops
+it — decided on the parsed document, not by scanning bytes.
 """
 import re
 import stat
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
+from xml.parsers import expat
 
 from orchestrator.errors import InputError
 
 MAX_TOTAL_BYTES = 2 * 1024 ** 3
 MAX_ENTRIES = 20_000
 MAX_RATIO = 200.0
-_DOCTYPE = re.compile(rb"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
+
+
+class _Declaration(Exception):
+    """A DTD or entity declaration met while parsing."""
+
+
+def _refuse(*_):
+    raise _Declaration()
 
 
 def check_xml(data, what):
-    """Refuse XML with a document type or entity declaration; returns `data`."""
-    if _DOCTYPE.search(data):
-        raise InputError(f"{what}: XML with a DTD or entity declaration is not accepted")
+    """Refuse XML that is malformed or has a document type or entity declaration;
+    returns `data`."""
+    parser = expat.ParserCreate()
+    parser.StartDoctypeDeclHandler = _refuse
+    parser.EntityDeclHandler = _refuse
+    parser.UnparsedEntityDeclHandler = _refuse
+    try:
+        parser.Parse(data, True)
+    except _Declaration:
+        raise InputError(f"{what}: XML with a DTD or entity declaration is not accepted") from None
+    except (expat.ExpatError, ValueError, LookupError) as exc:
+        raise InputError(f"{what}: malformed XML ({exc})") from None
     return data
 
 
@@ -66,10 +86,28 @@ def check_zip(path, what=None):
     return infos
 
 
+def read_entry(path, name, what=None):
+    """The bytes of entry `name` of the zip at `path` (KeyError if absent); a damaged
+    entry (bad CRC, truncated, not inflatable) is an InputError."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return archive.read(name)
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, NotImplementedError) as exc:
+        raise InputError(f"{what or path}: entry '{name}' is damaged ({exc})") from None
+
+
 def extract_zip(path, destination, what=None):
     """Check, then extract the zip at `path` into `destination` (which must exist)."""
     check_zip(path, what)
     destination = Path(destination).resolve()
+    try:
+        _extract(path, destination, what)
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as exc:
+        raise InputError(f"{what or path}: damaged archive ({exc})") from None
+    return destination
+
+
+def _extract(path, destination, what):
     with zipfile.ZipFile(path) as archive:
         for info in archive.infolist():
             target = (destination / info.filename).resolve()
@@ -80,13 +118,12 @@ def extract_zip(path, destination, what=None):
                 continue
             target.parent.mkdir(parents=True, exist_ok=True)
             with archive.open(info) as src, open(target, "wb") as dst:
-                remaining = MAX_TOTAL_BYTES
+                remaining = info.file_size
                 while chunk := src.read(1 << 20):
                     remaining -= len(chunk)
                     if remaining < 0:
                         raise InputError(f"{what or path}: entry '{info.filename}' is larger than declared")
                     dst.write(chunk)
-    return destination
 
 
 def contained(base, relative, what):

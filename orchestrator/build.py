@@ -7,9 +7,9 @@ For each FMU class the build
    FMUs (or two versions of one) loaded into one Python never share model code
    through `sys.modules` (SPEC §1, code isolation);
 2. lets pythonfmu package the bundle;
-3. rewrites modelDescription.xml: UnitDefinitions and a unit on every Real,
-   Output `dependencies` from the class's declarations, InitialUnknowns, a
-   DefaultExperiment and the model description;
+3. rewrites modelDescription.xml: UnitDefinitions and a unit on every Real, min and
+   max from each parameter's declared domain, Output `dependencies` from the class's
+   declarations, InitialUnknowns, a DefaultExperiment and the model description;
 4. replaces the FMU binary by the status shim (`fmucore/fmi_status_shim.c`,
    compiled here for each FMU with its GUID, its entry module and this interpreter's
    path), which starts a Python in hosts that have none, checks fmi2Instantiate's
@@ -23,6 +23,7 @@ import hashlib
 import importlib
 import io
 import json
+import math
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
@@ -176,6 +177,12 @@ def complete_model_description(xml_bytes, slave):
         real = sv.find("Real")
         if real is not None:
             real.set("unit", slave.units[name])
+        domain = slave.domains.get(name)
+        if domain is not None:
+            value = sv.find("Real") if real is not None else sv.find("Integer")
+            for attribute, bound in (("min", domain.low), ("max", domain.high)):
+                if math.isfinite(bound):
+                    value.set(attribute, repr(float(bound)) if real is not None else str(int(bound)))
         if not sv.get("description"):
             raise BuildError(f"{cls.__name__}.{name} has no description")
     children = list(root)

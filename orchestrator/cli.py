@@ -148,7 +148,7 @@ def _sweep(args):
         raise InputError("sweep: give SYSTEM or --study FILE")
     sweep = Sweep(system, parameter_set=args.parameter_set or study.get("parameter_set"),
                   variations=(args.vary or []) + ([] if args.vary else study.get("vary", [])),
-                  samples=args.samples or study.get("samples", 1),
+                  samples=args.samples if args.samples is not None else study.get("samples", 1),
                   seed=args.seed if args.seed is not None else study.get("seed", 0),
                   metrics=args.metrics or study.get("metrics"),
                   stop_time=args.stop_time or study.get("stop_time"), output=args.output, traces=args.traces)

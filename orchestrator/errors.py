@@ -7,6 +7,10 @@ class InputError(Exception):
     Raised before anything is instantiated; the CLI exits with status 2."""
 
 
+class ValueRefused(InputError):
+    """A value outside what its variable admits (min/max, 32-bit Integer, a step size)."""
+
+
 class RunFailure(Exception):
     """A run stopped: an FMU error, a non-finite value or an interruption.
 

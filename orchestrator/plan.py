@@ -5,13 +5,13 @@ instantiated: unknown components or connectors, type or unit mismatches across a
 connection, an input driven twice, step hints that are not multiples of the base step,
 parameters that do not exist, and algebraic loops through direct feedthrough (SPEC §11).
 """
-import zipfile
+import math
 from dataclasses import dataclass, field
 
 from fmpy import read_model_description
 
-from orchestrator.archive import check_xml
-from orchestrator.errors import InputError
+from orchestrator.archive import check_xml, read_entry
+from orchestrator.errors import InputError, ValueRefused
 
 FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"
 MIN_BASE_STEP = 1e-9      # libcosim's time resolution: finer steps cannot be exchanged
@@ -27,6 +27,8 @@ class Variable:
     causality: str
     variability: str
     unit: str = None
+    minimum: float = None
+    maximum: float = None
 
 
 @dataclass
@@ -63,11 +65,10 @@ class Plan:
 
 
 def _model_description(component):
-    with zipfile.ZipFile(component.fmu) as archive:
-        try:
-            data = archive.read("modelDescription.xml")
-        except KeyError:
-            raise InputError(f"component '{component.name}': the FMU has no modelDescription.xml") from None
+    try:
+        data = read_entry(component.fmu, "modelDescription.xml", f"component '{component.name}'")
+    except KeyError:
+        raise InputError(f"component '{component.name}': the FMU has no modelDescription.xml") from None
     check_xml(data, f"component '{component.name}': modelDescription.xml")
     try:
         md = read_model_description(str(component.fmu), validate=False)
@@ -78,9 +79,17 @@ def _model_description(component):
     return md
 
 
+def _bound(text):
+    try:
+        return float(text) if text is not None else None
+    except ValueError:
+        return None
+
+
 def _variables(md):
     return {v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                             getattr(v, "unit", None) or (v.declaredType.unit if v.declaredType else None))
+                             getattr(v, "unit", None) or (v.declaredType.unit if v.declaredType else None),
+                             _bound(v.min), _bound(v.max))
             for v in md.modelVariables}
 
 
@@ -99,20 +108,41 @@ def _dependencies(md, variables):
     return [variables[v.name] for v in outputs if v.type != "String"], depends
 
 
+INT32 = (-2 ** 31, 2 ** 31 - 1)
+
+
+def _within_bounds(variable, value, what):
+    """`value`, if the FMU's min/max admit it."""
+    if variable.minimum is not None and value < variable.minimum:
+        raise ValueRefused(f"{what}: {value} is below the minimum {variable.minimum:g} of '{variable.name}'")
+    if variable.maximum is not None and value > variable.maximum:
+        raise ValueRefused(f"{what}: {value} is above the maximum {variable.maximum:g} of '{variable.name}'")
+    return value
+
+
+def _integer(text):
+    if isinstance(text, str) and text.strip().lstrip("+-").isdigit():
+        return int(text)
+    if isinstance(text, (int, float)) and not isinstance(text, bool) and float(text).is_integer():
+        return int(text)
+    raise ValueError
+
+
 def parse_value(variable, text, what):
-    """A parameter or override value of the variable's FMI type."""
+    """A parameter or override value of the variable's FMI type, within its min/max
+    (and, for an Integer, within FMI's 32 bits)."""
     try:
         if variable.type == "Real":
             value = float(text)
             if value != value or value in (float("inf"), float("-inf")):
                 raise ValueError
-            return value
+            return _within_bounds(variable, value, what)
         if variable.type in ("Integer", "Enumeration"):
-            if isinstance(text, str) and text.strip().lstrip("+-").isdigit():
-                return int(text)
-            if isinstance(text, (int, float)) and float(text).is_integer():
-                return int(text)
-            raise ValueError
+            value = _integer(text)
+            if not INT32[0] <= value <= INT32[1]:
+                raise ValueRefused(f"{what}: {value} does not fit an FMI Integer (32 bits: "
+                                 f"{INT32[0]} … {INT32[1]})")
+            return _within_bounds(variable, value, what)
         if variable.type == "Boolean":
             if isinstance(text, bool):
                 return text
@@ -127,7 +157,7 @@ def parse_value(variable, text, what):
         raise InputError(f"{what}: '{text}' is not a valid {variable.type} value") from None
 
 
-def _settable(component, name, what):
+def settable(component, name, what):
     variable = component.variables.get(name)
     if variable is None:
         raise InputError(f"{what}: component '{component.name}' has no variable '{name}'")
@@ -148,16 +178,19 @@ def parse_override(text):
     return component, variable.strip(), value.strip()
 
 
-def _step_multiple(name, hint, base):
+def _step_multiple(name, hint, base, total_ticks):
     if hint is None:
         return 1
-    if hint <= 0:
-        raise InputError(f"component '{name}': step size hint {hint:g} s is not positive")
+    if not math.isfinite(hint) or hint <= 0:
+        raise InputError(f"component '{name}': step size {hint:g} s is not a positive number")
     ratio = hint / base
+    if ratio > total_ticks:
+        raise InputError(f"component '{name}': step size {hint:g} s is longer than the run "
+                           f"({total_ticks * base:g} s)")
     multiple = round(ratio)
     if multiple < 1 or abs(ratio - multiple) > 1e-9 * max(1.0, ratio):
         raise InputError(f"component '{name}': step size hint {hint:g} s is not a multiple of "
-                         f"the base step {base:g} s")
+                           f"the base step {base:g} s")
     return multiple
 
 
@@ -227,6 +260,8 @@ def parse_step_size(text):
         seconds = None
     if not eq or not component or seconds is None:
         raise InputError(f"--step-size '{text}': expected COMPONENT=SECONDS")
+    if not math.isfinite(seconds) or seconds <= 0:
+        raise InputError(f"--step-size '{text}': the step must be a positive number of seconds")
     return component.strip(), seconds
 
 
@@ -238,9 +273,23 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         raise InputError(f"--algorithm '{algorithm}': choose one of {', '.join(ALGORITHMS)}")
     if system.base_step is None:
         raise InputError(f"{system.path}: no base step (osp:FixedStepAlgorithm baseStepSize)")
-    if system.base_step < MIN_BASE_STEP:
+    if not math.isfinite(system.start_time) or not math.isfinite(system.base_step) \
+            or system.base_step < MIN_BASE_STEP:
         raise InputError(f"{system.path}: base step {system.base_step:g} s is below "
                          f"{MIN_BASE_STEP:g} s (or not positive)")
+    stop = stop_time if stop_time is not None else system.stop_time
+    if stop is None:
+        raise InputError(f"{system.path}: no stop time (DefaultExperiment stopTime or --stop-time)")
+    if not stop > system.start_time:
+        raise InputError(f"stop time {stop:g} s is not after the start time {system.start_time:g} s")
+    span = (stop - system.start_time) / system.base_step
+    if span > MAX_TICKS:
+        raise InputError(f"the run would take {span:.3g} base steps (more than {MAX_TICKS:.0e}): "
+                         "choose a larger base step or an earlier stop time")
+    total_ticks = round(span)
+    if abs(span - total_ticks) > 1e-9 * max(1.0, span):
+        raise InputError(f"stop time {stop:g} s is not a whole number of base steps "
+                         f"({system.base_step:g} s) after the start")
     hints = {}
     for text in step_sizes:
         component, seconds = parse_step_size(text)
@@ -268,7 +317,7 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
                                  f"{kind} but the FMU variable is {variable.causality}")
         plan = ComponentPlan(index, spec.name, spec.fmu, md,
                              _step_multiple(spec.name, hints.get(spec.name, spec.step_hint),
-                                            system.base_step),
+                                            system.base_step, total_ticks),
                              variables, outputs, depends, list(outputs))
         components.append(plan)
         by_name[spec.name] = plan
@@ -314,14 +363,14 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
             raise InputError(f"parameter set '{chosen}' does not exist (available: {available})")
         for (component, name), (_, text) in system.parameter_sets[chosen].items():
             what = f"parameter set '{chosen}'"
-            variable = _settable(by_name[component], name, what)
+            variable = settable(by_name[component], name, what)
             by_name[component].start_values[name] = parse_value(variable, text, f"{what}: {component}.{name}")
     parsed_overrides = {}
     for text in overrides:
         component, name, value = parse_override(text)
         if component not in by_name:
             raise InputError(f"--set '{text}': unknown component '{component}'")
-        variable = _settable(by_name[component], name, f"--set '{text}'")
+        variable = settable(by_name[component], name, f"--set '{text}'")
         by_name[component].start_values[name] = parse_value(variable, value, f"--set '{text}'")
         parsed_overrides[f"{component}.{name}"] = by_name[component].start_values[name]
     for text in record:
@@ -334,19 +383,6 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         if variable not in by_name[component].recorded:
             by_name[component].recorded.append(variable)
 
-    stop = stop_time if stop_time is not None else system.stop_time
-    if stop is None:
-        raise InputError(f"{system.path}: no stop time (DefaultExperiment stopTime or --stop-time)")
-    if not stop > system.start_time:
-        raise InputError(f"stop time {stop:g} s is not after the start time {system.start_time:g} s")
-    span = (stop - system.start_time) / system.base_step
-    if span > MAX_TICKS:
-        raise InputError(f"the run would take {span:.3g} base steps (more than {MAX_TICKS:.0e}): "
-                         "choose a larger base step or an earlier stop time")
-    total_ticks = round(span)
-    if abs(span - total_ticks) > 1e-9 * max(1.0, span):
-        raise InputError(f"stop time {stop:g} s is not a whole number of base steps "
-                         f"({system.base_step:g} s) after the start")
     passes = []
     if algorithm == FEEDTHROUGH:
         loop = _find_loop(components)

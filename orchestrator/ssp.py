@@ -20,7 +20,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from orchestrator.archive import check_xml, check_zip, contained, extract_zip
+from orchestrator.archive import check_xml, check_zip, contained, extract_zip, read_entry
 from orchestrator.errors import InputError
 
 SSD_NAME = "SystemStructure.ssd"
@@ -31,7 +31,8 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "osp": OSP}
 _XML_SUFFIXES = (".ssd", ".ssv", ".ssm", ".ssb")
 # component names become result file names: no separators, no dot-only names, bounded
-_COMPONENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.-]{0,127}")
+# `--set COMPONENT.VARIABLE` splits at the first dot: a dot in a name cannot be addressed
+_COMPONENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,127}")
 
 
 @dataclass
@@ -165,13 +166,17 @@ def load(path, workdir):
         infos = check_zip(path, str(path))
         if SSD_NAME not in {i.filename for i in infos}:
             raise InputError(f"{path}: no {SSD_NAME} in the archive")
-        with zipfile.ZipFile(path) as archive:
-            for info in infos:
-                if info.filename.endswith(_XML_SUFFIXES):
-                    check_xml(archive.read(info), f"{path}:{info.filename}")
+        for info in infos:
+            if info.filename.endswith(_XML_SUFFIXES):
+                check_xml(read_entry(path, info.filename, str(path)), f"{path}:{info.filename}")
         folder = extract_zip(path, Path(workdir) / "ssp", str(path))
         source_for_fmpy = path
     root = _xml((folder / SSD_NAME).read_bytes(), SSD_NAME)
+    for binding in root.iter(f"{{{NS['ssd']}}}ParameterBinding"):
+        # fmpy reads every bound source, whatever its name: each passes the check first
+        source = binding.get("source")
+        if source:
+            check_xml(contained(folder, source, "ParameterBinding").read_bytes(), f"{path}:{source}")
     try:
         ssd = read_ssd(source_for_fmpy, validate=True)
     except InputError:
@@ -192,8 +197,8 @@ def load(path, workdir):
         if not isinstance(element.name, str) or not _COMPONENT_NAME.fullmatch(element.name):
             shown = str(element.name)[:60] + ("…" if len(str(element.name)) > 60 else "")
             raise InputError(f"{path}: component name '{shown}' is not usable: it must start with "
-                             "a letter or _, continue with letters, digits, _ . -, and have at "
-                             "most 128 characters")
+                             "a letter or _, continue with letters, digits, _ or -, and have at "
+                             "most 128 characters (no '.': COMPONENT.VARIABLE could not name it)")
         if element.name in components:
             raise InputError(f"{path}: component name '{element.name}' is used twice")
         if element.type not in (None, "application/x-fmu-sharedlibrary"):

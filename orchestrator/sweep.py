@@ -32,15 +32,20 @@ import os
 import re
 import shutil
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from orchestrator.errors import InputError, RunFailure
+from orchestrator.errors import InputError, RunFailure, RunInterrupted, ValueRefused
+from orchestrator.interrupts import DeferredSignals
 from orchestrator.metrics import MetricSpec
 
 SERIAL = "serial"
+MAX_RUNS = 1_000_000
+SCHEDULER_TIMEOUT = 30.0
+POLL_SECONDS = 0.1
 _NUMBER = r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*"
 _CALL = re.compile(r"^\s*(uniform|normal|linspace)\s*\((.*)\)\s*$")
 _RANGE = re.compile(rf"^{_NUMBER}:{_NUMBER}:{_NUMBER}$")
@@ -85,10 +90,16 @@ def parse_variation(text):
         if call:
             name, args = call.group(1), [a for a in call.group(2).split(",")]
             numbers = [float(a) for a in args]
+            if not all(map(math.isfinite, numbers)):
+                raise ValueError(f"{name} needs finite numbers")
             if name == "linspace":
+                if len(numbers) != 3:
+                    raise ValueError("linspace needs START, STOP, N")
                 start, stop, count = numbers
                 if count < 1 or not float(count).is_integer():
                     raise ValueError("linspace needs a whole number of points")
+                if count > MAX_RUNS:
+                    raise ValueError(f"linspace with {count:.0f} points: a sweep has at most {MAX_RUNS} runs")
                 return Variation(text, targets, tuple(float(v) for v in np.linspace(start, stop, int(count))))
             if len(numbers) != 2 or (name == "normal" and numbers[1] < 0) or (
                     name == "uniform" and numbers[1] < numbers[0]):
@@ -98,16 +109,23 @@ def parse_variation(text):
         step = _RANGE.match(spec)
         if step:
             start, stop, increment = (float(g) for g in step.groups())
+            if not all(map(math.isfinite, (start, stop, increment))):
+                raise ValueError("a range needs finite numbers")
             if increment <= 0 or stop < start:
                 raise ValueError("a range needs STEP > 0 and STOP >= START")
-            count = int(math.floor((stop - start) / increment + 1e-9)) + 1
+            count = math.floor((stop - start) / increment + 1e-9) + 1
+            if count > MAX_RUNS:
+                raise ValueError(f"the range has {count} values: a sweep has at most {MAX_RUNS} runs")
             integral = all(re.fullmatch(r"[-+]?\d+", g.strip()) for g in step.groups())
             values = [start + k * increment for k in range(count)]
             return Variation(text, targets, tuple(int(round(v)) if integral else round(v, 12) for v in values))
         items = [item for item in spec.strip("[]").split(",") if item.strip()]
         if not items:
             raise ValueError("an empty list")
-        return Variation(text, targets, tuple(_number(item) for item in items))
+        values = tuple(_number(item) for item in items)
+        if not all(map(math.isfinite, values)):
+            raise ValueError("the values must be finite numbers")
+        return Variation(text, targets, values)
     except ValueError as exc:
         raise InputError(f"--vary '{text}': {exc}") from None
 
@@ -132,10 +150,13 @@ def _text(value):
 def run_specs(variations, samples, sweep_seed, seeded_components):
     """Every run of the sweep, in order. `seeded_components`: names of the components with
     a `seed` parameter, in system order."""
-    if samples < 1:
-        raise InputError("--samples must be at least 1")
+    if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
+        raise InputError(f"--samples {samples!r}: must be a whole number, at least 1")
     grid = [v for v in variations if v.is_grid]
     drawn = [v for v in variations if not v.is_grid]
+    count = samples * math.prod(len(v.values) for v in grid)
+    if count > MAX_RUNS:
+        raise InputError(f"the sweep would have {count} runs (at most {MAX_RUNS})")
     specs = []
     for point_index, point in enumerate(itertools.product(*[v.values for v in grid])):
         for sample in range(samples):
@@ -191,6 +212,8 @@ def execute_run(archive, sha256, definition, spec, traces=False):
                                       stop_time=definition["stop_time"], overrides=spec.overrides,
                                       step_sizes=spec.step_sizes, record=records,
                                       output=workdir / "run", format="parquet")
+        except RunInterrupted:
+            raise   # not an outcome of the run: the sweep stops and resume runs it again
         except (InputError, RunFailure) as exc:
             row.update(status="failed", message=str(exc))
         else:
@@ -201,6 +224,8 @@ def execute_run(archive, sha256, definition, spec, traces=False):
                     row.update(status="failed", message=f"metric '{metric.text}': {exc}")
         if traces:
             recorded = {p.stem: p.read_bytes() for p in sorted((workdir / "run").glob("*.parquet"))}
+    except RunInterrupted:
+        raise
     except Exception as exc:            # isolate the sweep from anything a run raises
         row.update(status="failed", message=f"{type(exc).__name__}: {exc}")
     finally:
@@ -209,6 +234,20 @@ def execute_run(archive, sha256, definition, spec, traces=False):
 
 
 # -- the sweep ------------------------------------------------------------------------
+def _check_targets(plan, variations):
+    """Every target names a component and, for `component.variable`, a parameter or input."""
+    from orchestrator.plan import settable
+
+    by_name = {c.name: c for c in plan.components}
+    for variation in variations:
+        for target in variation.targets:
+            component, _, variable = target.partition("@" if target.endswith("@step") else ".")
+            if component not in by_name:
+                raise InputError(f"--vary '{variation.text}': unknown component '{component}'")
+            if not target.endswith("@step"):
+                settable(by_name[component], variable, f"--vary '{variation.text}'")
+
+
 class Sweep:
     """A validated sweep: its definition, its runs and its output folder."""
 
@@ -231,14 +270,20 @@ class Sweep:
                 self.metrics = [MetricSpec(m) for m in metrics]
             except ValueError as exc:
                 raise InputError(str(exc)) from None
-            seeded = [c.name for c in build_plan(description, parameter_set).components
+            records = sorted({r for m in self.metrics for r in m.records})
+            base = build_plan(description, parameter_set, stop_time=stop_time, record=records)
+            _check_targets(base, self.variations)
+            seeded = [c.name for c in base.components
                       if "seed" in c.variables and c.variables["seed"].causality == "parameter"]
             self.runs = run_specs(self.variations, samples, seed, seeded)
-            # validate every target and value once, before any worker starts
+            # the first and last run's values, before any worker starts; a value the
+            # variable does not admit is that run's failure, not the sweep's
             for spec in self.runs[:1] + self.runs[-1:]:
-                build_plan(description, parameter_set, spec.overrides, stop_time=stop_time,
-                           step_sizes=spec.step_sizes,
-                           record=sorted({r for m in self.metrics for r in m.records}))
+                try:
+                    build_plan(description, parameter_set, spec.overrides, stop_time=stop_time,
+                               step_sizes=spec.step_sizes, record=records)
+                except ValueRefused:
+                    pass
             self.name = description.name
         self.definition = {"system": self.name, "archive": str(self.archive), "archive_sha256": self.sha256,
                            "parameter_set": parameter_set, "variations": [v.text for v in self.variations],
@@ -299,7 +344,12 @@ class Sweep:
 
     # -- execution --
     def run(self, scheduler=None, workers=None, progress=None, log=print):
-        """Run what is missing; returns the table's path."""
+        """Run what is missing; returns the table's path.
+
+        SIGINT or SIGTERM stops the sweep: the run in progress is not a row (resume runs
+        it), the table of the finished rows is written, and RunInterrupted is raised."""
+        if workers is not None and (not isinstance(workers, int) or workers < 1):
+            raise InputError(f"--workers {workers!r}: must be a whole number, at least 1")
         self._prepare_output()
         done = self.finished()
         pending = [spec for spec in self.runs if spec.index not in done]
@@ -315,19 +365,30 @@ class Sweep:
             if progress:
                 progress(counts)
 
-        if scheduler == SERIAL:
-            for spec in pending:
-                record(*execute_run(self.archive, self.sha256, self.definition, spec, self.traces))
-        elif pending:
-            self._run_on_dask(pending, scheduler, workers, record, log)
+        try:
+            with DeferredSignals() as signals:
+                if scheduler == SERIAL:
+                    for spec in pending:
+                        record(*execute_run(self.archive, self.sha256, self.definition, spec, self.traces))
+                        if signals.signal is not None:
+                            raise RunInterrupted(f"sweep interrupted by {signals.name}", signals.signal)
+                elif pending:
+                    self._run_on_dask(pending, scheduler, workers, record, log, signals)
+        except RunInterrupted as exc:
+            table = self.write_table()
+            raise RunInterrupted(f"{exc}: {counts['done']} runs finished now, {counts['remaining']} left "
+                                 f"(run the same sweep again to resume); table: {table}", exc.signal) from None
         return self.write_table()
 
-    def _run_on_dask(self, pending, scheduler, workers, record, log):
+    def _run_on_dask(self, pending, scheduler, workers, record, log, signals):
         from dask.distributed import Client, LocalCluster, as_completed
 
         cluster = None
         if scheduler:
-            client = Client(scheduler)
+            try:
+                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
+                raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         else:
             count = workers or os.cpu_count() or 1
             cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
@@ -339,16 +400,28 @@ class Sweep:
             futures = [client.submit(execute_run, archive, self.sha256, self.definition, spec, self.traces,
                                      key=f"fmurig-{self.sha256[:12]}-run-{spec.index}", pure=False)
                        for spec in pending]
-            for future in as_completed(futures):
-                try:
-                    row, recorded = future.result()
-                except Exception as exc:    # a worker lost or killed: the run is failed
-                    spec = pending[futures.index(future)]
-                    row = {"run": spec.index, "seed": spec.seed, "status": "failed",
-                           "message": f"worker error: {type(exc).__name__}: {exc}", **spec.values}
-                    recorded = None
-                record(row, recorded)
+            lost = 0
+            completed = as_completed(futures)
+            while not completed.is_empty():
+                if signals.signal is not None:
+                    raise RunInterrupted(f"sweep interrupted by {signals.name}", signals.signal)
+                batch = completed.next_batch(block=False)
+                if not batch:
+                    time.sleep(POLL_SECONDS)   # short waits: a signal is answered while workers run
+                for future in batch:
+                    try:
+                        row, recorded = future.result()
+                    except RunInterrupted as exc:   # the worker itself was signalled
+                        raise RunInterrupted(f"sweep interrupted: {exc}", exc.signal) from None
+                    except Exception:   # a worker lost or killed: not the run's outcome
+                        lost += 1
+                        continue
+                    record(row, recorded)
+            if lost:
+                log(f"{lost} runs were lost with their workers; run the same sweep again to retry them")
         finally:
+            for future in futures if "futures" in locals() else ():
+                future.cancel()
             client.close()
             if cluster is not None:
                 cluster.close()
@@ -369,13 +442,26 @@ def load_study(path):
     import tomllib
 
     try:
-        study = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+        study = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:   # TOMLDecodeError and UnicodeDecodeError are ValueErrors
         raise InputError(f"study {path}: {exc}") from None
-    known = {"system", "parameter_set", "vary", "samples", "seed", "metrics", "stop_time", "description"}
-    unknown = set(study) - known
+    known = {"system": str, "parameter_set": str, "vary": dict, "samples": int, "seed": int,
+             "metrics": list, "stop_time": (int, float), "description": str}
+    unknown = set(study) - set(known)
     if unknown or "system" not in study:
         raise InputError(f"study {path}: needs 'system'" + (f"; unknown keys {', '.join(sorted(unknown))}"
                                                              if unknown else ""))
+    for key, value in study.items():
+        if not isinstance(value, known[key]) or isinstance(value, bool):
+            raise InputError(f"study {path}: '{key}' must be {_kind(known[key])}, not {value!r}")
+    if not all(isinstance(k, str) and isinstance(v, str) for k, v in study.get("vary", {}).items()):
+        raise InputError(f"study {path}: every 'vary' entry must be \"TARGETS\" = \"SPEC\" (strings)")
+    if not all(isinstance(m, str) for m in study.get("metrics", [])):
+        raise InputError(f"study {path}: 'metrics' must be a list of strings")
     study["vary"] = [f"{targets}={spec}" for targets, spec in study.get("vary", {}).items()]
     return study
+
+
+def _kind(types):
+    names = {str: "a string", dict: "a table", int: "an integer", list: "a list", float: "a number"}
+    return " or ".join(names[t] for t in (types if isinstance(types, tuple) else (types,)))

@@ -10,6 +10,8 @@ same seed gives the same sequence bit for bit, in any CPython (SPEC §1).
 """
 import random
 
+from fmucore import NON_NEGATIVE, Domain
+
 NONE, UNIFORM, GAUSSIAN = 0, 1, 2
 
 
@@ -59,12 +61,13 @@ class SampledError:
 
 def declare(slave, unit, what, bias=0.0, noise_type=NONE, noise_level=0.0, seed=0):
     """Declare the error parameters `seed noise_type noise_level bias` on an FMU."""
-    slave.parameter("seed", seed, None, "seed of the noise generator (Mersenne Twister, Python's random)", type="Integer")
+    slave.parameter("seed", seed, None, "seed of the noise generator (Mersenne Twister, Python's random)",
+                    type="Integer", domain=NON_NEGATIVE)
     slave.parameter("noise_type", noise_type, None,
                     "random error: 0 none, 1 uniform on ±noise_level (P3.57), "
-                    "2 gaussian with σ = noise_level (P3.58)", type="Integer")
+                    "2 gaussian with σ = noise_level (P3.58)", type="Integer", domain=Domain(0, 2))
     slave.parameter("noise_level", noise_level, unit,
-                    f"{what}: half-width (uniform) or σ (gaussian) of the random error")
+                    f"{what}: half-width (uniform) or σ (gaussian) of the random error", domain=NON_NEGATIVE)
     slave.parameter("bias", bias, unit, f"{what}: systematic error (P3.56)")
 
 

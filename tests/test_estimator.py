@@ -1,6 +1,5 @@
 """AttitudeEstimator (issue 5): annex A's gravity-vector filter and annex B's Kalman filter,
 as laws and through the IMU and estimator FMUs."""
-import math
 
 import numpy as np
 import pytest

@@ -3,7 +3,7 @@ from pythonfmu import DefaultExperiment
 
 from controllers.attitude.estimation import (GravityVectorFilter, TiltKalmanFilter,
                                              accelerometer_angles)
-from fmucore import ModelError, Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Domain, ModelError, Slave
 
 READINGS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
 
@@ -22,15 +22,17 @@ class AttitudeEstimator(Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.parameter("mode", 0, None, "0 gravity-vector filter (annex A), 1 Kalman filter (annex B)",
-                       type="Integer")
+                       type="Integer", domain=Domain(0, 1))
         self.parameter("w_gyro", 10.0, "1", "annex A: weight of the gyro vector against the "
-                       "accelerometer (A.64)")
+                       "accelerometer (A.64)", domain=NON_NEGATIVE)
         self.parameter("rz_threshold", 0.1, "1", "annex A: below this |RzEst| the gyro phase is "
-                       "skipped (A.61 caveat)")
-        self.parameter("q_angle", 1e-3, "rad2/s", "annex B: angle process-noise spectral density")
-        self.parameter("q_bias", 1e-5, "rad2/s3", "annex B: gyro-bias process-noise spectral density")
-        self.parameter("r_angle", 1e-3, "rad2", "annex B: variance of the accelerometer angle")
-        self.parameter("p0_bias", 2.5e-3, "rad2/s2", "annex B: initial gyro-bias variance")
+                       "skipped (A.61 caveat)", domain=NON_NEGATIVE)
+        self.parameter("q_angle", 1e-3, "rad2/s", "annex B: angle process-noise spectral density",
+                       domain=NON_NEGATIVE)
+        self.parameter("q_bias", 1e-5, "rad2/s3", "annex B: gyro-bias process-noise spectral density",
+                       domain=NON_NEGATIVE)
+        self.parameter("r_angle", 1e-3, "rad2", "annex B: variance of the accelerometer angle", domain=POSITIVE)
+        self.parameter("p0_bias", 2.5e-3, "rad2/s2", "annex B: initial gyro-bias variance", domain=NON_NEGATIVE)
         # starts: a reading of about 0.1 rad roll, so the default experiment shows a tilt
         for axis, start in zip("xyz", (0.0, -1.0, -9.75)):
             self.input(f"acc_{axis}", start, "m/s2", f"accelerometer reading, {axis}")

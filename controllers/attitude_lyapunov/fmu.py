@@ -2,7 +2,7 @@
 from pythonfmu import DefaultExperiment
 
 from controllers.attitude.laws import AttitudeLyapunov as Law
-from fmucore import Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Slave
 
 
 class AttitudeLyapunov(Slave):
@@ -14,12 +14,14 @@ class AttitudeLyapunov(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.parameter("J", 1.0 / 48.0, "s2/rad", "command per unit angular acceleration (1/b̂, Q6.9)")
-        self.parameter("p11", 6.25, "1/s", "Lyapunov weight p11 = ωn/(2ζ) (Q5.9)")
-        self.parameter("p22", 0.0625, "s", "Lyapunov weight p22 = 1/(2ζωn) (Q5.10)")
-        self.parameter("ki", 3.84 / 48.0, "1/(rad.s)", "integral gain (3.84·J, Q6.11)")
-        self.parameter("tau", 0.005, "s", "time constant of the band-limited derivative")
-        self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit")
+        self.parameter("J", 1.0 / 48.0, "s2/rad", "command per unit angular acceleration (1/b̂, Q6.9)",
+                       domain=POSITIVE)
+        self.parameter("p11", 6.25, "1/s", "Lyapunov weight p11 = ωn/(2ζ) (Q5.9)", domain=POSITIVE)
+        self.parameter("p22", 0.0625, "s", "Lyapunov weight p22 = 1/(2ζωn) (Q5.10)", domain=POSITIVE)
+        self.parameter("ki", 3.84 / 48.0, "1/(rad.s)", "integral gain (3.84·J, Q6.11)", domain=NON_NEGATIVE)
+        self.parameter("tau", 0.005, "s", "time constant of the band-limited derivative",
+                       domain=NON_NEGATIVE)
+        self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit", domain=POSITIVE)
         self.input("ref", 0.1, "rad", "angle reference")
         self.input("angle", 0.0, "rad", "measured angle")
         self.input("rate", 0.0, "rad/s", "measured angular rate (unused: the law differentiates E)")

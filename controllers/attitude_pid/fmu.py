@@ -2,7 +2,7 @@
 from pythonfmu import DefaultExperiment
 
 from controllers.attitude.laws import AttitudePID as Law
-from fmucore import Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Domain, Slave
 
 
 class AttitudePID(Slave):
@@ -14,21 +14,20 @@ class AttitudePID(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.parameter("kp", 100.0 / 48.0, "1/rad", "proportional gain (J·ωn², Q4.14)")
-        self.parameter("ki", 3.84 / 48.0, "1/(rad.s)", "integral gain (3.84·J, Q6.11)")
-        self.parameter("kd", 16.0 / 48.0, "s/rad", "derivative gain (2ζωn·J, Q4.15)")
-        self.parameter("tau", 0.005, "s", "time constant of the band-limited derivative")
-        self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit")
+        self.parameter("kp", 100.0 / 48.0, "1/rad", "proportional gain (J·ωn², Q4.14)", domain=NON_NEGATIVE)
+        self.parameter("ki", 3.84 / 48.0, "1/(rad.s)", "integral gain (3.84·J, Q6.11)", domain=NON_NEGATIVE)
+        self.parameter("kd", 16.0 / 48.0, "s/rad", "derivative gain (2ζωn·J, Q4.15)", domain=NON_NEGATIVE)
+        self.parameter("tau", 0.005, "s", "time constant of the band-limited derivative",
+                       domain=NON_NEGATIVE)
+        self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit", domain=POSITIVE)
         self.parameter("use_rate", 0, None, "derivative source: 0 filtered angle, 1 the rate input",
-                       type="Integer")
+                       type="Integer", domain=Domain(0, 1))
         self.input("ref", 0.1, "rad", "angle reference")
         self.input("angle", 0.0, "rad", "measured angle")
         self.input("rate", 0.0, "rad/s", "measured angular rate (used when use_rate = 1)")
         self.output("u", "1", "normalized command")
 
     def build(self):
-        if self.use_rate not in (0, 1):
-            raise ValueError("use_rate must be 0 or 1")
         self._law = Law(self.kp, self.ki, self.kd, self.tau, self.u_limit, bool(self.use_rate))
 
     def advance(self, current_time, step_size):

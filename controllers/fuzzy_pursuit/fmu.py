@@ -4,7 +4,7 @@ from pythonfmu import DefaultExperiment
 from controllers.camera_inputs import declare_camera_inputs
 from controllers.fuzzy_pursuit.mamdani import PursuitAxis
 from controllers.gains import fuzzy_gains
-from fmucore import Slave
+from fmucore import ACUTE_ANGLE, NON_NEGATIVE, POSITIVE, Slave
 
 
 class FuzzyPursuit(Slave):
@@ -18,13 +18,16 @@ class FuzzyPursuit(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.parameter("rho_az", 0.3, "rad", "camera field-of-view half-angle in azimuth")
-        self.parameter("rho_el", 0.3, "rad", "camera field-of-view half-angle in elevation")
+        self.parameter("rho_az", 0.3, "rad", "camera field-of-view half-angle in azimuth", domain=ACUTE_ANGLE)
+        self.parameter("rho_el", 0.3, "rad", "camera field-of-view half-angle in elevation", domain=ACUTE_ANGLE)
         for axis in ("az", "el"):
-            self.parameter(f"M1_{axis}", 0.0, "1/rad", f"{axis}: error normalization 1/ê_M (0: 1/ρ)")
-            self.parameter(f"M2_{axis}", 0.0, "s/rad", f"{axis}: error-rate normalization 1/ė_M (0: 4Δ1/ρ)")
-            self.parameter(f"M3_{axis}", 0.0, "rad/s", f"{axis}: rate increment scale ωd_inc_M (0: ρ/(8Δ1))")
-        self.parameter("U_L", 12.0, "V", "supply limit used in the saturation levels")
+            self.parameter(f"M1_{axis}", 0.0, "1/rad", f"{axis}: error normalization 1/ê_M (0: 1/ρ)",
+                           domain=NON_NEGATIVE)
+            self.parameter(f"M2_{axis}", 0.0, "s/rad", f"{axis}: error-rate normalization 1/ė_M (0: 4Δ1/ρ)",
+                           domain=NON_NEGATIVE)
+            self.parameter(f"M3_{axis}", 0.0, "rad/s", f"{axis}: rate increment scale ωd_inc_M (0: ρ/(8Δ1))",
+                           domain=NON_NEGATIVE)
+        self.parameter("U_L", 12.0, "V", "supply limit used in the saturation levels", domain=POSITIVE)
         declare_camera_inputs(self)
         self.input("u1", 0.0, "V", "voltage command of motor 1 (saturation level)")
         self.input("u2", 0.0, "V", "voltage command of motor 2 (saturation level)")
@@ -32,9 +35,6 @@ class FuzzyPursuit(Slave):
         self.output("wd_x2", "rad/s", "desired angular rate of body 2 about x2")
 
     def build(self):
-        for name in ("rho_az", "rho_el", "U_L"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"{name} must be positive")
         self._axes = None
 
     def _make_axes(self, dt):

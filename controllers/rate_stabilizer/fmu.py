@@ -5,6 +5,7 @@ from pythonfmu import DefaultExperiment
 
 from controllers.gains import RATE_ERROR_UNITS
 from controllers.pid_pair import PidPair
+from fmucore import ACUTE_ANGLE
 
 
 class RateStabilizer(PidPair):
@@ -25,7 +26,8 @@ class RateStabilizer(PidPair):
         self.declare_pids(RATE_ERROR_UNITS, ("on the rate about z2", "on the rate about x2"),
                           kp=10.0, ki=100.0, kd=0.0)
         self.parameter("beta_max", math.radians(80.0), "rad",
-                       "largest |β̄| used in the cos β correction (the plant's elevation stop)")
+                       "largest |β̄| used in the cos β correction (the plant's elevation stop)",
+                       domain=ACUTE_ANGLE)
         self.input("wd_z2", 0.1, "rad/s", "desired rate about z2")
         self.input("wd_x2", 0.0, "rad/s", "desired rate about x2")
         self.input("w2z_meas", 0.0, "rad/s", "measured rate about z2 (gyro)")
@@ -34,8 +36,6 @@ class RateStabilizer(PidPair):
         self.declare_commands()
 
     def build(self):
-        if not 0.0 < self.beta_max < math.pi / 2:
-            raise ValueError("beta_max must lie in (0, π/2)")
         super().build()
 
     def errors(self):

@@ -3,7 +3,7 @@ from collections import deque
 
 from pythonfmu import DefaultExperiment
 
-from fmucore import ModelError, Slave
+from fmucore import ACUTE_ANGLE, NON_NEGATIVE, ModelError, Slave
 from plants import noise
 from plants.camera.vision import angular_errors
 
@@ -24,10 +24,10 @@ class Camera(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.parameter("rho_az", 0.3, "rad", "field-of-view half-angle in azimuth")
-        self.parameter("rho_el", 0.3, "rad", "field-of-view half-angle in elevation")
+        self.parameter("rho_az", 0.3, "rad", "field-of-view half-angle in azimuth", domain=ACUTE_ANGLE)
+        self.parameter("rho_el", 0.3, "rad", "field-of-view half-angle in elevation", domain=ACUTE_ANGLE)
         self.parameter("extra_latency", 0.0, "s",
-                       "processing latency added to the frame, a multiple of the step")
+                       "processing latency added to the frame, a multiple of the step", domain=NON_NEGATIVE)
         noise.declare(self, "rad", "angular error")
         self.input("los_x", 0.5, "m", "line of sight to the target, x2 component")
         self.input("los_y", 10.0, "m", "line of sight to the target, y2 (optical axis)")
@@ -41,10 +41,6 @@ class Camera(Slave):
                     depends_on=los, type="Boolean", getter=lambda: self._reading()[2])
 
     def build(self):
-        if not (0.0 < self.rho_az < 1.5707963267948966 and 0.0 < self.rho_el < 1.5707963267948966):
-            raise ValueError("rho_az and rho_el must lie in (0, π/2)")
-        if self.extra_latency < 0.0:
-            raise ValueError(f"extra_latency must be >= 0, not {self.extra_latency}")
         self._error = noise.sampled(self, 2)
         self._frames = None
         self._history = deque()

@@ -3,7 +3,7 @@ import math
 
 from pythonfmu import DefaultExperiment
 
-from fmucore import Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Domain, Slave
 from plants import noise
 from plants.imu import adc
 
@@ -23,14 +23,15 @@ class IMU(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.parameter("bits", 10, None, "ADC resolution in bits", type="Integer")
-        self.parameter("v_ref", 3.3, "V", "ADC reference voltage")
+        self.parameter("bits", 10, None, "ADC resolution in bits", type="Integer", domain=Domain(1, 24))
+        self.parameter("v_ref", 3.3, "V", "ADC reference voltage", domain=POSITIVE)
         self.parameter("v_zero_g", 1.65, "V", "accelerometer output at 0 g")
-        self.parameter("acc_sens", 0.4785, "V/g", "accelerometer sensitivity")
+        self.parameter("acc_sens", 0.4785, "V/g", "accelerometer sensitivity", domain=POSITIVE)
         self.parameter("v_zero_rate", 1.23, "V", "gyro output at zero rate")
-        self.parameter("gyro_sens", 0.002, "V/(deg/s)", "gyro sensitivity")
+        self.parameter("gyro_sens", 0.002, "V/(deg/s)", "gyro sensitivity", domain=POSITIVE)
         noise.declare(self, "m/s2", "accelerometer error")
-        self.parameter("gyro_noise_level", 0.0, "rad/s", "gyro: half-width (uniform) or σ (gaussian)")
+        self.parameter("gyro_noise_level", 0.0, "rad/s", "gyro: half-width (uniform) or σ (gaussian)",
+                       domain=NON_NEGATIVE)
         self.parameter("gyro_bias", 0.0, "rad/s", "gyro: systematic error (P3.56)")
         for axis, start in zip(AXES, (0.1, 0.0, 0.0)):
             self.input(f"{'pqr'[AXES.index(axis)]}", start, "rad/s", f"body rate about {axis}")
@@ -49,10 +50,6 @@ class IMU(Slave):
                         depends_on=(rates[i],), getter=lambda i=i: self._gyro_value(i))
 
     def build(self):
-        if not 1 <= self.bits <= 24:
-            raise ValueError("bits must lie in 1..24")
-        if self.acc_sens <= 0.0 or self.gyro_sens <= 0.0 or self.v_ref <= 0.0:
-            raise ValueError("acc_sens, gyro_sens and v_ref must be positive")
         self._error = noise.SampledError(noise.SensorError(self.noise_type, self.seed),
                                          (self.noise_level,) * 3 + (self.gyro_noise_level,) * 3,
                                          (self.bias,) * 3 + (self.gyro_bias,) * 3)

@@ -3,21 +3,21 @@ import math
 
 from pythonfmu import DefaultExperiment
 
-from fmucore import ModelError, Slave
+from fmucore import ACUTE_ANGLE, NON_NEGATIVE, POSITIVE, Domain, ModelError, Slave
 from plants import prescribed
 from plants.ode import IntegrationFailure
 from plants.pantilt import dynamics
 
 _STATE = ("alpha", "beta", "alpha_dot", "beta_dot", "i1", "i2")
 _MOTOR_PARAMETERS = (
-    ("R", 2.0, "Ohm", "armature resistance"),
-    ("L", 1e-3, "H", "armature inductance"),
-    ("Kt", 0.05, "N.m/A", "torque constant"),
-    ("Ke", 0.05, "V.s/rad", "back-EMF constant"),
-    ("n", 50.0, "1", "gear ratio (rotor turns per joint turn)"),
-    ("Jr", 1e-5, "kg.m2", "rotor inertia about its axis"),
-    ("b", 1e-3, "N.m.s/rad", "viscous friction at the joint"),
-    ("tc", 0.0, "N.m", "Coulomb friction at the joint (smoothed by omega_c)"),
+    ("R", 2.0, "Ohm", "armature resistance", POSITIVE),
+    ("L", 1e-3, "H", "armature inductance", POSITIVE),
+    ("Kt", 0.05, "N.m/A", "torque constant", POSITIVE),
+    ("Ke", 0.05, "V.s/rad", "back-EMF constant", POSITIVE),
+    ("n", 50.0, "1", "gear ratio (rotor turns per joint turn)", POSITIVE),
+    ("Jr", 1e-5, "kg.m2", "rotor inertia about its axis", NON_NEGATIVE),
+    ("b", 1e-3, "N.m.s/rad", "viscous friction at the joint", NON_NEGATIVE),
+    ("tc", 0.0, "N.m", "Coulomb friction at the joint (smoothed by omega_c)", NON_NEGATIVE),
 )
 _BASE_SIGNALS = (("base_x", "m", "base point a, x in G"), ("base_y", "m", "base point a, y in G"),
                  ("base_z", "m", "base point a, z in G"), ("base_roll", "rad", "base roll φ0"),
@@ -39,15 +39,19 @@ class PanTilt(Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         for name, value in (("J1x", 1e-3), ("J1y", 1e-3), ("J1z", 4e-3)):
-            self.parameter(name, value, "kg.m2", f"yoke (body 1) principal inertia {name[-1]} about b")
+            self.parameter(name, value, "kg.m2", f"yoke (body 1) principal inertia {name[-1]} about b",
+                           domain=POSITIVE)
         for name, value in (("J2x", 2e-3), ("J2y", 1.5e-3), ("J2z", 2e-3)):
-            self.parameter(name, value, "kg.m2", f"camera body (body 2) principal inertia {name[-1]} about b")
+            self.parameter(name, value, "kg.m2", f"camera body (body 2) principal inertia {name[-1]} about b",
+                           domain=POSITIVE)
         for k in (1, 2):
-            for name, value, unit, text in _MOTOR_PARAMETERS:
-                self.parameter(f"{name}{k}", value, unit, f"motor {k}: {text}")
-        self.parameter("U_L", 12.0, "V", "supply limit: voltages are clamped to ±U_L")
-        self.parameter("beta_limit", math.radians(80.0), "rad", "elevation stop |β| ≤ beta_limit (< π/2)")
-        self.parameter("omega_c", 0.01, "rad/s", "smoothing rate of Coulomb friction tanh(q̇/omega_c)")
+            for name, value, unit, text, domain in _MOTOR_PARAMETERS:
+                self.parameter(f"{name}{k}", value, unit, f"motor {k}: {text}", domain=domain)
+        self.parameter("U_L", 12.0, "V", "supply limit: voltages are clamped to ±U_L", domain=POSITIVE)
+        self.parameter("beta_limit", math.radians(80.0), "rad", "elevation stop |β| ≤ beta_limit (< π/2)",
+                       domain=ACUTE_ANGLE)
+        self.parameter("omega_c", 0.01, "rad/s", "smoothing rate of Coulomb friction tanh(q̇/omega_c)",
+                       domain=POSITIVE)
         for name, unit, text in (("alpha_0", "rad", "initial azimuth α"),
                                  ("beta_0", "rad", "initial elevation β"),
                                  ("alpha_dot_0", "rad/s", "initial azimuth rate"),
@@ -60,10 +64,13 @@ class PanTilt(Slave):
         for prefix, unit, text in _BASE_SIGNALS:
             prescribed.declare(self, prefix, unit, text)
         self.parameter("integrator", 0, None, "0 exponential RK4 (exact armature modes, steps of at most "
-                       "max_step), 1 error-controlled Dormand-Prince (rel_tol, abs_tol)", type="Integer")
-        self.parameter("max_step", 1e-3, "s", "largest step of the exponential integrator")
-        self.parameter("rel_tol", 1e-9, "1", "relative error tolerance of the Dormand-Prince integrator")
-        self.parameter("abs_tol", 1e-11, "1", "absolute error tolerance of the Dormand-Prince integrator")
+                       "max_step), 1 error-controlled Dormand-Prince (rel_tol, abs_tol)", type="Integer",
+                       domain=Domain(0, 1))
+        self.parameter("max_step", 1e-3, "s", "largest step of the exponential integrator", domain=POSITIVE)
+        self.parameter("rel_tol", 1e-9, "1", "relative error tolerance of the Dormand-Prince integrator",
+                       domain=POSITIVE)
+        self.parameter("abs_tol", 1e-11, "1", "absolute error tolerance of the Dormand-Prince integrator",
+                       domain=POSITIVE)
 
         self.input("u1", 1.0, "V", "armature voltage, motor 1 (azimuth)")
         self.input("u2", 0.5, "V", "armature voltage, motor 2 (elevation)")
@@ -92,22 +99,18 @@ class PanTilt(Slave):
     def build(self):
         motors = [dynamics.Motor(**{name: float(getattr(self, f"{name}{k}"))
                                     for name, *_ in _MOTOR_PARAMETERS}) for k in (1, 2)]
-        if not 0.0 < self.beta_limit < math.pi / 2:
-            raise ValueError("beta_limit must lie in (0, π/2): the model needs |β| < 90°")
-        for k, m in enumerate(motors, 1):
-            if m.R <= 0.0 or m.L <= 0.0 or m.n <= 0.0:
-                raise ValueError(f"motor {k}: R{k}, L{k} and n{k} must be positive")
-        if self.omega_c <= 0.0:
-            raise ValueError("omega_c must be positive")
         gimbal = dynamics.Gimbal(J1x=self.J1x, J1y=self.J1y, J1z=self.J1z, J2x=self.J2x,
                                  J2y=self.J2y, J2z=self.J2z, motor1=motors[0], motor2=motors[1],
                                  U_L=self.U_L, beta_limit=self.beta_limit, omega_c=self.omega_c,
                                  d_ab=(self.d_ab_x, self.d_ab_y, self.d_ab_z))
+        for k, axis in ((1, (0, 2, 4)), (2, (1, 3, 5))):
+            coefficients = [x for row in dynamics.linear_part(gimbal) for x in (row[i] for i in axis)]
+            if not all(map(math.isfinite, coefficients)):
+                raise ValueError(f"motor {k}: R{k}/L{k}, Ke{k}·n{k}/L{k} or n{k}·Kt{k}/J overflow: the "
+                                 "armature and joint parameters are out of the representable range")
         base = dynamics.BaseMotion(*(prescribed.from_attributes(self, prefix)
                                      for prefix, _, _ in _BASE_SIGNALS))
         initial = [float(getattr(self, f"{name}_0")) for name in _STATE]
-        if self.integrator not in (0, 1):
-            raise ValueError("integrator must be 0 (exponential) or 1 (Dormand-Prince)")
         self._plant = dynamics.PanTiltPlant(gimbal, base, initial, self.rel_tol, self.abs_tol,
                                             ("exponential", "dopri5")[self.integrator], self.max_step)
         self._w2_key = self._los_key = None

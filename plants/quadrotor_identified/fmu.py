@@ -1,7 +1,7 @@
 """`QuadrotorRigIdentified` FMU: roll and pitch each b̂/(s + a)² (Q6.6)."""
 from pythonfmu import DefaultExperiment
 
-from fmucore import ModelError, Slave
+from fmucore import NON_NEGATIVE, POSITIVE, ModelError, Slave
 from plants.ode import IntegrationFailure
 from plants.quadrotor_identified.model import IdentifiedAxis
 from plants.quadrotor_rig.dynamics import specific_force
@@ -16,9 +16,9 @@ class QuadrotorRigIdentified(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.parameter("b_hat", 48.0, "rad/s2", "identified gain b̂ (Q6.6)")
-        self.parameter("a", 1.5, "1/s", "identified double pole at −a (Q6.6)")
-        self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit")
+        self.parameter("b_hat", 48.0, "rad/s2", "identified gain b̂ (Q6.6)", domain=POSITIVE)
+        self.parameter("a", 1.5, "1/s", "identified double pole at −a (Q6.6)", domain=NON_NEGATIVE)
+        self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit", domain=POSITIVE)
         for name, unit, text in (("phi_0", "rad", "initial roll"), ("theta_0", "rad", "initial pitch"),
                                  ("p_0", "rad/s", "initial roll rate"), ("q_0", "rad/s", "initial pitch rate")):
             self.parameter(name, 0.0, unit, text)

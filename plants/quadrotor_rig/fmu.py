@@ -1,19 +1,20 @@
 """`QuadrotorRig` FMU: the rigid 3-DOF bench (Q2.17–2.18, Q3.3)."""
-import math
 
 from pythonfmu import DefaultExperiment
 
-from fmucore import ModelError, Slave
+from fmucore import ACUTE_ANGLE, NON_NEGATIVE, POSITIVE, ModelError, Slave
 from plants.ode import IntegrationFailure
 from plants.quadrotor_rig.dynamics import Bench, QuadrotorBench, specific_force
 
 _PARAMETERS = (
-    ("Jx", "kg.m2", "roll inertia"), ("Jy", "kg.m2", "pitch inertia"), ("Jz", "kg.m2", "yaw inertia"),
-    ("k1", "N", "motor force per unit duty"), ("k2", "N.m", "motor drag torque per unit duty"),
-    ("ell", "m", "arm length"), ("c_roll", "N.m.s/rad", "roll damping"),
-    ("c_pitch", "N.m.s/rad", "pitch damping"), ("c_yaw", "N.m.s/rad", "yaw damping"),
-    ("m_total", "kg", "total mass"), ("d_cg", "m", "centre of mass below the pivot"),
-    ("angle_limit", "rad", "roll and pitch stops ±angle_limit"))
+    ("Jx", "kg.m2", "roll inertia", POSITIVE), ("Jy", "kg.m2", "pitch inertia", POSITIVE),
+    ("Jz", "kg.m2", "yaw inertia", POSITIVE), ("k1", "N", "motor force per unit duty", POSITIVE),
+    ("k2", "N.m", "motor drag torque per unit duty", NON_NEGATIVE), ("ell", "m", "arm length", POSITIVE),
+    ("c_roll", "N.m.s/rad", "roll damping", NON_NEGATIVE),
+    ("c_pitch", "N.m.s/rad", "pitch damping", NON_NEGATIVE),
+    ("c_yaw", "N.m.s/rad", "yaw damping", NON_NEGATIVE), ("m_total", "kg", "total mass", POSITIVE),
+    ("d_cg", "m", "centre of mass below the pivot", None),
+    ("angle_limit", "rad", "roll and pitch stops ±angle_limit", ACUTE_ANGLE))
 MOTORS = ("f", "r", "b", "l")
 
 
@@ -28,8 +29,8 @@ class QuadrotorRig(Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         defaults = Bench()
-        for name, unit, text in _PARAMETERS:
-            self.parameter(name, getattr(defaults, name), unit, text)
+        for name, unit, text, domain in _PARAMETERS:
+            self.parameter(name, getattr(defaults, name), unit, text, domain=domain)
         for name, unit, text in (("phi_0", "rad", "initial roll"), ("theta_0", "rad", "initial pitch"),
                                  ("psi_0", "rad", "initial yaw"), ("p_0", "rad/s", "initial roll rate"),
                                  ("q_0", "rad/s", "initial pitch rate"), ("r_0", "rad/s", "initial yaw rate")):
@@ -47,11 +48,7 @@ class QuadrotorRig(Slave):
                         getter=lambda i=index: specific_force(*self._bench.state[:2])[i])
 
     def build(self):
-        bench = Bench(**{name: float(getattr(self, name)) for name, _, _ in _PARAMETERS})
-        if min(bench.Jx, bench.Jy, bench.Jz, bench.k1, bench.ell) <= 0.0:
-            raise ValueError("inertias, k1 and ell must be positive")
-        if not 0.0 < bench.angle_limit < math.pi / 2:
-            raise ValueError("angle_limit must lie in (0, π/2)")
+        bench = Bench(**{name: float(getattr(self, name)) for name, *_ in _PARAMETERS})
         state = [float(getattr(self, f"{n}_0")) for n in ("phi", "theta", "psi", "p", "q", "r")]
         self._bench = QuadrotorBench(bench, state)
 

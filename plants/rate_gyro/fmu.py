@@ -1,7 +1,7 @@
 """`RateGyro` FMU: one rate-gyro axis with bias, noise and quantization."""
 from pythonfmu import DefaultExperiment
 
-from fmucore import Slave
+from fmucore import NON_NEGATIVE, Slave
 from plants import noise
 from plants.rate_gyro.gyro import quantize
 
@@ -17,14 +17,13 @@ class RateGyro(Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         noise.declare(self, "rad/s", "rate error")
-        self.parameter("resolution", 0.0, "rad/s", "quantization step of the reading (0 = none)")
+        self.parameter("resolution", 0.0, "rad/s", "quantization step of the reading (0 = none)",
+                       domain=NON_NEGATIVE)
         self.input("rate", 0.1, "rad/s", "true angular rate about the sensing axis")
         self.output("rate_meas", "rad/s", "measured angular rate", depends_on=("rate",),
                     getter=lambda: quantize(self.rate + self._error.errors[0], self.resolution))
 
     def build(self):
-        if self.resolution < 0.0:
-            raise ValueError(f"resolution must be >= 0, not {self.resolution}")
         self._error = noise.sampled(self, 1)
 
     def advance(self, current_time, step_size):
