@@ -88,12 +88,14 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
     if format not in FORMATS:
         raise InputError(f"--format '{format}': choose one of {', '.join(FORMATS)}")
     path = resolve_system(system)
-    with tempfile.TemporaryDirectory(prefix="fmurig_run_") as workdir:
+    # from here on a signal is noted, and answered at the next safe point
+    with DeferredSignals() as signals, tempfile.TemporaryDirectory(prefix="fmurig_run_") as workdir:
         description = ssp.load(path, workdir)
         plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
+        if signals.signal is not None:
+            raise RunInterrupted(f"interrupted by {signals.name} before the run started", signals.signal)
         output = Path(output) if output is not None else ROOT / "results" / description.name
         recorder = Recorder(output, plan.components, format)
-        signals = DeferredSignals()
         master = Master(plan, recorder, progress, signals)
         metadata = {
             "system": description.name, "archive": str(path), "archive_sha256": description.sha256,
@@ -104,21 +106,21 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
             "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         }
         failure = None
-        with signals:
-            try:
-                write_metadata(output, dict(metadata, status="running", pid=os.getpid()))
-                master.run()
-            except RunFailure as exc:
-                failure = exc
-            finally:
-                recorder.close()
-                status = ("interrupted" if isinstance(failure, RunInterrupted)
-                          else "failed" if failure else "completed")
-                metadata.update(status=status, message=str(failure) if failure else None,
-                                wall_time=getattr(master, "wall_time", None),
-                                component_wall_time=master.component_seconds,
-                                ticks=master.ticks_done, time=plan.start_time + master.ticks_done * plan.base_step)
-                write_metadata(output, metadata)
+        try:
+            write_metadata(output, dict(metadata, status="running", pid=os.getpid()))
+            master.run()
+        except RunFailure as exc:
+            failure = exc
+        finally:
+            recorder.close()
+            status = ("interrupted" if isinstance(failure, RunInterrupted)
+                      else "failed" if failure else "completed")
+            metadata.update(status=status, message=str(failure) if failure else None,
+                            wall_time=getattr(master, "wall_time", None),
+                            component_wall_time=master.component_seconds,
+                            ticks=master.ticks_done,
+                            time=plan.start_time + max(master.ticks_done, 0) * plan.base_step)
+            write_metadata(output, metadata)
         if failure:
             raise failure
     return RunResult(output)

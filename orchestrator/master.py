@@ -72,7 +72,7 @@ class Master:
         self.instances = []
         self.loop = None
         self.time = plan.start_time
-        self.ticks_done = 0
+        self.ticks_done = -1   # the last tick run (none yet)
         self.component_seconds = {}
 
     def _call(self, index, what, function, *args):

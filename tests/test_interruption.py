@@ -1,0 +1,194 @@
+"""Interrupted is not failed (issue 13): SIGINT and SIGTERM sent to a real `fmurig run`
+stop it at one tick with every table consistent and no FMU blamed; SIGKILL leaves every
+table readable up to its last flush; one run per output folder; a serial sweep stops on
+Ctrl-C without storing the interrupted run, and resumes it."""
+import json
+import random
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import orchestrator
+from orchestrator.api import RunResult
+
+BIN = Path(sys.executable).parent
+FMURIG = str(BIN / "fmurig")
+SYSTEM = "pantilt_sensors"
+TRIALS = 20
+
+
+def _start(fmu_dir, output, fmt, stop_time=60):
+    return subprocess.Popen([FMURIG, "run", str(fmu_dir / f"{SYSTEM}.ssp"), "--stop-time", str(stop_time),
+                             "--format", fmt, "--output", str(output)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _assert_consistent(output):
+    """Every table: times strictly increasing on its own step, ending within one of its
+    steps of the time run.json names; run.json interrupted, no component blamed."""
+    meta = json.loads((output / "run.json").read_text())
+    assert meta["status"] == "interrupted", meta
+    assert "component" not in (meta["message"] or ""), meta["message"]
+    result = RunResult(output)
+    for component, step in meta["step_sizes"].items():
+        times = result[component]["time"]
+        if meta["ticks"] < 0:
+            assert len(times) == 0
+            continue
+        assert len(times) > 0, component
+        assert np.all(np.diff(times) > 0), f"{component}: times not strictly increasing"
+        assert np.allclose(np.diff(times), step, rtol=1e-9, atol=1e-12), f"{component}: a row missing or repeated"
+        assert meta["time"] - step - 1e-9 < times[-1] <= meta["time"] + 1e-9, (component, times[-1], meta["time"])
+    return meta
+
+
+@pytest.mark.parametrize("fmt", ("csv", "parquet"))
+def test_ctrl_c_at_random_moments_leaves_consistent_tables(fmu_dir, tmp_path, fmt):
+    rng = random.Random(f"ctrl-c {fmt}")
+    moments = sorted(rng.uniform(0.3, 4.0) for _ in range(TRIALS))
+    stepped = 0
+    for batch in range(0, TRIALS, 2):   # two runs at a time: the machine has two cores
+        started = []
+        for trial in range(batch, batch + 2):
+            output = tmp_path / f"run{trial}"
+            started.append((trial, output, _start(fmu_dir, output, fmt), time.monotonic()))
+        for trial, output, process, t0 in started:
+            time.sleep(max(0.0, t0 + moments[trial] - time.monotonic()))
+            process.send_signal(signal.SIGINT)
+        for trial, output, process, _ in started:
+            out, err = process.communicate(timeout=120)
+            where = f"trial {trial} (SIGINT at {moments[trial]:.2f} s): {err[-400:]}"
+            assert process.returncode == 130, where
+            assert "Traceback" not in err and "interrupted by SIGINT" in err, where
+            if (output / "run.json").exists():
+                meta = _assert_consistent(output)
+                stepped += meta["ticks"] > 0
+    assert stepped >= TRIALS // 2, "most interruptions should land while stepping"
+
+
+def test_sigterm_stops_the_run_like_ctrl_c(fmu_dir, tmp_path):
+    process = _start(fmu_dir, tmp_path / "term", "csv")
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "term" / "run.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 143, err
+    assert "interrupted by SIGTERM" in err and "Traceback" not in err
+    assert _assert_consistent(tmp_path / "term")["ticks"] > 0
+
+
+def _progress(process, points):
+    """Collect (wall time, ticks) from the run's progress bar on stderr."""
+    buffer = ""
+    while True:
+        chunk = process.stderr.read(1)
+        if not chunk:
+            return
+        buffer += chunk
+        if chunk in "\r\n":
+            match = re.search(r"(\d+)/(\d+) \[", buffer)
+            if match:
+                points.append((time.monotonic(), int(match.group(1))))
+            buffer = ""
+
+
+@pytest.mark.parametrize("fmt", ("csv", "parquet"))
+def test_sigkill_leaves_every_table_readable_up_to_two_seconds_before(fmu_dir, tmp_path, fmt):
+    output = tmp_path / "killed"
+    process = _start(fmu_dir, output, fmt, stop_time=600)
+    points = []
+    reader = threading.Thread(target=_progress, args=(process, points), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 60
+    while (not points or points[-1][0] - points[0][0] < 4.0) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    killed_at = time.monotonic()
+    process.kill()
+    process.wait()
+    reader.join(timeout=10)
+    assert points, "no progress seen"
+    reached = max([ticks for moment, ticks in points if moment <= killed_at - 2.5], default=0)
+    assert reached > 0
+    meta = json.loads((output / "run.json").read_text())
+    assert meta["status"] == "running"   # a killed run is recognizable
+    result = RunResult(output)
+    for component, step in meta["step_sizes"].items():
+        times = result[component]["time"]
+        assert np.all(np.diff(times) > 0)
+        assert len(times) and times[-1] >= reached * meta["base_step"] - step, (component, times[-1], reached)
+    if fmt == "csv":
+        for table in output.glob("*.csv"):
+            assert table.read_text().startswith("time,")
+
+
+def test_a_second_run_into_a_busy_folder_is_refused(fmu_dir, tmp_path):
+    first = _start(fmu_dir, tmp_path / "busy", "csv", stop_time=30)
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "busy" / "run.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    second = subprocess.run([FMURIG, "run", str(fmu_dir / "pantilt_vision_pid.ssp"), "--stop-time", "1",
+                             "--output", str(tmp_path / "busy")], capture_output=True, text=True, timeout=120)
+    assert second.returncode == 2, second.stderr
+    assert "another run is writing to this folder" in second.stderr
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=60)
+    _assert_consistent(tmp_path / "busy")
+
+
+def test_a_reused_folder_holds_only_the_last_runs_tables(fmu_dir, tmp_path):
+    output = tmp_path / "reused"
+    orchestrator.run(fmu_dir / "pantilt_sensors.ssp", stop_time=0.1, output=output)
+    assert (output / "enc_alpha.csv").exists()
+    result = orchestrator.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=0.1, output=output, format="parquet")
+    tables = sorted(p.name for p in output.iterdir() if not p.name.startswith("."))
+    assert tables == sorted([f"{c}.parquet" for c in result.components] + ["run.json"])
+
+
+def test_a_serial_sweep_stops_on_ctrl_c_and_resumes_the_interrupted_run(fmu_dir, tmp_path):
+    out = tmp_path / "sweep"
+    command = [FMURIG, "sweep", str(fmu_dir / "quadrotor_double_integrator_pid.ssp"), "--vary",
+               "Plant.b_hat=uniform(0.008, 0.012)", "--samples", "12", "--seed", "3", "--scheduler", "serial",
+               "--stop-time", "4", "--output", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while len(list((out / "rows").glob("*.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and "interrupted by SIGINT" in err
+    rows = [json.loads(p.read_text()) for p in (out / "rows").glob("*.json")]
+    assert 2 <= len(rows) < 12 and all(r["status"] == "completed" for r in rows), rows
+    assert pq.read_table(out / "sweep.parquet").num_rows == len(rows)
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert f"{len(rows)} of 12 runs already finished" in again.stdout
+    assert "12 completed, 0 failed" in again.stdout
+
+
+def test_a_dask_sweep_stops_on_ctrl_c_without_a_traceback(fmu_dir, tmp_path):
+    out = tmp_path / "dask"
+    command = [FMURIG, "sweep", str(fmu_dir / "quadrotor_double_integrator_pid.ssp"), "--vary",
+               "Plant.b_hat=uniform(0.008, 0.012)", "--samples", "40", "--workers", "2",
+               "--stop-time", "4", "--output", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 180
+    while len(list((out / "rows").glob("*.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=180)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err, err
+    rows = [json.loads(p.read_text()) for p in (out / "rows").glob("*.json")]
+    assert rows and all(r["status"] == "completed" for r in rows)
