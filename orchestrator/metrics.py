@@ -114,8 +114,8 @@ class MetricSpec:
 
     @property
     def records(self):
-        """Variables the run must record besides the outputs."""
-        return ("PanTilt.u1", "PanTilt.u2") if self.kind == "pantilt" else ()
+        """Variables the run must record (the plan checks that they exist)."""
+        return ("PanTilt.u1", "PanTilt.u2") if self.kind == "pantilt" else self.args
 
     @property
     def columns(self):

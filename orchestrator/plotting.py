@@ -4,7 +4,6 @@ import re
 from pathlib import Path
 
 from orchestrator.errors import InputError
-from orchestrator.recording import read_table
 
 
 def plot_results(results, output=None):
@@ -13,16 +12,17 @@ def plot_results(results, output=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from orchestrator.api import RunResult
+
     results = Path(results)
-    meta_path = results / "run.json"
-    if not meta_path.is_file():
+    if not (results / "run.json").is_file():
         raise InputError(f"{results}: no run.json (not a results folder)")
-    metadata = json.loads(meta_path.read_text())
-    output = Path(output) if output else results / "plots"
-    output.mkdir(parents=True, exist_ok=True)
+    result = RunResult(results)
+    metadata = result.metadata
+    output = _folder(Path(output) if output else results / "plots")
     written = []
     for component, step in metadata["step_sizes"].items():
-        table = read_table(results / f"{component}.{metadata['format']}")
+        table = result[component]
         columns = [c for c in table if c != "time"]
         if not columns or len(table["time"]) == 0:
             continue
@@ -53,8 +53,12 @@ def plot_sweep(sweep, x=None, metrics=None, output=None):
     table_path, definition_path = sweep / "sweep.parquet", sweep / "sweep.json"
     if not table_path.is_file() or not definition_path.is_file():
         raise InputError(f"{sweep}: no sweep.parquet/sweep.json (not a sweep folder)")
-    definition = json.loads(definition_path.read_text())
-    table = pq.read_table(table_path).to_pydict()
+    try:
+        definition = json.loads(definition_path.read_text())
+        table = pq.read_table(table_path).to_pydict()
+        definition["variations"] + []
+    except (OSError, ValueError, KeyError, TypeError) as exc:   # damaged files
+        raise InputError(f"{sweep}: not a readable sweep ({exc})") from None
     varied = [c for c in table if c not in ("run", "seed", "status", "message")
               and any(c in v.split("=")[0].split(",") for v in definition["variations"])]
     x = x or (varied[0] if varied else None)
@@ -65,8 +69,7 @@ def plot_sweep(sweep, x=None, metrics=None, output=None):
     if missing:
         raise InputError(f"--metrics: no column {', '.join(missing)}")
     ok = np.array([s == "completed" for s in table["status"]])
-    output = Path(output) if output else sweep / "plots"
-    output.mkdir(parents=True, exist_ok=True)
+    output = _folder(Path(output) if output else sweep / "plots")
     written = []
     for column in columns:
         values = np.array(table[column], float)[ok]
@@ -91,6 +94,15 @@ def plot_sweep(sweep, x=None, metrics=None, output=None):
         ax.set_title(f"{definition['system']}: {column} ({int(finite.sum())} runs)", fontsize=10)
         written.append(_save(fig, output / f"{safe}_histogram.png"))
     return written
+
+
+def _folder(path):
+    """`path` as a folder for figures, or InputError."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--output {path}: cannot write figures there ({exc.strerror})") from None
+    return path
 
 
 def _save(fig, path):

@@ -297,11 +297,19 @@ class Sweep:
 
     # -- persistence --
     def _prepare_output(self):
-        self.output.mkdir(parents=True, exist_ok=True)
-        (self.output / "rows").mkdir(exist_ok=True)
+        try:
+            self.output.mkdir(parents=True, exist_ok=True)
+            (self.output / "rows").mkdir(exist_ok=True)
+        except (FileExistsError, NotADirectoryError):
+            raise InputError(f"--output {self.output}: exists and is not a folder") from None
+        except OSError as exc:
+            raise InputError(f"--output {self.output}: cannot write there ({exc.strerror})") from None
         stored = self.output / "sweep.json"
         if stored.exists():
-            previous = json.loads(stored.read_text())
+            try:
+                previous = json.loads(stored.read_text())
+            except (OSError, ValueError) as exc:
+                raise InputError(f"{stored}: unreadable ({exc}); choose another --output") from None
             if previous != self.definition:
                 raise InputError(f"{self.output} holds a different sweep (sweep.json); choose another --output")
         else:
