@@ -16,7 +16,7 @@ from fmpy import read_model_description, simulate_fmu
 
 from orchestrator import fmi_host, ssp
 from orchestrator.build import CATALOGUE, ROOT, build_fmu
-from orchestrator.plan import parse_value
+from orchestrator.plan import build_plan
 
 NAMES = tuple(name for _, name in CATALOGUE)
 PAIRS = (("PanTilt", "VisionPID"), ("VisionPID", "JointPID"), ("Signal", "Target"))
@@ -233,15 +233,16 @@ def test_every_fmu_runs_without_numpy_with_the_shipped_parameter_sets(fmu_dir, t
         pythons.append(dict(python=SECOND_PYTHON))
     ran = set()
     for system in _systems(fmu_dir, tmp_path / "systems"):
-        for set_name, values in system.parameter_sets.items():
+        for set_name in system.parameter_sets:
+            plan = build_plan(system, set_name)
             for options in pythons:
                 where = f"{system.name}/{set_name} ({options})"
                 commands, names = [], {}
-                for slot, (name, component) in enumerate(system.components.items()):
+                for slot, component in enumerate(plan.components):
+                    name = component.name
                     fmu = fmi_host.unpack(component.fmu, tmp_path / "unpacked" / system.name / name)
-                    starts = {var: parse_value(fmu.variable(var), text, where)
-                              for (comp, var), (_, text) in values.items() if comp == name}
-                    step = component.step_hint or system.base_step
+                    starts = component.start_values
+                    step = component.step_multiple * plan.base_step
                     commands += fmu.load(slot, name) + fmu.set_commands(slot, starts)
                     commands += fmu.record_commands(slot, fmu.outputs())
                     commands += [f"simulate {slot} 0 {(20 * step).hex()} {step.hex()}"]
