@@ -1,4 +1,4 @@
-"""PID gain parameters shared by the controller FMUs, and the gain formulas of the seed.
+"""PID gain parameters shared by the controller FMUs, and the gain formulas of the pan-tilt thesis.
 
 Ziegler–Nichols ultimate-gain rules (Table P3.1): P: kp = 0.5·kc; PI: kp = 0.4·kc,
 ki = 0.5·kc/Tc; PID: kp = 0.6·kc, ki = 1.2·kc/Tc, kd = 0.075·kc·Tc.

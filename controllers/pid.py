@@ -1,4 +1,4 @@
-"""The discrete PID of P3.9 with its anti-windup and out-of-view rules (SPEC §5).
+"""The discrete PID of P3.9 with its anti-windup and out-of-view rules (docs/pantilt_control.md).
 
     u([t, t+Δ]) = kp·e(t−Δ) + ki·Σ e·Δ + kd·(e(t−Δ) − e(t−2Δ))/Δ        (P3.9)
 

@@ -1,6 +1,6 @@
 """Base class of every fmurig FMU (pythonfmu `Fmi2Slave` underneath).
 
-Conventions it enforces (SPEC §1):
+Conventions it enforces (docs/README.md, "Conventions of every FMU"):
 
 - every variable is declared with a unit (Reals) and a description;
 - each output names the inputs it depends on directly; that list becomes the

@@ -126,6 +126,24 @@ def _extract(path, destination, what):
                     dst.write(chunk)
 
 
+ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)   # the earliest time a zip entry can carry
+
+
+def write_reproducible_zip(target, entries):
+    """Write {name: bytes} as a zip that depends on the content alone: entries in name
+    order, each with the same timestamp and permissions, deflated. Replaced atomically."""
+    target = Path(target)
+    partial = target.with_name(f".{target.name}.partial")
+    with zipfile.ZipFile(partial, "w") as archive:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=ZIP_EPOCH)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            archive.writestr(info, entries[name], compresslevel=9)
+    partial.replace(target)
+    return target
+
+
 def contained(base, relative, what):
     """`base/relative`, refusing a path that leaves `base` (absolute, `..`, or a link)."""
     base = Path(base).resolve()

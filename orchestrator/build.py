@@ -5,11 +5,13 @@ For each FMU class the build
 1. bundles the project modules the class imports under a package name unique to
    their content (`_fmurig_<Name>_<hash>`), rewriting project imports to it, so two
    FMUs (or two versions of one) loaded into one Python never share model code
-   through `sys.modules` (SPEC §1, code isolation);
+   through `sys.modules` (docs/README.md, code isolation);
 2. lets pythonfmu package the bundle;
 3. rewrites modelDescription.xml: UnitDefinitions and a unit on every Real, min and
    max from each parameter's declared domain, Output `dependencies` from the class's
-   declarations, InitialUnknowns, a DefaultExperiment and the model description;
+   declarations, InitialUnknowns, a DefaultExperiment and the model description, a
+   GUID derived from the FMU's content and no build time, and writes the archive with
+   fixed timestamps in name order, so the same sources give byte-identical FMUs;
 4. replaces the FMU binary by the status shim (`fmucore/fmi_status_shim.c`,
    compiled here for each FMU with its GUID, its entry module and this interpreter's
    path), which starts a Python in hosts that have none, checks fmi2Instantiate's
@@ -21,17 +23,18 @@ This is the only module of the orchestrator that imports model code.
 import ast
 import hashlib
 import importlib
-import io
 import json
 import math
 import sys
 import tempfile
+import uuid
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
 from pythonfmu import FmuBuilder
 
+from orchestrator.archive import write_reproducible_zip
 from orchestrator.native import CompileError, compile_library
 from orchestrator.units import BASE_UNITS
 
@@ -166,6 +169,8 @@ def complete_model_description(xml_bytes, slave):
     """modelDescription.xml with units, dependencies and InitialUnknowns added."""
     root = ET.fromstring(xml_bytes)
     cls = type(slave)
+    root.set("guid", "")   # derived from the content once every entry is final
+    root.attrib.pop("generationDateAndTime", None)   # a build time would make builds differ
     root.set("description", cls.description)
     root.set("author", "fmurig")
     root.set("version", _version())
@@ -267,28 +272,30 @@ def build_fmu(module, class_name, dest, root=ROOT):
                 sys.path.remove(str(temp))
             for name in [m for m in sys.modules if m.split(".")[0] in (bundle, script.stem)]:
                 del sys.modules[name]
-        with zipfile.ZipFile(raw) as fmu:
-            guid = ET.fromstring(fmu.read("modelDescription.xml")).get("guid")
-            entry = fmu.read("resources/slavemodule.txt").decode().strip()
-        shim = compile_shim(temp, guid, entry)
         target = Path(dest) / f"{class_name}.fmu"
-        _repack(raw, target, class_name, slave, shim)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        write_reproducible_zip(target, _entries(raw, class_name, slave, temp))
     return target
 
 
-def _repack(raw, target, class_name, slave, shim):
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(raw) as source, zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as out:
-        for item in source.infolist():
-            data = source.read(item)
-            if item.filename == "modelDescription.xml":
-                data = complete_model_description(data, slave)
-            elif item.filename == f"binaries/linux64/{class_name}.so":
-                out.writestr(f"binaries/linux64/{INNER_LIBRARY}", data)
-                data = Path(shim).read_bytes()
-            out.writestr(item.filename, data)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    target.write_bytes(buffer.getvalue())
+def _entries(raw, class_name, slave, temp):
+    """The FMU's entries: pythonfmu's (no byte code) with the completed model description,
+    a GUID derived from the content, and the shim as the binary. The same sources and
+    tools give the same bytes."""
+    with zipfile.ZipFile(raw) as source:
+        entries = {item.filename: source.read(item) for item in source.infolist()
+                   if not item.is_dir() and "__pycache__" not in item.filename}
+    binary = f"binaries/linux64/{class_name}.so"
+    entries[f"binaries/linux64/{INNER_LIBRARY}"] = entries.pop(binary)
+    entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], slave)
+    digest = hashlib.sha256(SHIM_SOURCE.read_bytes())
+    for name in sorted(entries):
+        digest.update(name.encode() + b"\0" + entries[name])
+    guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"fmurig:{class_name}:{digest.hexdigest()}"))
+    entries["modelDescription.xml"] = entries["modelDescription.xml"].replace(b'guid=""', f'guid="{guid}"'.encode(), 1)
+    entry_module = entries["resources/slavemodule.txt"].decode().strip()
+    entries[binary] = Path(compile_shim(temp, guid, entry_module)).read_bytes()
+    return entries
 
 
 def build_all(dest=ROOT / "fmus", names=None, log=print):

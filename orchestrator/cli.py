@@ -223,7 +223,7 @@ def parser():
     pl.add_argument("results")
     pl.add_argument("--output", help="figure folder (default: RESULTS/plots)")
     pl.set_defaults(run=_plot)
-    de = sub.add_parser("design", help="print gains from the seeds' design formulas")
+    de = sub.add_parser("design", help="print gains from the theses' design formulas")
     de.add_argument("law", nargs="?", choices=("pid", "lyapunov"),
                     help="quadrotor attitude law (omit for the pan-tilt formulas)")
     de.add_argument("--wn", type=float, help="natural frequency [rad/s] (attitude)")

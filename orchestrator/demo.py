@@ -39,7 +39,7 @@ def pantilt_standalone(fmu_dir, out):
 
 
 def encoder_fig_3_30(fmu_dir, out):
-    """The seed's Fig. 3.30: α = sin t read by encoders of 36 and 1024 slots."""
+    """The thesis's Fig. 3.30: α = sin t read by encoders of 36 and 1024 slots."""
     from fmpy import simulate_fmu
     t = np.linspace(0.0, 10.0, 10_001)
     signal = np.array(list(zip(t, np.sin(t))), dtype=[("time", float), ("angle", float)])

@@ -1,4 +1,4 @@
-"""The multi-rate co-simulation master of SPEC §11.
+"""The multi-rate co-simulation master (docs/master_timing.md).
 
 Time is integer ticks of the base step h; component i steps every m_i ticks.
 

@@ -7,12 +7,11 @@ A source is `ssp/<system>/SystemStructure.ssd` (components with `source=
 with every set bound inline to each component it concerns, `nominal` first: libcosim
 applies each component's first binding by default, and fmpy reads inline sets.
 """
-import zipfile
 from pathlib import Path
 
 from lxml import etree
 
-from orchestrator.archive import check_xml
+from orchestrator.archive import check_xml, write_reproducible_zip
 from orchestrator.errors import InputError
 from orchestrator.ssp import NS, SSD_NAME
 
@@ -75,16 +74,14 @@ def pack_system(folder, fmu_dir, target):
                 raise InputError(f"{folder}: parameter set '{set_name}' names unknown component '{component}'")
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr(SSD_NAME, etree.tostring(root, xml_declaration=True, encoding="UTF-8",
-                                                  pretty_print=True))
-        for source in sorted(sources):
-            fmu = Path(fmu_dir) / Path(source).name
-            if not source.startswith("resources/") or not fmu.is_file():
-                raise InputError(f"{folder}: component source '{source}' is not a built FMU "
-                                 f"(looked for {fmu})")
-            archive.write(fmu, source)
-    return target
+    entries = {SSD_NAME: etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)}
+    for source in sorted(sources):
+        fmu = Path(fmu_dir) / Path(source).name
+        if not source.startswith("resources/") or not fmu.is_file():
+            raise InputError(f"{folder}: component source '{source}' is not a built FMU "
+                             f"(looked for {fmu})")
+        entries[source] = fmu.read_bytes()
+    return write_reproducible_zip(target, entries)
 
 
 def pack_all(source_root, fmu_dir, log=print):

@@ -3,7 +3,7 @@
 Everything that can be wrong with a system is found here, before any FMU is
 instantiated: unknown components or connectors, type or unit mismatches across a
 connection, an input driven twice, step hints that are not multiples of the base step,
-parameters that do not exist, and algebraic loops through direct feedthrough (SPEC §11).
+parameters that do not exist, and algebraic loops through direct feedthrough (docs/master_timing.md).
 """
 import math
 from dataclasses import dataclass, field

@@ -1,4 +1,4 @@
-"""Results on disk, written as the run goes (SPEC §11.4).
+"""Results on disk, written as the run goes (docs/master_timing.md, "Recording").
 
 Layout (a public interface): `<output>/<component>.csv` (or `.parquet`) with a `time`
 column first and one column per recorded variable named as in the FMU, each row a

@@ -28,9 +28,7 @@ J, KP, KD, KI = 100.0, 10000.0, 1600.0, 384.0
 DISTURBANCE, DISTURBANCE_TIME = 1000.0, 1.0
 INERTIA_SETS = (("inertia_minus_40", "60 %"), ("nominal", "100 %"), ("inertia_plus_40", "140 %"))
 KI_OVER_J = (3.84, 20.0, 50.0, 100.0)
-SEED_ESTIMATE = "4/(ζωn) = 0.5 s, overshoot about 5 %"
-CONSTANT_REFERENCES = ("ref_roll.offset=0.2", "ref_roll.step_amp=0", "ref_pitch.offset=-0.1",
-                       "ref_pitch.step_amp=0")
+THESIS_ESTIMATE = "4/(ζωn) = 0.5 s, overshoot about 5 %"
 
 
 def continuous_step(kp, ki, kd, inertia, time):
@@ -102,7 +100,7 @@ def _inertia_figures(rep, figures):
                 t = plant["time"]
                 exact = step_metrics(t, continuous_step(KP, 0.0 if law == "pd" else KI, KD, J, t), 1.0)
                 reference = {"continuous_settling_s": exact["settling_time_s"],
-                             "continuous_overshoot_pct": exact["overshoot_pct"], "seed_estimate": SEED_ESTIMATE}
+                             "continuous_overshoot_pct": exact["overshoot_pct"], "thesis_estimate": THESIS_ESTIMATE}
             rep.row(title.split(":")[0] if name else "4.12 (no disturbance)", f"{law}, J at {percent}",
                     settling_2pct_s=m["settling_time_s"], overshoot_pct=m["overshoot_pct"],
                     steady_state_error=m["steady_state_error"], **reference)
@@ -198,12 +196,8 @@ def _identified_figures(rep, figures):
                        ("φ̂ (estimator)", estimate["time"], estimate["phi_hat"], "-"),
                        ("reference", reference["time"], reference["y"], "k:")], "[rad]"),
              ("command", [("u roll", result["roll"]["time"], result["roll"]["u"], "-")], "u [1]")]))
-    rep.row("6.3 vs 6.5", "max |φ_PID − φ_Lyapunov|, stepped references (the Lyapunov law kicks)",
+    rep.row("6.3 vs 6.5", "max |φ_PID − φ_Lyapunov|, stepped references, same noise (Q6.14–6.15: one law)",
             max_difference=float(np.abs(runs["pid"]["phi"] - runs["lyapunov"]["phi"]).max()))
-    constant = {law: rep.run(f"identified_{law}_constant_reference", f"quadrotor_identified_{law}", "nominal",
-                             5.0, CONSTANT_REFERENCES)["Plant"] for law in ("pid", "lyapunov")}
-    rep.row("6.3 vs 6.5", "max |φ_PID − φ_Lyapunov|, references constant from t = 0 (Q6.5), same noise",
-            max_difference=float(np.abs(constant["pid"]["phi"] - constant["lyapunov"]["phi"]).max()))
 
 
 def _write_table(rows, output):

@@ -3,7 +3,7 @@
 The SystemStructure.ssd is read with fmpy's SSD reader (`fmpy.ssp.ssd.read_ssd`):
 components, connectors, connections and parameter sets (inline or `.ssv` by source).
 fmpy drops the annotations, so the Open Simulation Platform ones that libcosim honours
-are read here around it (SPEC §10):
+are read here around it (docs/master_timing.md, "Rates"):
 
     component:  <ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value="0.04"/>
     experiment: <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.001"/></osp:Algorithm>

@@ -1,5 +1,5 @@
 /*
- * The stepping loop of the co-simulation master (SPEC §11), in C.
+ * The stepping loop of the co-simulation master (docs/master_timing.md), in C.
  *
  * orchestrator/master.py plans a run in Python (instantiation, initialization,
  * messages) and hands the tick loop to this library: per tick it moves values

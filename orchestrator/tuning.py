@@ -1,4 +1,4 @@
-"""`fmurig design` and `fmurig tune ziegler-nichols`: the seed's gain design (P3 §3.2.2.1).
+"""`fmurig design` and `fmurig tune ziegler-nichols`: the thesis's gain design (P3 §3.2.2.1).
 
 The ultimate-gain experiment runs on the FMUs themselves: one axis at a time, with the
 other axis's gains, the base motion and the target motion zeroed, a P gain on the
@@ -144,7 +144,7 @@ def axis_gains(controller, axis, gains):
 
 
 def design_table(kc=None, tc=None, rho=None, outer_step=None):
-    """Lines of the seed's design formulas for the numbers given."""
+    """Lines of the thesis's design formulas for the numbers given."""
     from controllers.gains import ZIEGLER_NICHOLS, fuzzy_gains, ziegler_nichols
 
     lines = []
@@ -166,7 +166,7 @@ def design_table(kc=None, tc=None, rho=None, outer_step=None):
 
 
 def attitude_gains(law, wn, zeta, J=None, b_hat=None):
-    """(J, the law's gains) of the quadrotor design formulas (SPEC §9)."""
+    """(J, the law's gains) of the quadrotor design formulas (docs/attitude_control.md)."""
     from controllers.attitude.design import inertia, lyapunov_gains, pid_gains
 
     if wn is None or zeta is None:
@@ -190,7 +190,7 @@ def attitude_parameters(law, J, gains, components):
 
 
 def attitude_design(law, wn, zeta, J=None, b_hat=None):
-    """Lines of the quadrotor design formulas (SPEC §9) for one attitude law."""
+    """Lines of the quadrotor design formulas (docs/attitude_control.md) for one attitude law."""
     from controllers.attitude.design import settling_times
 
     J, gains = attitude_gains(law, wn, zeta, J, b_hat)

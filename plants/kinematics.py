@@ -1,8 +1,8 @@
 """Rotations and base kinematics shared by the plants (pure Python, 3×3 as tuples).
 
-Coordinate transforms follow the seed's convention (Q2 §2.3.1): `rot_x(φ)` maps
+Coordinate transforms follow the thesis's convention (Q2 §2.3.1): `rot_x(φ)` maps
 coordinates in a frame to those in the frame turned by φ about x, e.g.
-`0T^G = Rx(φ0)·Ry(θ0)·Rz(ψ0)`. (The seed's printed Rz in Q2 §2.3.1 swaps a column;
+`0T^G = Rx(φ0)·Ry(θ0)·Rz(ψ0)`. (The thesis's printed Rz in Q2 §2.3.1 swaps a column;
 the standard matrix of P3.22 is used.)
 """
 import math

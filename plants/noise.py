@@ -6,7 +6,7 @@
 The random part e_ξ,AL is uniform on ±noise_level (P3.57, noise_type 1) or
 gaussian with σ = noise_level (P3.58, noise_type 2); noise_type 0 is none.
 Draws come from the standard library's Mersenne Twister, `random.Random(seed)`: the
-same seed gives the same sequence bit for bit, in any CPython (SPEC §1).
+same seed gives the same sequence bit for bit, in any CPython (docs/signals_and_sensors.md).
 """
 import random
 

@@ -1,4 +1,4 @@
-"""Prescribed scalar signals (SPEC §1).
+"""Prescribed scalar signals (docs/signals_and_sensors.md).
 
     q(t) = offset + rate·t + amp·sin(2π·freq·t + phase) + step_amp·H(t − step_time)
 

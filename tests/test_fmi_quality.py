@@ -137,3 +137,19 @@ def test_feedthrough_dependencies_are_declared_honestly(fmu_dir):
     assert deps("Signal") == {"y": [], "y_dot": []}
     for controller in ("VisionPID", "Pointing", "JointPID", "FuzzyPursuit", "RateStabilizer"):
         assert all(d == [] for d in deps(controller).values()), "a sample of computation delay"
+
+
+def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
+    """Reproducible builds (issue 14): a second clean build into another folder gives the
+    same bytes for every FMU and system archive (GUIDs from the content, no build time,
+    fixed zip timestamps and order)."""
+    from orchestrator.build import build_all
+
+    again = tmp_path / "again"
+    build_all(again, log=lambda *_: None)
+    first = sorted(p.name for p in fmu_dir.iterdir() if p.suffix in (".fmu", ".ssp"))
+    assert first == sorted(p.name for p in again.iterdir()) and len(first) == len(NAMES) + 10
+    differing = [name for name in first if (fmu_dir / name).read_bytes() != (again / name).read_bytes()]
+    assert not differing
+    description = read_model_description(str(fmu_dir / "PanTilt.fmu"))
+    assert description.generationDateAndTime is None and len(description.guid) == 36

@@ -1,5 +1,5 @@
-"""The four shipped quadrotor systems (issue 5): PID ≡ Lyapunov through IMU noise, every
-parameter set holds the references, the disturbance offset, the Lyapunov law's kick."""
+"""The four shipped quadrotor systems (issues 5, 14): PID ≡ Lyapunov through reference
+steps and IMU noise, every parameter set holds the references, the disturbance offset."""
 import numpy as np
 import pytest
 
@@ -42,11 +42,24 @@ def test_pid_systems_hold_the_references_on_every_set(fmu_dir, tmp_path, plant, 
     assert np.abs(result["Estimator"]["phi_hat"] - states["phi"]).max() < 0.03
 
 
-def test_lyapunov_law_kicks_on_a_reference_step_and_the_pid_does_not(fmu_dir, tmp_path):
-    """Q5.8 differentiates the error, so the 0.2 rad step at 0.5 s saturates the command;
-    the PID differentiates the measured angle (Q4.20–4.25)."""
-    stepped = {law: _run(fmu_dir, tmp_path, f"quadrotor_identified_{law}", stop_time=1.0)["roll"]
-               for law in ("pid", "lyapunov")}
-    after = stepped["pid"]["time"] > 0.5
-    assert np.abs(stepped["lyapunov"]["u"][after]).max() == pytest.approx(1.0)
-    assert np.abs(stepped["pid"]["u"][after]).max() < 0.6
+@pytest.mark.parametrize("plant", PLANTS)
+def test_pid_and_lyapunov_systems_are_one_law_through_reference_steps_and_noise(fmu_dir, tmp_path, plant):
+    """Q6.14–6.15 with Q5.8 as the thesis writes it (feedback of the measured angle and
+    its derivative): the two laws coincide for every reference, the nominal set's steps
+    (roll 0.2 rad at 0.5 s, pitch −0.1 rad at 2 s) and IMU noise included."""
+    runs = [_run(fmu_dir, tmp_path, f"quadrotor_{plant}_{law}") for law in ("pid", "lyapunov")]
+    for column in ("phi", "theta"):
+        assert np.abs(runs[0]["Plant"][column] - runs[1]["Plant"][column]).max() <= 1e-12
+
+
+@pytest.mark.parametrize("plant", PLANTS)
+def test_the_lyapunov_law_tracks_the_reference_steps_without_saturating(fmu_dir, tmp_path, plant):
+    result = _run(fmu_dir, tmp_path, f"quadrotor_{plant}_lyapunov")
+    states = result["Plant"]
+    time = states["time"]
+    roll_at = np.searchsorted(time, 0.5 + 1.5)
+    pitch_at = np.searchsorted(time, 2.0 + 1.5)
+    assert abs(states["phi"][roll_at] - 0.2) < 0.02 * 0.2
+    assert abs(states["theta"][pitch_at] + 0.1) < 0.02 * 0.1
+    for axis in ("roll", "pitch"):
+        assert np.abs(result[axis]["u"]).max() < 1.0, f"{axis}: the command saturates"

@@ -110,5 +110,7 @@ def test_identified_plant_rows(reproduction):
     _, rows, _ = reproduction
     pid = rows[("6.3", "pid, identified plant, IMU noise, roll step 0.2 rad at 0.5 s")]
     assert float(pid["settling_5pct_s"]) < 1.0 and float(pid["rms_error_1_5_to_2s"]) < 0.01
-    constant = rows[("6.3 vs 6.5", "max |φ_PID − φ_Lyapunov|, references constant from t = 0 (Q6.5), same noise")]
-    assert float(constant["max_difference"]) <= 1e-12
+    lyapunov = rows[("6.5", "lyapunov, identified plant, IMU noise, roll step 0.2 rad at 0.5 s")]
+    assert float(lyapunov["settling_5pct_s"]) < 1.0 and float(lyapunov["rms_error_1_5_to_2s"]) < 0.01
+    same = rows[("6.3 vs 6.5", "max |φ_PID − φ_Lyapunov|, stepped references, same noise (Q6.14–6.15: one law)")]
+    assert float(same["max_difference"]) <= 1e-12

@@ -1,4 +1,4 @@
-"""Gain design of the quadrotor thesis (SPEC §9).
+"""Gain design of the quadrotor thesis (docs/attitude_control.md).
 
     kp = J·ωn², kd = 2ζωn·J                       (Q4.14–4.15)
     J = 1/b̂ for an identified gain b̂             (Q6.9–6.10)

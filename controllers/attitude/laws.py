@@ -8,11 +8,15 @@ Common parts, with sample time Ts and E = ref − angle:
     I ← I + (Ts/ki)·(u_sat − u_unsat)                                  back-calculation
                                                                        anti-windup (Q4 §4.5.4)
 
-AttitudePID (Q4.20–4.21): u = kp·E + ki·I − kd·D with X the measured angle (or, with
-`use_rate`, D replaced by the measured rate).
-AttitudeLyapunov (Q5.8, Q5.11): u = (J/p22)·(p11·E + D) + ki·I with X the error.
-Both filters start from the first sample (X[−1] = X[0], E[−1] = E[0]): no kick.
-With kp = J·p11/p22 and kd = J/p22 the two coincide for a constant reference (Q6.5).
+AttitudePID (Q4.20–4.21): u = kp·E + ki·I − kd·D.
+AttitudeLyapunov (Q5.8, Q5.11): u = (J/p22)·(p11·E − D) + ki·I. Q5.8 is
+u = (J/p22)(p11(r − x1) − x2): the law feeds back the output x1 and its derivative x2
+(Q §5.6: "as realimentações utilizadas nesse controlador são da saída y e de sua
+derivada ẏ"), so D is the derivative of the measured angle, as in the PID.
+In both, X is the measured angle (or, with `use_rate`, D is replaced by the measured rate),
+and the filters start from the first sample (X[−1] = X[0], E[−1] = E[0]).
+With kp = J·p11/p22 and kd = J/p22 (Q6.14–6.15) the two laws are the same law, for every
+reference, steps included.
 """
 
 
@@ -64,16 +68,17 @@ class AttitudePID:
 
 
 class AttitudeLyapunov:
-    """u = (J/p22)·(p11·E + D(E)) + ki·I (Q5.8, Q5.11), saturated to ±u_limit."""
+    """u = (J/p22)·(p11·E − D(angle)) + ki·I (Q5.8, Q5.11), saturated to ±u_limit."""
 
-    def __init__(self, J, p11, p22, ki, tau, limit):
+    def __init__(self, J, p11, p22, ki, tau, limit, use_rate=False):
         if p22 <= 0.0 or J <= 0.0:
             raise ValueError("J and p22 must be positive")
-        self.J, self.p11, self.p22, self.ki = J, p11, p22, ki
+        self.J, self.p11, self.p22, self.ki, self.use_rate = J, p11, p22, ki, use_rate
         self._filters = _Filters(tau, ki, limit)
 
     def update(self, ref, angle, rate, dt):
         error = ref - angle
         f = self._filters
-        f.update(error, error, dt)
-        return f.finish(self.J / self.p22 * (self.p11 * error + f.derivative) + self.ki * f.integral, dt)
+        f.update(error, angle, dt)
+        derivative = rate if self.use_rate else f.derivative
+        return f.finish(self.J / self.p22 * (self.p11 * error - derivative) + self.ki * f.integral, dt)

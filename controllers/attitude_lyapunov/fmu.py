@@ -2,11 +2,12 @@
 from pythonfmu import DefaultExperiment
 
 from controllers.attitude.laws import AttitudeLyapunov as Law
-from fmucore import NON_NEGATIVE, POSITIVE, Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Domain, Slave
 
 
 class AttitudeLyapunov(Slave):
-    """u = (J/p22)·(p11·E + D_E) + ki·I (Q5.8, Q5.11) each communication step, from the
+    """u = (J/p22)·(p11·E − D) + ki·I (Q5.8, Q5.11), D the band-limited derivative of the
+    measured angle (or the rate input with `use_rate`), each communication step, from the
     inputs at the start of the step, output at its end; saturated to ±u_limit."""
 
     description = "Single-axis Lyapunov attitude controller (Q5.8-5.11)"
@@ -24,11 +25,13 @@ class AttitudeLyapunov(Slave):
         self.parameter("u_limit", 1.0, "1", "command saturation ±u_limit", domain=POSITIVE)
         self.input("ref", 0.1, "rad", "angle reference")
         self.input("angle", 0.0, "rad", "measured angle")
-        self.input("rate", 0.0, "rad/s", "measured angular rate (unused: the law differentiates E)")
+        self.parameter("use_rate", 0, None, "derivative source: 0 filtered angle, 1 the rate input",
+                       type="Integer", domain=Domain(0, 1))
+        self.input("rate", 0.0, "rad/s", "measured angular rate (used when use_rate = 1)")
         self.output("u", "1", "normalized command")
 
     def build(self):
-        self._law = Law(self.J, self.p11, self.p22, self.ki, self.tau, self.u_limit)
+        self._law = Law(self.J, self.p11, self.p22, self.ki, self.tau, self.u_limit, bool(self.use_rate))
 
     def advance(self, current_time, step_size):
         self.u = self._law.update(self.ref, self.angle, self.rate, step_size)

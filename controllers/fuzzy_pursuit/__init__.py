@@ -1,1 +1,1 @@
-"""Type 3 outer loop: Mamdani fuzzy pursuit of the target (P3.39–3.54, SPEC §6)."""
+"""Type 3 outer loop: Mamdani fuzzy pursuit of the target (P3.39–3.54, docs/fuzzy_pursuit.md)."""

@@ -1,4 +1,4 @@
-"""`FuzzyPursuit` FMU: type 3 outer loop, Mamdani FLC per axis (P3.39–3.54, SPEC §6)."""
+"""`FuzzyPursuit` FMU: type 3 outer loop, Mamdani FLC per axis (P3.39–3.54, docs/fuzzy_pursuit.md)."""
 from pythonfmu import DefaultExperiment
 
 from controllers.camera_inputs import declare_camera_inputs

@@ -1,8 +1,8 @@
-"""The Mamdani controller of SPEC §6 (P3 §3.4.3), evaluated exactly.
+"""The Mamdani controller of docs/fuzzy_pursuit.md (P3 §3.4.3), evaluated exactly.
 
 Inputs on the normalized universe [−1, 1]: the angular error x = M1·ê, its rate
 xd = M2·ê̇ and the saturation level NiS (P3.42–3.43). Seven triangular sets NG…PG per
-input and for the output (the outer ones saturate beyond ±1; the seed's figure of the
+input and for the output (the outer ones saturate beyond ±1; the thesis's figure of the
 shapes is missing, so the peaks are the project's choice, finer near zero for ê):
 
     ê:      (−1, −0.5, −0.2, 0, 0.2, 0.5, 1)

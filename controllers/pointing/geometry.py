@@ -10,8 +10,8 @@ P3.26–3.29), β' = atan(n_z2'/n_y2') (P3.30). Then α_d = ᾱ + α', β_d = β
 (P3.12–3.13).
 
 P3.25 as printed has tan(ê_az) in n_z'1; a rotation about z leaves the z component
-unchanged, so it is n_z1 of P3.20 with tan(ê_el) — used here (SPEC §5). The arctangents
-are taken with atan2, equal to the seed's atan wherever the denominators are positive.
+unchanged, so it is n_z1 of P3.20 with tan(ê_el) — used here (docs/pantilt_control.md). The arctangents
+are taken with atan2, equal to the thesis's atan wherever the denominators are positive.
 """
 import math
 

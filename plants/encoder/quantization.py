@@ -5,7 +5,7 @@
     angle < 0:  angle_meas = trunc(angle/P)·P − P      (P3.61 form)
 
 trunc rounds toward zero ("ParteInteira"). Taken literally, a negative exact
-multiple of P reads one slot low (−P reads −2P): the seed's rule, kept as written.
+multiple of P reads one slot low (−P reads −2P): the thesis's rule, kept as written.
 """
 import math
 

@@ -5,8 +5,8 @@
     τθ = ℓ·k1·(δf − δb)
     τψ = k2·(δr + δl − δf − δb)
 
-The seed's matrix prints +ℓ·k1 for δb in the τθ row, contradicting its own τθ equation;
-the equation is used (SPEC §7). Its inverse δ = M⁻¹·[F, τφ, τθ, τψ], written out below,
+The thesis's matrix prints +ℓ·k1 for δb in the τθ row, contradicting its own τθ equation;
+the equation is used (docs/quadrotor_plants.md). Its inverse δ = M⁻¹·[F, τφ, τθ, τψ], written out below,
 then clipped to [0, 1].
 """
 

@@ -1,1 +1,1 @@
-"""The pan-tilt gimbal: two DC motors on a moving base (SPEC §3)."""
+"""The pan-tilt gimbal: two DC motors on a moving base (docs/pantilt_dynamics.md)."""

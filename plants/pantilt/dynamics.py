@@ -1,10 +1,10 @@
-"""Pan-tilt dynamics (SPEC §3; line of sight P3.5–3.7).
+"""Pan-tilt dynamics (docs/pantilt_dynamics.md; line of sight P3.5–3.7).
 
 Frames: G inertial; 0 base (prescribed motion); 1 yoke, turned by α about z0 = z1;
 2 camera body, turned by β about x1 = x2; the optical axis is y2. Bodies are
 balanced about point b, so base translation and gravity exert no torque.
 
-Angular velocities, in each body's own frame (SPEC §3):
+Angular velocities, in each body's own frame:
 
     ω1 = 1T0·ω0 + (0, 0, α̇)        ω2 = 2T1·ω1 + (β̇, 0, 0)
 
@@ -103,7 +103,7 @@ def saturate(u, limit):
 
 
 def joint_torques(g, i1, i2, alpha_dot, beta_dot):
-    """τk = nk·Ktk·ik − bk·q̇k − tck·tanh(q̇k/ω_c) (SPEC §3)."""
+    """τk = nk·Ktk·ik − bk·q̇k − tck·tanh(q̇k/ω_c)."""
     m1, m2 = g.motor1, g.motor2
     tau1 = m1.n * m1.Kt * i1 - m1.b * alpha_dot - m1.tc * math.tanh(alpha_dot / g.omega_c)
     tau2 = m2.n * m2.Kt * i2 - m2.b * beta_dot - m2.tc * math.tanh(beta_dot / g.omega_c)
@@ -138,7 +138,7 @@ def joint_accelerations(g, alpha, beta, alpha_dot, beta_dot, tau1, tau2, w0, w0_
 
 
 def body2_rates(alpha, beta, alpha_dot, beta_dot, w0):
-    """ω2 in frame 2 (SPEC §3), what a rate gyro on the camera body measures."""
+    """ω2 in frame 2, what a rate gyro on the camera body measures."""
     ca, sa = math.cos(alpha), math.sin(alpha)
     cb, sb = math.cos(beta), math.sin(beta)
     w1x = ca * w0[0] + sa * w0[1]

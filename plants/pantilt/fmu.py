@@ -1,4 +1,4 @@
-"""`PanTilt` FMU: the two-motor gimbal on a moving base (SPEC §3)."""
+"""`PanTilt` FMU: the two-motor gimbal on a moving base (docs/pantilt_dynamics.md)."""
 import math
 
 from pythonfmu import DefaultExperiment
@@ -33,7 +33,7 @@ class PanTilt(Slave):
     camera body into its elevation stop.
     """
 
-    description = "Two-axis gimbal with DC motors on a moving base (SPEC 3)"
+    description = "Two-axis gimbal with DC motors on a moving base (fmurig docs/pantilt_dynamics.md)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.001)
 
     def __init__(self, **kwargs):
@@ -119,7 +119,7 @@ class PanTilt(Slave):
         self.time = start_time
 
     def update_outputs(self, state_only=False):
-        """Body-2 rates (SPEC §3) once per time and state; line of sight (P3.5–3.7) once
+        """Body-2 rates once per time and state; line of sight (P3.5–3.7) once
         per time, state and target."""
         state = self._plant.state
         motion = (self.time, *state[:4])

@@ -1,1 +1,1 @@
-"""Single-axis rate gyro (SPEC §4, errors P3.55–3.58)."""
+"""Single-axis rate gyro (docs/signals_and_sensors.md, errors P3.55–3.58)."""

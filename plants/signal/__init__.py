@@ -1,1 +1,1 @@
-"""Prescribed scalar signal FMU for references and disturbances (SPEC §1–§2)."""
+"""Prescribed scalar signal FMU for references and disturbances (docs/signals_and_sensors.md)."""

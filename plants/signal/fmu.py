@@ -9,7 +9,7 @@ class Signal(Slave):
     """A prescribed scalar signal and its analytic derivative, in SI units of the
     quantity it drives (the unit is `1`: connect it to any Real input)."""
 
-    description = "Prescribed scalar signal: offset, ramp, sine and step (SPEC 1)"
+    description = "Prescribed scalar signal: offset, ramp, sine and step"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
 
     def __init__(self, **kwargs):

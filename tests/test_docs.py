@@ -1,0 +1,78 @@
+"""The users' reference (issue 14): docs/ has a page per model family and the master's
+timing; the README and every FMU's readme link it; every relative link resolves; no
+user-facing text points at the development spec or calls the theses "seeds"."""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from orchestrator.build import CATALOGUE, ROOT
+
+PAGES = ("pantilt_dynamics", "signals_and_sensors", "pantilt_control", "fuzzy_pursuit", "quadrotor_plants",
+         "imu_and_estimation", "attitude_control", "master_timing")
+FORBIDDEN = ("SPEC §", "SPEC 3", "SPEC 1", "../shared", "development workspace", "seeds'", "the seed's")
+
+
+def _tracked():
+    listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True)
+    if listed.returncode:
+        pytest.skip("not a git checkout")
+    return [ROOT / p for p in listed.stdout.splitlines() if not p.startswith("tests/")]
+
+
+def test_no_tracked_file_outside_tests_refers_to_the_spec():
+    offending = []
+    for path in _tracked():
+        if path.suffix in (".png", ".so") or not path.is_file():
+            continue
+        text = path.read_text(errors="replace")
+        offending += [f"{path.relative_to(ROOT)}: {word}" for word in FORBIDDEN if word in text]
+    assert not offending, offending
+
+
+def test_every_page_exists_and_the_readme_links_the_reference():
+    for page in PAGES:
+        assert (ROOT / "docs" / f"{page}.md").is_file(), page
+    readme = (ROOT / "README.md").read_text()
+    assert "(docs/README.md)" in readme
+    index = (ROOT / "docs" / "README.md").read_text()
+    assert all(f"({page}.md)" in index for page in PAGES)
+
+
+@pytest.mark.parametrize("module, name", CATALOGUE, ids=[n for _, n in CATALOGUE])
+def test_each_fmu_readme_links_its_docs_page(module, name):
+    readme = ROOT.joinpath(*module.split(".")[:-1]) / "README.md"
+    links = re.findall(r"\]\((\.\./\.\./docs/[a-z_]+\.md)\)", readme.read_text())
+    assert links, f"{name}: no link to docs/"
+    assert all((readme.parent / link).resolve().is_file() for link in links)
+
+
+def test_every_relative_link_in_the_docs_resolves():
+    broken = []
+    for document in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
+                     *sorted(ROOT.glob("plants/*/README.md")), *sorted(ROOT.glob("controllers/*/README.md")),
+                     *sorted(ROOT.glob("ssp/*/README.md"))]:
+        for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", document.read_text()):
+            if "://" in target:
+                continue
+            if not (document.parent / target).exists():
+                broken.append(f"{document.relative_to(ROOT)} -> {target}")
+    assert not broken, broken
+
+
+def test_model_descriptions_and_help_name_no_spec(fmu_dir):
+    import zipfile
+
+    for _, name in CATALOGUE:
+        with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as fmu:
+            text = fmu.read("modelDescription.xml").decode()
+        assert "SPEC" not in text, name
+    help_text = subprocess.run([sys.executable, "-m", "orchestrator.cli", "--help"], capture_output=True,
+                               text=True).stdout
+    design = subprocess.run([sys.executable, "-m", "orchestrator.cli", "design", "--help"], capture_output=True,
+                            text=True).stdout
+    assert "design" in help_text and "--kc" in design
+    for text in (help_text, design):
+        assert "seed" not in text.lower().replace("--seed", ""), text
