@@ -69,8 +69,8 @@ def _laws(recorded):
     from plants.rate_gyro.gyro import quantize
 
     target = (Prescribed(amp=2.0, freq=0.05), Prescribed(offset=10.0), Prescribed(amp=0.5, freq=0.1))
-    m1, m2, _ = fuzzy_gains(0.3, 0.04)
-    pursuit = (PursuitAxis(m1, m2, 0.46875, -1.0), PursuitAxis(m1, m2, 0.46875, 1.0))
+    m1, _, _ = fuzzy_gains(0.3, 0.04)
+    pursuit = (PursuitAxis(m1, 2.0, 0.08, -1.0), PursuitAxis(m1, 2.0, 0.08, 1.0))   # the shipped gains
     camera, u = recorded["camera"], recorded["u"]
     frames = [(float(camera["e_az"][j]), float(camera["e_el"][j]), float(u["u1"][40 * j]) / 12.0,
                float(u["u2"][40 * j]) / 12.0) for j in range(len(camera["e_az"])) if camera["in_view"][j]]

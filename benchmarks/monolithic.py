@@ -19,7 +19,7 @@ from plants.encoder.quantization import encoder_reading
 from plants.pantilt import dynamics
 from plants.prescribed import Prescribed
 
-H, OUTER, RHO, U_L, SLOTS, M3 = 1e-3, 40, 0.3, 12.0, 4096, 0.46875
+H, OUTER, RHO, U_L, SLOTS, M2, M3 = 1e-3, 40, 0.3, 12.0, 4096, 2.0, 0.08   # the shipped pursuit gains
 
 
 def flagship(stop):
@@ -29,8 +29,8 @@ def flagship(stop):
                                pitch=Prescribed(amp=math.radians(5.0), freq=0.15))
     plant = dynamics.PanTiltPlant(gimbal, base, [0.0] * 6)
     target = (Prescribed(amp=2.0, freq=0.05), Prescribed(offset=10.0), Prescribed(amp=0.5, freq=0.1))
-    m1, m2, _ = fuzzy_gains(RHO, OUTER * H)
-    pursuit = {"az": PursuitAxis(m1, m2, M3, -1.0), "el": PursuitAxis(m1, m2, M3, 1.0)}
+    m1, _, _ = fuzzy_gains(RHO, OUTER * H)
+    pursuit = {"az": PursuitAxis(m1, M2, M3, -1.0), "el": PursuitAxis(m1, M2, M3, 1.0)}
     pids = (DiscretePID(10.0, 100.0, 0.0, U_L), DiscretePID(10.0, 100.0, 0.0, U_L))
     wd, wd_next, u, frame = (0.0, 0.0), None, (0.0, 0.0), None
     trajectory = []

@@ -133,7 +133,17 @@ def _tune(args):
 def _compare(args):
     from orchestrator.compare import compare, format_table
 
-    table, table_path, figure = compare(args.parameter_set, args.stop_time, args.output)
+    algorithms, latencies = args.algorithm or ["feedthrough"], args.latency or [0.0]
+    if len(algorithms) > 1 or len(latencies) > 1:
+        from orchestrator.compare import format_robustness, robustness
+
+        table, path = robustness(args.parameter_set, args.stop_time, args.output, algorithms=algorithms,
+                                 latencies=latencies, overrides=args.set or ())
+        print(format_robustness(table))
+        print(f"table: {path}")
+        return 0
+    table, table_path, figure = compare(args.parameter_set, args.stop_time, args.output,
+                                        algorithm=algorithms[0], latency=latencies[0], overrides=args.set or ())
     print(format_table(table))
     print(f"table: {table_path}\nplot:  {figure}")
     return 0
@@ -177,7 +187,8 @@ def _sweep(args):
 def _plot_sweep(args):
     from orchestrator.plotting import plot_sweep
 
-    for path in plot_sweep(args.sweep, x=args.x, metrics=args.metrics, output=args.output):
+    for path in plot_sweep(args.sweep, x=args.x, metrics=args.metrics, output=args.output, group=args.group,
+                           log_y=args.log_y):
         print(f"wrote {path}")
     return 0
 
@@ -257,6 +268,13 @@ def parser():
     co.add_argument("--parameter-set", default="ship")
     co.add_argument("--stop-time", type=float)
     co.add_argument("--output", help="folder for runs, table and plot (default results/compare_SET)")
+    co.add_argument("--algorithm", nargs="+", choices=("feedthrough", "jacobi"),
+                    help="master algorithm(s) (default feedthrough); several give a robustness table")
+    co.add_argument("--latency", nargs="+", type=float, metavar="SECONDS",
+                    help="extra camera latency (Camera.extra_latency, a multiple of the 40 ms frame); "
+                    "several give a robustness table")
+    co.add_argument("--set", action="append", metavar="COMPONENT.VARIABLE=VALUE",
+                    help="override a parameter in every system (repeatable)")
     co.set_defaults(run=_compare)
     sw = sub.add_parser("sweep", help="many runs of a system over varied parameters, on a Dask cluster")
     sw.add_argument("system", nargs="?", help="a .ssp archive or a built system's name")
@@ -279,6 +297,8 @@ def parser():
     ps.add_argument("sweep", help="a sweep folder (with sweep.parquet)")
     ps.add_argument("--x", help="varied parameter on the x axis (default: the first)")
     ps.add_argument("--metrics", nargs="+", help="metric columns (default: all)")
+    ps.add_argument("--group", help="a second varied parameter: one curve per value")
+    ps.add_argument("--log-y", action="store_true", help="logarithmic metric axis")
     ps.add_argument("--output", help="figure folder (default SWEEP/plots)")
     ps.set_defaults(run=_plot_sweep)
     rp = sub.add_parser("reproduce", help="regenerate a thesis's simulation results as figures and a table")

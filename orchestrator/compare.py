@@ -1,44 +1,59 @@
-"""`fmurig compare`: the three pan-tilt architectures on one parameter set.
+"""`fmurig compare`: the three pan-tilt architectures on one parameter set, under one or
+more timing conditions (master algorithm × extra camera latency).
 
 Metrics per run (the pointing error is the true angle between the optical axis and the
-target, PanTilt.pointing_error): RMS and maximum pointing error, fraction of camera
-frames with the target in view, peak |u| over both motors, and the electrical energy
-delivered to the armatures, ∫ (u1·i1 + u2·i2) dt (trapezoidal at the plant's step).
+target, PanTilt.pointing_error): RMS and maximum pointing error after the first second
+(the acquisition transient excluded), fraction of camera frames with the target in view,
+peak |u| over both motors, and the electrical energy delivered to the armatures,
+∫ (u1·i1 + u2·i2) dt (trapezoidal at the plant's step).
 """
+import itertools
 from pathlib import Path
 
 import numpy as np
+
+from orchestrator.errors import InputError
 
 ARCHITECTURES = ("pantilt_vision_pid", "pantilt_encoder_cascade", "pantilt_gyro_fuzzy")
 LABELS = {"pantilt_vision_pid": "type 1 vision PID", "pantilt_encoder_cascade": "type 2 encoder cascade",
           "pantilt_gyro_fuzzy": "type 3 gyro + fuzzy"}
 COLUMNS = ("rms_error_rad", "max_error_rad", "in_view_fraction", "peak_voltage_V", "energy_J")
+SETTLED_AFTER = 1.0   # s: the error metrics leave out the acquisition transient
 
 
 def metrics(result):
     plant, camera = result["PanTilt"], result["Camera"]
     t = plant["time"]
     power = plant["u1"] * plant["i1"] + plant["u2"] * plant["i2"]
-    error = plant["pointing_error"]
+    settled = t >= min(SETTLED_AFTER, t[-1])
+    error = plant["pointing_error"][settled]
     return {"rms_error_rad": float(np.sqrt(np.mean(error ** 2))), "max_error_rad": float(error.max()),
             "in_view_fraction": float(np.mean(camera["in_view"])),
             "peak_voltage_V": float(max(np.abs(plant["u1"]).max(), np.abs(plant["u2"]).max())),
             "energy_J": float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))}
 
 
-def compare(parameter_set="ship", stop_time=None, output=None, systems=ARCHITECTURES, log=print):
-    """Run each system (names of built systems or archive paths); returns
-    ({system name: metrics}, table path, figure path)."""
+def _run(system, parameter_set, stop_time, output, algorithm="feedthrough", latency=0.0, overrides=()):
     import orchestrator
+
+    settings = list(overrides) + ([f"Camera.extra_latency={latency!r}"] if latency else [])
+    return orchestrator.run(system, parameter_set=parameter_set, stop_time=stop_time, algorithm=algorithm,
+                            overrides=settings, record=["PanTilt.u1", "PanTilt.u2"], output=output)
+
+
+def compare(parameter_set="ship", stop_time=None, output=None, systems=None, log=print,
+            algorithm="feedthrough", latency=0.0, overrides=()):
+    """Run each system (names of built systems or archive paths) under one condition;
+    returns ({system name: metrics}, table path, figure path). `overrides` ('COMP.VAR=value')
+    and `latency` (the camera's extra latency [s]) apply to every system."""
     from orchestrator.api import ROOT
 
     output = Path(output) if output else ROOT / "results" / f"compare_{parameter_set}"
     output.mkdir(parents=True, exist_ok=True)
     results, table = {}, {}
-    for system in systems:
+    for system in systems or ARCHITECTURES:
         name = Path(system).stem
-        result = orchestrator.run(system, parameter_set=parameter_set, stop_time=stop_time,
-                                  record=["PanTilt.u1", "PanTilt.u2"], output=output / name)
+        result = _run(system, parameter_set, stop_time, output / name, algorithm, latency, overrides)
         results[name] = result
         table[name] = metrics(result)
         log(f"ran {name}")
@@ -58,6 +73,47 @@ def format_table(table):
         lines.append(f"{LABELS.get(system, system):<24} {1e3 * row['rms_error_rad']:10.3f} "
                      f"{1e3 * row['max_error_rad']:10.3f} {100 * row['in_view_fraction']:8.1f} "
                      f"{row['peak_voltage_V']:9.3f} {row['energy_J']:9.4f}")
+    return "\n".join(lines)
+
+
+def robustness(parameter_set="ship", stop_time=None, output=None, systems=None, log=print,
+               algorithms=("feedthrough",), latencies=(0.0,), overrides=()):
+    """Every system under every (algorithm, latency); returns ({(algorithm, latency):
+    {system: metrics}}, table path)."""
+    from orchestrator.api import ROOT
+
+    if not algorithms or not latencies:
+        raise InputError("compare: give at least one --algorithm and one --latency")
+    for latency in latencies:
+        if not latency >= 0.0:
+            raise InputError(f"--latency {latency}: must be >= 0 s")
+    output = Path(output) if output else ROOT / "results" / f"robustness_{parameter_set}"
+    output.mkdir(parents=True, exist_ok=True)
+    table = {}
+    for algorithm, latency in itertools.product(algorithms, latencies):
+        row = table.setdefault((algorithm, latency), {})
+        for system in systems or ARCHITECTURES:
+            name = Path(system).stem
+            folder = output / f"{name}_{algorithm}_{latency:g}s"
+            row[name] = metrics(_run(system, parameter_set, stop_time, folder, algorithm, latency, overrides))
+            log(f"ran {name}, {algorithm}, extra latency {latency:g} s")
+    path = output / "robustness.csv"
+    with open(path, "w") as handle:
+        handle.write("algorithm,extra_latency_s,system," + ",".join(COLUMNS) + "\n")
+        for (algorithm, latency), row in table.items():
+            for system, values in row.items():
+                handle.write(f"{algorithm},{latency!r},{system}," + ",".join(repr(values[c]) for c in COLUMNS) + "\n")
+    return table, path
+
+
+def format_robustness(table):
+    """A markdown table: one row per condition, RMS / max pointing error per architecture."""
+    systems = list(next(iter(table.values())))
+    lines = ["| condition | " + " | ".join(f"{LABELS.get(s, s)} RMS / max [mrad]" for s in systems) + " |",
+             "|---|" + "---|" * len(systems)]
+    for (algorithm, latency), row in table.items():
+        cells = [f"{1e3 * row[s]['rms_error_rad']:.2f} / {1e3 * row[s]['max_error_rad']:.2f}" for s in systems]
+        lines.append(f"| {algorithm}, extra latency {1e3 * latency:g} ms | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -39,10 +39,11 @@ def plot_results(results, output=None):
     return written
 
 
-def plot_sweep(sweep, x=None, metrics=None, output=None):
+def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False):
     """`fmurig plot-sweep`: for each metric, its value against one varied parameter (mean
-    and ±1 standard deviation per value, every run as a dot; binned for continuous values)
-    and its histogram over the completed runs. Returns the paths."""
+    and ±1 standard deviation per value, every run as a dot; binned for continuous values),
+    one curve per value of a second varied parameter `group` if given, and its histogram
+    over the completed runs. Returns the paths."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -62,8 +63,9 @@ def plot_sweep(sweep, x=None, metrics=None, output=None):
     varied = [c for c in table if c not in ("run", "seed", "status", "message")
               and any(c in v.split("=")[0].split(",") for v in definition["variations"])]
     x = x or (varied[0] if varied else None)
-    if x is not None and x not in table:
-        raise InputError(f"--x '{x}': not a column of the sweep (varied: {', '.join(varied) or 'none'})")
+    for option, name in (("--x", x), ("--group", group)):
+        if name is not None and name not in table:
+            raise InputError(f"{option} '{name}': not a column of the sweep (varied: {', '.join(varied) or 'none'})")
     columns = metrics or [c for c in table if c not in ("run", "seed", "status", "message") and c not in varied]
     missing = [c for c in columns if c not in table]
     if missing:
@@ -79,14 +81,21 @@ def plot_sweep(sweep, x=None, metrics=None, output=None):
             xs = np.array(table[x], float)[ok]
             fig, ax = plt.subplots(figsize=(7, 4))
             ax.plot(xs[finite], values[finite], ".", alpha=0.4, label="runs")
-            centres, means, spreads = _binned(xs[finite], values[finite])
-            ax.errorbar(centres, means, yerr=spreads, fmt="o-", capsize=3, label="mean ± 1 sd")
+            groups = np.array(table[group], float)[ok] if group else np.zeros(len(xs))
+            for value in np.unique(groups[finite]):
+                member = finite & (groups == value)
+                centres, means, spreads = _binned(xs[member], values[member])
+                label = f"{group} = {value:g}" if group else "mean ± 1 sd"
+                ax.errorbar(centres, means, yerr=spreads, fmt="o-", capsize=3, label=label)
+            if log_y:
+                ax.set_yscale("log")
             ax.set_xlabel(x)
             ax.set_ylabel(column)
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
             ax.set_title(f"{definition['system']}: {column} vs {x} ({int(ok.sum())} runs)", fontsize=10)
-            written.append(_save(fig, output / f"{safe}_vs_{_file_safe(x)}.png"))
+            name = f"{safe}_vs_{_file_safe(x)}" + (f"_by_{_file_safe(group)}" if group else "")
+            written.append(_save(fig, output / f"{name}.png"))
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.hist(values[finite], bins=min(30, max(5, int(np.sqrt(finite.sum())) + 1)))
         ax.set_xlabel(column)
