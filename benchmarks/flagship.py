@@ -26,9 +26,9 @@ SYSTEM, PARAMETER_SET, STOP = "pantilt_gyro_fuzzy", "ship", 20.0
 def _archive_with_set_first(workdir):
     """libcosim applies each component's first parameter binding: an archive copy with
     `ship` first, so both masters run the same parameters."""
-    from orchestrator.api import resolve_system
-    from orchestrator.pack import pack_system
-    from orchestrator.api import ROOT
+    from orchestrator import resolve_system
+    from toolchain.build import ROOT
+    from toolchain.pack import pack_system
 
     source = ROOT / "ssp" / SYSTEM
     folder = Path(workdir) / SYSTEM

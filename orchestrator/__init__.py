@@ -1,8 +1,20 @@
-"""fmurig orchestration: FMU build and validation, SSP loading, the multi-rate master."""
+"""fmurig's co-simulation master: reading and checking SSP systems, running them with
+each FMU at its own communication step (docs/master_timing.md), recording the results.
 
+It runs any FMI 2.0 co-simulation FMU through FMI and imports no model code. Its public
+API — what the studies and users import — is this package's namespace:
 
-def run(system, **options):
-    """Run an SSP system; see `orchestrator.api.run` (the API behind `fmurig run`)."""
-    from orchestrator.api import run as run_system
+    import orchestrator
+    result = orchestrator.run("pantilt_sensors", parameter_set="ship", stop_time=2.0)
+    result["PanTilt"]["alpha"]
+"""
+from orchestrator.api import RESULTS, RunResult, built_systems_folder, resolve_system, run
+from orchestrator.errors import InputError, RunFailure, RunInterrupted, ValueRefused
+from orchestrator.interrupts import DeferredSignals
+from orchestrator.plan import FEEDTHROUGH, JACOBI, build_plan, model_description, settable
+from orchestrator.recording import read_table
+from orchestrator.ssp import load as load_system
 
-    return run_system(system, **options)
+__all__ = ["DeferredSignals", "FEEDTHROUGH", "InputError", "JACOBI", "RESULTS", "RunFailure", "RunInterrupted",
+           "RunResult", "ValueRefused", "build_plan", "built_systems_folder", "load_system", "model_description",
+           "read_table", "resolve_system", "run", "settable"]

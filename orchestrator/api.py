@@ -14,7 +14,12 @@ from orchestrator.master import Master
 from orchestrator.plan import FEEDTHROUGH, build_plan
 from orchestrator.recording import FORMATS, Recorder, read_table, write_metadata
 
-ROOT = Path(__file__).resolve().parent.parent
+RESULTS = Path("results")   # default results folder, relative to the current folder
+
+
+def built_systems_folder():
+    """Where `fmurig build` put the systems: $FMURIG_FMUS, or ./fmus (its --dest default)."""
+    return Path(os.environ.get("FMURIG_FMUS") or "fmus")
 
 
 class RunResult:
@@ -42,15 +47,17 @@ class RunResult:
 
 
 def resolve_system(system):
-    """A path to an .ssp or folder, or the name of a built system in fmus/."""
+    """A path to an .ssp or folder, or the name of a system built into
+    `built_systems_folder()`."""
     path = Path(system)
     if path.exists():
         return path
-    built = ROOT / "fmus" / f"{system}.ssp"
+    folder = built_systems_folder()
+    built = folder / f"{system}.ssp"
     if built.exists() and "/" not in str(system):
         return built
-    raise InputError(f"{system}: no such system archive or folder (built systems: "
-                     f"{', '.join(sorted(p.stem for p in (ROOT / 'fmus').glob('*.ssp'))) or 'none'})")
+    raise InputError(f"{system}: no such system archive or folder (built systems in {folder}: "
+                     f"{', '.join(sorted(p.stem for p in folder.glob('*.ssp'))) or 'none'})")
 
 
 def _versions():
@@ -94,7 +101,7 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
         plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
         if signals.signal is not None:
             raise RunInterrupted(f"interrupted by {signals.name} before the run started", signals.signal)
-        output = Path(output) if output is not None else ROOT / "results" / description.name
+        output = Path(output) if output is not None else RESULTS / description.name
         recorder = Recorder(output, plan.components, format)
         master = Master(plan, recorder, progress, signals)
         metadata = {

@@ -64,7 +64,7 @@ class Plan:
     total_ticks: int
 
 
-def _model_description(component):
+def model_description(component):
     try:
         data = read_entry(component.fmu, "modelDescription.xml", f"component '{component.name}'")
     except KeyError:
@@ -298,7 +298,7 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         hints[component] = seconds
     components, by_name = [], {}
     for index, spec in enumerate(system.components.values()):
-        md = _model_description(spec)
+        md = model_description(spec)
         variables = _variables(md)
         outputs, depends = _dependencies(md, variables)
         for connector, (kind, ctype, unit) in spec.connectors.items():

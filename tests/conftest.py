@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    from orchestrator.build import build_all
+    from toolchain.build import build_all
 
     dest = tmp_path_factory.mktemp("fmus")
     build_all(dest, log=lambda *_: None)
@@ -21,7 +21,7 @@ def fmu_dir(tmp_path_factory):
 def test_fmu_dir(tmp_path_factory):
     """The purpose-built FMUs of tests/testmodels, built with the project's build."""
     import shutil
-    from orchestrator.build import build_fmu
+    from toolchain.build import build_fmu
 
     base = tmp_path_factory.mktemp("testmodels")
     root = base / "src"

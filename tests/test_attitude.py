@@ -8,7 +8,7 @@ import pytest
 import orchestrator
 from controllers.attitude.design import lyapunov_gains, pid_gains
 from fmu_driver import open_instance
-from orchestrator.cli import main
+from fmurig.cli import main
 from ssp_writer import ssd_text, write_archive
 
 TS = 0.002
@@ -135,7 +135,7 @@ def test_integral_removes_the_steady_error_of_a_step_disturbance(tmp_path, fmu_d
 
 
 def test_design_writes_a_parameter_set_the_build_packs(tmp_path, capsys):
-    from orchestrator.pack import parameter_sets
+    from toolchain.pack import parameter_sets
 
     folder = tmp_path / "system"
     folder.mkdir()

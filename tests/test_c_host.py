@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from orchestrator import fmi_host, ssp
-from orchestrator.build import CATALOGUE, ROOT, build_fmu
+from orchestrator import ssp
+from toolchain import fmi_host
+from toolchain.build import CATALOGUE, ROOT, build_fmu
 from orchestrator.plan import build_plan
 
 NAMES = tuple(name for _, name in CATALOGUE)

@@ -4,11 +4,10 @@ user-facing text points at the development spec or calls the theses "seeds"."""
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-from orchestrator.build import CATALOGUE, ROOT
+from toolchain.build import CATALOGUE, ROOT
 
 PAGES = ("pantilt_dynamics", "signals_and_sensors", "pantilt_control", "fuzzy_pursuit", "quadrotor_plants",
          "imu_and_estimation", "attitude_control", "master_timing")
@@ -69,9 +68,9 @@ def test_model_descriptions_and_help_name_no_spec(fmu_dir):
         with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as fmu:
             text = fmu.read("modelDescription.xml").decode()
         assert "SPEC" not in text, name
-    help_text = subprocess.run([sys.executable, "-m", "orchestrator.cli", "--help"], capture_output=True,
+    help_text = subprocess.run([sys.executable, "-m", "fmurig.cli", "--help"], capture_output=True,
                                text=True).stdout
-    design = subprocess.run([sys.executable, "-m", "orchestrator.cli", "design", "--help"], capture_output=True,
+    design = subprocess.run([sys.executable, "-m", "fmurig.cli", "design", "--help"], capture_output=True,
                             text=True).stdout
     assert "design" in help_text and "--kc" in design
     for text in (help_text, design):

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from orchestrator.build import CATALOGUE
+from toolchain.build import CATALOGUE
 
 NAMES = tuple(name for _, name in CATALOGUE)
 BIN = Path(sys.executable).parent
@@ -143,7 +143,7 @@ def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
     """Reproducible builds (issue 14): a second clean build into another folder gives the
     same bytes for every FMU and system archive (GUIDs from the content, no build time,
     fixed zip timestamps and order)."""
-    from orchestrator.build import build_all
+    from toolchain.build import build_all
 
     again = tmp_path / "again"
     build_all(again, log=lambda *_: None)

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from orchestrator.build import CATALOGUE, PROJECT_PACKAGES, ROOT, bundle_files
+from toolchain.build import CATALOGUE, PROJECT_PACKAGES, ROOT, bundle_files
 
 ALLOWED = set(sys.stdlib_module_names) | {"pythonfmu", *PROJECT_PACKAGES}
 

@@ -11,11 +11,12 @@ import pytest
 from fmpy import read_model_description
 
 import orchestrator
-from orchestrator import fmi_host, sweep as sweep_module
-from orchestrator.build import CATALOGUE
-from orchestrator.cli import main
+from studies import sweep as sweep_module
+from toolchain import fmi_host
+from toolchain.build import CATALOGUE
+from fmurig.cli import main
 from orchestrator.errors import InputError
-from orchestrator.sweep import Sweep
+from studies.sweep import Sweep
 from ssp_writer import ssd_text, write_archive
 
 SENSORS = "pantilt_sensors"

@@ -10,7 +10,7 @@ import textwrap
 import pytest
 
 from fmu_driver import open_instance
-from orchestrator.build import ROOT, build_fmu
+from toolchain.build import ROOT, build_fmu
 
 OFFSET = 100.0  # what the altered build adds to every reading
 

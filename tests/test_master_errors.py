@@ -11,7 +11,7 @@ from lxml import etree
 import orchestrator
 from orchestrator import archive as archive_module
 from orchestrator import master as master_module
-from orchestrator.cli import main
+from fmurig.cli import main
 from orchestrator.errors import InputError, RunFailure
 from ssp_writer import ssd_text, write_archive, write_folder
 

@@ -131,8 +131,8 @@ def test_the_linearized_outer_loop_predicts_the_latency_margins():
 def test_compare_makes_the_robustness_table_in_one_command(fmu_dir, tmp_path, capsys, monkeypatch):
     import csv
 
-    from orchestrator import compare as compare_module
-    from orchestrator.cli import main
+    from studies import compare as compare_module
+    from fmurig.cli import main
 
     monkeypatch.setattr(compare_module, "ARCHITECTURES", tuple(str(fmu_dir / f"{s}.ssp")
                                                                for s in compare_module.ARCHITECTURES))

@@ -6,7 +6,7 @@ import pytest
 import orchestrator
 from controllers.pid import DiscretePID
 from controllers.pointing.geometry import pointing_correction
-from orchestrator.compare import COLUMNS, compare
+from studies.compare import COLUMNS, compare
 from plants.camera.vision import angular_errors
 from plants.encoder.quantization import encoder_reading
 from plants.pantilt import dynamics

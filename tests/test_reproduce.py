@@ -8,7 +8,7 @@ import control
 import numpy as np
 import pytest
 
-from orchestrator.metrics import recovery_time, step_metrics
+from studies.metrics import recovery_time, step_metrics
 
 BIN = Path(sys.executable).parent
 J, KP, KD, KI = 100.0, 10000.0, 1600.0, 384.0

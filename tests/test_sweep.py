@@ -13,7 +13,8 @@ import pytest
 
 import orchestrator
 from orchestrator.errors import InputError
-from orchestrator.sweep import Sweep, load_study, parse_variation, run_seed, run_specs
+from studies.sweep import Sweep
+from studies.variations import load_study, parse_variation, run_seed, run_specs
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parent.parent

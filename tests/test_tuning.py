@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.tuning import growth_rate, ziegler_nichols_experiment
+from fmurig.cli import main
+from studies.tuning import growth_rate, ziegler_nichols_experiment
 from ssp_writer import ssd_text, write_archive
 
 

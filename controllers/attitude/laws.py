@@ -52,33 +52,45 @@ class _Filters:
         return u
 
 
-class AttitudePID:
-    """u = kp·E + ki·I − kd·D(angle) (Q4.20–4.25), saturated to ±u_limit."""
+class _AxisLaw:
+    """The common frame of both laws: the error, the filters, the derivative of the
+    measured angle (or the rate input), the integral term and the saturation."""
 
-    def __init__(self, kp, ki, kd, tau, limit, use_rate=False):
-        self.kp, self.ki, self.kd, self.use_rate = kp, ki, kd, use_rate
+    def __init__(self, ki, tau, limit, use_rate):
+        self.ki, self.use_rate = ki, use_rate
         self._filters = _Filters(tau, ki, limit)
+
+    def command(self, error, derivative):
+        """The law's proportional-derivative part."""
+        raise NotImplementedError
 
     def update(self, ref, angle, rate, dt):
         error = ref - angle
         f = self._filters
         f.update(error, angle, dt)
         derivative = rate if self.use_rate else f.derivative
-        return f.finish(self.kp * error + self.ki * f.integral - self.kd * derivative, dt)
+        return f.finish(self.command(error, derivative) + self.ki * f.integral, dt)
 
 
-class AttitudeLyapunov:
+class AttitudePID(_AxisLaw):
+    """u = kp·E + ki·I − kd·D(angle) (Q4.20–4.25), saturated to ±u_limit."""
+
+    def __init__(self, kp, ki, kd, tau, limit, use_rate=False):
+        super().__init__(ki, tau, limit, use_rate)
+        self.kp, self.kd = kp, kd
+
+    def command(self, error, derivative):
+        return self.kp * error - self.kd * derivative
+
+
+class AttitudeLyapunov(_AxisLaw):
     """u = (J/p22)·(p11·E − D(angle)) + ki·I (Q5.8, Q5.11), saturated to ±u_limit."""
 
     def __init__(self, J, p11, p22, ki, tau, limit, use_rate=False):
         if p22 <= 0.0 or J <= 0.0:
             raise ValueError("J and p22 must be positive")
-        self.J, self.p11, self.p22, self.ki, self.use_rate = J, p11, p22, ki, use_rate
-        self._filters = _Filters(tau, ki, limit)
+        super().__init__(ki, tau, limit, use_rate)
+        self.J, self.p11, self.p22 = J, p11, p22
 
-    def update(self, ref, angle, rate, dt):
-        error = ref - angle
-        f = self._filters
-        f.update(error, angle, dt)
-        derivative = rate if self.use_rate else f.derivative
-        return f.finish(self.J / self.p22 * (self.p11 * error - derivative) + self.ki * f.integral, dt)
+    def command(self, error, derivative):
+        return self.J / self.p22 * (self.p11 * error - derivative)

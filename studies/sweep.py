@@ -1,18 +1,7 @@
 """`fmurig sweep`: many runs of one system over varied parameters, on a Dask cluster.
 
-A sweep is a system, a parameter set and variations `TARGETS=SPEC`. TARGETS is one or
-more `component.variable` (a parameter or input start value) or `component@step` (the
-component's communication step), comma-separated: they all take the same value. SPEC is
-
-- a list: `[36, 64, 128]` or `36,64,128`;
-- a range: `START:STOP:STEP` (STOP included) or `linspace(START, STOP, N)`;
-- a distribution: `uniform(LOW, HIGH)` or `normal(MEAN, SD)`.
-
-Lists and ranges span a grid (their cartesian product, in the order given); each grid
-point is run `samples` times; run i = point·samples + sample. Run i's seed is derived from
-the sweep seed and i alone (`numpy.random.SeedSequence([seed, i])`); it draws the
-distribution values and the `seed` parameter of every noisy component (component k of the
-system gets `SeedSequence([run seed, k])`), so a sweep is reproducible bit for bit.
+A sweep is a system, a parameter set and variations `TARGETS=SPEC`, which span its runs
+and their seeds (`studies.variations`).
 
 Runs execute on a `dask.distributed` cluster: a local one sized to the machine (or
 `workers`), an existing scheduler at `scheduler`, or in-process one after another
@@ -25,159 +14,23 @@ varied values and the metrics; `traces=True` also keeps every run's recorded tab
 `<output>/traces/run-NNNNN/`.
 """
 import hashlib
-import itertools
 import json
-import math
 import os
-import re
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
-from orchestrator.errors import InputError, RunFailure, RunInterrupted, ValueRefused
-from orchestrator.interrupts import DeferredSignals
-from orchestrator.metrics import MetricSpec
+from orchestrator import DeferredSignals, InputError, RunFailure, RunInterrupted, ValueRefused
+from studies.metrics import MetricSpec
+from studies.variations import Variation, load_study, parse_variation, run_specs
+
+__all__ = ["SERIAL", "Sweep", "default_metrics", "execute_run", "load_study", "parse_variation", "run_specs"]
 
 SERIAL = "serial"
-MAX_RUNS = 1_000_000
 SCHEDULER_TIMEOUT = 30.0
 POLL_SECONDS = 0.1
-_NUMBER = r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*"
-_CALL = re.compile(r"^\s*(uniform|normal|linspace)\s*\((.*)\)\s*$")
-_RANGE = re.compile(rf"^{_NUMBER}:{_NUMBER}:{_NUMBER}$")
-_TARGET = re.compile(r"^[A-Za-z_][\w.-]*(\.[A-Za-z_][\w\[\].]*|@step)$")
-
-
-def _number(text):
-    value = float(text)
-    return int(value) if re.fullmatch(r"\s*[-+]?\d+\s*", text) else value
-
-
-@dataclass(frozen=True)
-class Variation:
-    """TARGETS=SPEC: `values` for a list or range, else `distribution` and its parameters."""
-
-    text: str
-    targets: tuple
-    values: tuple = ()
-    distribution: str = None
-    parameters: tuple = ()
-
-    @property
-    def is_grid(self):
-        return self.distribution is None
-
-    def draw(self, rng):
-        a, b = self.parameters
-        return float(rng.uniform(a, b) if self.distribution == "uniform" else rng.normal(a, b))
-
-
-def parse_variation(text):
-    targets_text, eq, spec = text.partition("=")
-    targets = tuple(t.strip() for t in targets_text.split(",") if t.strip())
-    if not eq or not targets or not spec.strip():
-        raise InputError(f"--vary '{text}': expected TARGET[,TARGET...]=SPEC")
-    for target in targets:
-        if not _TARGET.match(target):
-            raise InputError(f"--vary '{text}': '{target}' is not component.variable or component@step")
-    spec = spec.strip()
-    try:
-        call = _CALL.match(spec)
-        if call:
-            name, args = call.group(1), [a for a in call.group(2).split(",")]
-            numbers = [float(a) for a in args]
-            if not all(map(math.isfinite, numbers)):
-                raise ValueError(f"{name} needs finite numbers")
-            if name == "linspace":
-                if len(numbers) != 3:
-                    raise ValueError("linspace needs START, STOP, N")
-                start, stop, count = numbers
-                if count < 1 or not float(count).is_integer():
-                    raise ValueError("linspace needs a whole number of points")
-                if count > MAX_RUNS:
-                    raise ValueError(f"linspace with {count:.0f} points: a sweep has at most {MAX_RUNS} runs")
-                return Variation(text, targets, tuple(float(v) for v in np.linspace(start, stop, int(count))))
-            if len(numbers) != 2 or (name == "normal" and numbers[1] < 0) or (
-                    name == "uniform" and numbers[1] < numbers[0]):
-                raise ValueError(f"{name} needs two parameters" + (" with LOW <= HIGH" if name == "uniform"
-                                                                    else " with SD >= 0"))
-            return Variation(text, targets, distribution=name, parameters=tuple(numbers))
-        step = _RANGE.match(spec)
-        if step:
-            start, stop, increment = (float(g) for g in step.groups())
-            if not all(map(math.isfinite, (start, stop, increment))):
-                raise ValueError("a range needs finite numbers")
-            if increment <= 0 or stop < start:
-                raise ValueError("a range needs STEP > 0 and STOP >= START")
-            count = math.floor((stop - start) / increment + 1e-9) + 1
-            if count > MAX_RUNS:
-                raise ValueError(f"the range has {count} values: a sweep has at most {MAX_RUNS} runs")
-            integral = all(re.fullmatch(r"[-+]?\d+", g.strip()) for g in step.groups())
-            values = [start + k * increment for k in range(count)]
-            return Variation(text, targets, tuple(int(round(v)) if integral else round(v, 12) for v in values))
-        items = [item for item in spec.strip("[]").split(",") if item.strip()]
-        if not items:
-            raise ValueError("an empty list")
-        values = tuple(_number(item) for item in items)
-        if not all(map(math.isfinite, values)):
-            raise ValueError("the values must be finite numbers")
-        return Variation(text, targets, values)
-    except ValueError as exc:
-        raise InputError(f"--vary '{text}': {exc}") from None
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    index: int
-    seed: int
-    values: dict          # target → value
-    overrides: tuple      # 'comp.var=value'
-    step_sizes: tuple     # 'comp=seconds'
-
-
-def run_seed(sweep_seed, index):
-    return int(np.random.SeedSequence([sweep_seed, index]).generate_state(1)[0])
-
-
-def _text(value):
-    return repr(value) if isinstance(value, float) else str(value)
-
-
-def run_specs(variations, samples, sweep_seed, seeded_components):
-    """Every run of the sweep, in order. `seeded_components`: names of the components with
-    a `seed` parameter, in system order."""
-    if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
-        raise InputError(f"--samples {samples!r}: must be a whole number, at least 1")
-    grid = [v for v in variations if v.is_grid]
-    drawn = [v for v in variations if not v.is_grid]
-    count = samples * math.prod(len(v.values) for v in grid)
-    if count > MAX_RUNS:
-        raise InputError(f"the sweep would have {count} runs (at most {MAX_RUNS})")
-    specs = []
-    for point_index, point in enumerate(itertools.product(*[v.values for v in grid])):
-        for sample in range(samples):
-            index = point_index * samples + sample
-            seed = run_seed(sweep_seed, index)
-            rng = np.random.Generator(np.random.PCG64(seed))
-            values = {}
-            for variation, value in zip(grid, point):
-                values.update({t: value for t in variation.targets})
-            for variation in drawn:
-                value = variation.draw(rng)
-                values.update({t: value for t in variation.targets})
-            overrides = [f"{t}={_text(v)}" for t, v in values.items() if "@" not in t]
-            steps = [f"{t.split('@')[0]}={_text(v)}" for t, v in values.items() if "@" in t]
-            explicit = {t.split(".")[0] for t in values if t.endswith(".seed")}
-            for k, component in enumerate(seeded_components):
-                if component not in explicit:
-                    component_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0] >> 1)
-                    overrides.append(f"{component}.seed={component_seed}")
-            specs.append(RunSpec(index, seed, values, tuple(overrides), tuple(steps)))
-    return specs
 
 
 # -- one run, on a worker -------------------------------------------------------------
@@ -236,7 +89,7 @@ def execute_run(archive, sha256, definition, spec, traces=False):
 # -- the sweep ------------------------------------------------------------------------
 def _check_targets(plan, variations):
     """Every target names a component and, for `component.variable`, a parameter or input."""
-    from orchestrator.plan import settable
+    from orchestrator import settable
 
     by_name = {c.name: c for c in plan.components}
     for variation in variations:
@@ -253,9 +106,7 @@ class Sweep:
 
     def __init__(self, system, parameter_set=None, variations=(), samples=1, seed=0, metrics=None,
                  stop_time=None, output=None, traces=False):
-        from orchestrator import ssp
-        from orchestrator.api import ROOT, resolve_system
-        from orchestrator.plan import build_plan
+        from orchestrator import RESULTS, build_plan, load_system, resolve_system
 
         self.archive = resolve_system(system)
         if not self.archive.is_file():
@@ -264,7 +115,7 @@ class Sweep:
         self.sha256 = hashlib.sha256(data).hexdigest()
         self.variations = [v if isinstance(v, Variation) else parse_variation(v) for v in variations]
         with tempfile.TemporaryDirectory(prefix="fmurig_sweep_") as workdir:
-            description = ssp.load(self.archive, workdir)
+            description = load_system(self.archive, workdir)
             metrics = list(metrics) if metrics else default_metrics(description)
             try:
                 self.metrics = [MetricSpec(m) for m in metrics]
@@ -290,7 +141,7 @@ class Sweep:
                            "samples": samples, "seed": seed, "metrics": [m.text for m in self.metrics],
                            "stop_time": stop_time, "traces": bool(traces), "runs": len(self.runs)}
         self.traces = bool(traces)
-        self.output = Path(output) if output else ROOT / "results" / f"sweep_{self.name}"
+        self.output = Path(output) if output else RESULTS / f"sweep_{self.name}"
         self.columns = (["run", "seed", "status", "message"]
                         + list(dict.fromkeys(t for v in self.variations for t in v.targets))
                         + [c for m in self.metrics for c in m.columns])
@@ -442,34 +293,3 @@ def default_metrics(description):
     if {"Plant", "ref_roll"} <= names:
         return ["step:Plant.phi:ref_roll.y"]
     raise InputError(f"{description.name}: no default metrics for this system; give --metrics")
-
-
-def load_study(path):
-    """A study file (TOML): system, parameter_set, vary {TARGETS: SPEC}, samples, seed,
-    metrics, stop_time."""
-    import tomllib
-
-    try:
-        study = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:   # TOMLDecodeError and UnicodeDecodeError are ValueErrors
-        raise InputError(f"study {path}: {exc}") from None
-    known = {"system": str, "parameter_set": str, "vary": dict, "samples": int, "seed": int,
-             "metrics": list, "stop_time": (int, float), "description": str}
-    unknown = set(study) - set(known)
-    if unknown or "system" not in study:
-        raise InputError(f"study {path}: needs 'system'" + (f"; unknown keys {', '.join(sorted(unknown))}"
-                                                             if unknown else ""))
-    for key, value in study.items():
-        if not isinstance(value, known[key]) or isinstance(value, bool):
-            raise InputError(f"study {path}: '{key}' must be {_kind(known[key])}, not {value!r}")
-    if not all(isinstance(k, str) and isinstance(v, str) for k, v in study.get("vary", {}).items()):
-        raise InputError(f"study {path}: every 'vary' entry must be \"TARGETS\" = \"SPEC\" (strings)")
-    if not all(isinstance(m, str) for m in study.get("metrics", [])):
-        raise InputError(f"study {path}: 'metrics' must be a list of strings")
-    study["vary"] = [f"{targets}={spec}" for targets, spec in study.get("vary", {}).items()]
-    return study
-
-
-def _kind(types):
-    names = {str: "a string", dict: "a table", int: "an integer", list: "a list", float: "a number"}
-    return " or ".join(names[t] for t in (types if isinstance(types, tuple) else (types,)))

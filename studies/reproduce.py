@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from orchestrator.metrics import recovery_time, rms, step_metrics
+from studies.metrics import recovery_time, rms, step_metrics
 
 J, KP, KD, KI = 100.0, 10000.0, 1600.0, 384.0
 DISTURBANCE, DISTURBANCE_TIME = 1000.0, 1.0
@@ -227,9 +227,9 @@ def _cell(value, csv=False):
 
 def quadrotor(output=None, log=print):
     """Run every case; returns (figure paths, table csv, table md)."""
-    from orchestrator.api import ROOT
+    from orchestrator import RESULTS
 
-    output = Path(output) if output else ROOT / "results" / "quadrotor"
+    output = Path(output) if output else RESULTS / "quadrotor"
     output.mkdir(parents=True, exist_ok=True)
     rep, figures = Reproduction(output, log), []
     _inertia_figures(rep, figures)

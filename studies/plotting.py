@@ -3,7 +3,7 @@ import json
 import re
 from pathlib import Path
 
-from orchestrator.errors import InputError
+from orchestrator import InputError
 
 
 def plot_results(results, output=None):
@@ -12,7 +12,7 @@ def plot_results(results, output=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from orchestrator.api import RunResult
+    from orchestrator import RunResult
 
     results = Path(results)
     if not (results / "run.json").is_file():

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.build import ROOT
+from orchestrator import RESULTS
 
 
 def _plot(path, time, series, title):
@@ -56,15 +56,15 @@ def encoder_fig_3_30(fmu_dir, out):
 def gyro_fuzzy_on_a_ship(fmu_dir, out):
     """Type 3 (gyro stabilization + fuzzy pursuit) on a rolling, pitching base."""
     import orchestrator
-    from orchestrator.plotting import plot_results
+    from studies.plotting import plot_results
 
     result = orchestrator.run(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set="ship",
                               output=out / "pantilt_gyro_fuzzy_ship")
     return result.output, plot_results(result.output)
 
 
-def run(fmu_dir=ROOT / "fmus", out=ROOT / "results" / "demo", log=print):
-    from orchestrator.compare import compare, format_table
+def run(fmu_dir=Path("fmus"), out=RESULTS / "demo", log=print):
+    from studies.compare import compare, format_table
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -89,7 +89,7 @@ def _step(result, response, reference):
 
 
 def _pantilt(result):
-    from orchestrator.compare import metrics
+    from studies.compare import metrics
 
     return metrics(result)
 
@@ -120,7 +120,7 @@ class MetricSpec:
     @property
     def columns(self):
         if self.kind == "pantilt":
-            from orchestrator.compare import COLUMNS
+            from studies.compare import COLUMNS
 
             return COLUMNS
         if self.kind == "step":

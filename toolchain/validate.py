@@ -19,7 +19,7 @@ import numpy as np
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from orchestrator import fmi_host
+from toolchain import fmi_host
 
 LIBCOSIM_STEPS = 5
 
@@ -34,7 +34,7 @@ def fmpy_findings(path):
 def libcosim_findings(path):
     """Load `path` into a libcosim execution and step it, in a child process (libcosim
     crashes on an FMU whose fmi2Instantiate returns NULL); findings as strings."""
-    result = subprocess.run([sys.executable, "-m", "orchestrator.validate", str(path)],
+    result = subprocess.run([sys.executable, "-m", "toolchain.validate", str(path)],
                             capture_output=True, text=True, timeout=600)
     if result.returncode < 0:
         return [f"libcosim: crashed on the FMU (signal {-result.returncode})"]

@@ -4,7 +4,7 @@ import signal
 import sys
 from pathlib import Path
 
-from orchestrator import build as build_module
+from toolchain import build as build_module
 from orchestrator.errors import InputError, RunFailure, RunInterrupted
 
 EXIT_USAGE = 2
@@ -17,7 +17,7 @@ def _build(args):
 
 
 def _validate(args):
-    from orchestrator.validate import validate
+    from toolchain.validate import validate
 
     paths = args.fmus or sorted(Path(args.dest).glob("*.fmu"))
     if not paths:
@@ -36,7 +36,7 @@ def _validate(args):
 
 
 def _demo(args):
-    from orchestrator.demo import run
+    from studies.demo import run
 
     run(Path(args.dest), Path(args.output))
     return 0
@@ -88,7 +88,7 @@ def _run(args):
 
 
 def _plot(args):
-    from orchestrator.plotting import plot_results
+    from studies.plotting import plot_results
 
     for path in plot_results(args.results, args.output):
         print(f"wrote {path}")
@@ -96,7 +96,7 @@ def _plot(args):
 
 
 def _design(args):
-    from orchestrator.tuning import (attitude_design, attitude_gains, attitude_parameters, design_table,
+    from studies.tuning import (attitude_design, attitude_gains, attitude_parameters, design_table,
                                      write_parameter_set)
 
     if args.law:
@@ -114,7 +114,7 @@ def _design(args):
 
 
 def _tune(args):
-    from orchestrator.tuning import (tune_summary, write_parameter_set, ziegler_nichols_experiment,
+    from studies.tuning import (tune_summary, write_parameter_set, ziegler_nichols_experiment,
                                      axis_gains)
     from controllers.gains import ziegler_nichols
 
@@ -131,11 +131,11 @@ def _tune(args):
 
 
 def _compare(args):
-    from orchestrator.compare import compare, format_table
+    from studies.compare import compare, format_table
 
     algorithms, latencies = args.algorithm or ["feedthrough"], args.latency or [0.0]
     if len(algorithms) > 1 or len(latencies) > 1:
-        from orchestrator.compare import format_robustness, robustness
+        from studies.compare import format_robustness, robustness
 
         table, path = robustness(args.parameter_set, args.stop_time, args.output, algorithms=algorithms,
                                  latencies=latencies, overrides=args.set or ())
@@ -150,7 +150,7 @@ def _compare(args):
 
 
 def _sweep(args):
-    from orchestrator.sweep import Sweep, load_study
+    from studies.sweep import Sweep, load_study
 
     study = load_study(args.study) if args.study else {}
     system = args.system or study.get("system")
@@ -185,7 +185,7 @@ def _sweep(args):
 
 
 def _plot_sweep(args):
-    from orchestrator.plotting import plot_sweep
+    from studies.plotting import plot_sweep
 
     for path in plot_sweep(args.sweep, x=args.x, metrics=args.metrics, output=args.output, group=args.group,
                            log_y=args.log_y):
@@ -194,7 +194,7 @@ def _plot_sweep(args):
 
 
 def _reproduce(args):
-    from orchestrator.reproduce import quadrotor
+    from studies.reproduce import quadrotor
 
     figures, csv_path, md_path = quadrotor(args.output)
     print(md_path.read_text(), end="")
@@ -208,11 +208,11 @@ def parser():
     sub = p.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="build every FMU into fmus/")
     b.add_argument("names", nargs="*", help="build only these FMUs (default: all)")
-    b.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="output folder")
+    b.add_argument("--dest", default="fmus", help="output folder")
     b.set_defaults(run=_build)
     v = sub.add_parser("validate", help="check FMUs with fmpy's validation, libcosim and a plain C host")
     v.add_argument("fmus", nargs="*", help="FMU files (default: every FMU in --dest)")
-    v.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
+    v.add_argument("--dest", default="fmus", help="FMU folder")
     v.set_defaults(run=_validate)
     r = sub.add_parser("run", help="run an SSP system (a .ssp, a folder, or a built system's name)")
     r.add_argument("system")
@@ -306,8 +306,8 @@ def parser():
     rp.add_argument("--output", help="folder for runs, figures and table (default results/quadrotor)")
     rp.set_defaults(run=_reproduce)
     d = sub.add_parser("demo", help="run the built FMUs and systems, write plots and tables to results/demo")
-    d.add_argument("--dest", default=str(build_module.ROOT / "fmus"), help="FMU folder")
-    d.add_argument("--output", default=str(build_module.ROOT / "results" / "demo"))
+    d.add_argument("--dest", default="fmus", help="FMU folder")
+    d.add_argument("--output", default=str(Path("results") / "demo"))
     d.set_defaults(run=_demo)
     return p
 

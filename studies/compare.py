@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.errors import InputError
+from orchestrator import InputError
 
 ARCHITECTURES = ("pantilt_vision_pid", "pantilt_encoder_cascade", "pantilt_gyro_fuzzy")
 LABELS = {"pantilt_vision_pid": "type 1 vision PID", "pantilt_encoder_cascade": "type 2 encoder cascade",
@@ -46,9 +46,9 @@ def compare(parameter_set="ship", stop_time=None, output=None, systems=None, log
     """Run each system (names of built systems or archive paths) under one condition;
     returns ({system name: metrics}, table path, figure path). `overrides` ('COMP.VAR=value')
     and `latency` (the camera's extra latency [s]) apply to every system."""
-    from orchestrator.api import ROOT
+    from orchestrator import RESULTS
 
-    output = Path(output) if output else ROOT / "results" / f"compare_{parameter_set}"
+    output = Path(output) if output else RESULTS / f"compare_{parameter_set}"
     output.mkdir(parents=True, exist_ok=True)
     results, table = {}, {}
     for system in systems or ARCHITECTURES:
@@ -80,14 +80,14 @@ def robustness(parameter_set="ship", stop_time=None, output=None, systems=None, 
                algorithms=("feedthrough",), latencies=(0.0,), overrides=()):
     """Every system under every (algorithm, latency); returns ({(algorithm, latency):
     {system: metrics}}, table path)."""
-    from orchestrator.api import ROOT
+    from orchestrator import RESULTS
 
     if not algorithms or not latencies:
         raise InputError("compare: give at least one --algorithm and one --latency")
     for latency in latencies:
         if not latency >= 0.0:
             raise InputError(f"--latency {latency}: must be >= 0 s")
-    output = Path(output) if output else ROOT / "results" / f"robustness_{parameter_set}"
+    output = Path(output) if output else RESULTS / f"robustness_{parameter_set}"
     output.mkdir(parents=True, exist_ok=True)
     table = {}
     for algorithm, latency in itertools.product(algorithms, latencies):

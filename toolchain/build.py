@@ -298,7 +298,7 @@ def _entries(raw, class_name, slave, temp):
     return entries
 
 
-def build_all(dest=ROOT / "fmus", names=None, log=print):
+def build_all(dest=Path("fmus"), names=None, log=print):
     """Build the catalogue (or the FMUs named) into `dest` and, for a full build, pack
     every system under ssp/ into `dest/<system>.ssp`; returns the paths written."""
     wanted = [(m, c) for m, c in CATALOGUE if names is None or c in names]
@@ -310,6 +310,6 @@ def build_all(dest=ROOT / "fmus", names=None, log=print):
         built.append(build_fmu(module, class_name, dest))
         log(f"built {built[-1]}")
     if names is None:
-        from orchestrator.pack import pack_all
+        from toolchain.pack import pack_all
         built.extend(pack_all(ROOT / "ssp", dest, log))
     return built

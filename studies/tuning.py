@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.errors import InputError
+from orchestrator import InputError
 
 # controller FMU -> (gain suffix per axis); all three follow P3.9 with kp/ki/kd<suffix>
 AXIS_SUFFIX = {"az": "1", "el": "2"}
@@ -34,10 +34,10 @@ def growth_rate(time, signal, skip=0.0):
 
 
 def _controller(system_description):
-    from orchestrator.plan import _model_description
+    from orchestrator import model_description
 
     for component in system_description.components.values():
-        model = _model_description(component).modelName
+        model = model_description(component).modelName
         if model in PID_CONTROLLERS:
             return component.name
     raise InputError("the system has no PID controller to tune "
@@ -67,14 +67,14 @@ def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_
     """(kc, Tc, trials) of the ultimate-gain experiment on `system`."""
     import orchestrator
     import tempfile
-    from orchestrator import ssp
+    from orchestrator import load_system
 
     if axis not in AXIS_SUFFIX:
         raise InputError(f"--axis '{axis}': choose az or el")
-    from orchestrator.api import resolve_system
+    from orchestrator import resolve_system
     path = resolve_system(system)
     with tempfile.TemporaryDirectory(prefix="fmurig_tune_") as temp:
-        description = ssp.load(path, temp)
+        description = load_system(path, temp)
         controller = _controller(description)
         measure = measure or f"PanTilt.{'alpha' if axis == 'az' else 'beta'}"
         component, _, variable = measure.partition(".")

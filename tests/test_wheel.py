@@ -1,0 +1,45 @@
+"""fmurig as a user installs it (issue 16): a wheel built from the repository, installed
+into a fresh virtual environment, builds the FMUs and packs the systems with
+`fmurig build`, and runs a shipped system by name, from an empty folder."""
+import os
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+from toolchain.build import ROOT
+
+
+def _run(command, cwd, timeout=900, env=None):
+    result = subprocess.run([str(c) for c in command], cwd=cwd, capture_output=True, text=True, timeout=timeout,
+                            env=env)
+    assert result.returncode == 0, f"{command}: {result.stdout[-1500:]}{result.stderr[-1500:]}"
+    return result.stdout
+
+
+def test_a_wheel_in_a_fresh_venv_builds_and_runs_from_an_empty_folder(tmp_path):
+    wheels = tmp_path / "wheels"
+    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", wheels, ROOT], ROOT)
+    wheel = next(wheels.glob("fmurig-*.whl"))
+    venv = tmp_path / "fresh"
+    _run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", venv], tmp_path)
+    # the dependencies come from the project's environment, fmurig itself only from the wheel
+    purelib = Path(sysconfig.get_paths()["purelib"])
+    fresh_purelib = next((venv / "lib").glob("python3.*")) / "site-packages"
+    (fresh_purelib / "fmurig_dependencies.pth").write_text(f"{purelib}\n")
+    _run([venv / "bin" / "python", "-m", "pip", "install", "--no-deps", "--quiet", wheel], tmp_path)
+    empty = tmp_path / "user"
+    empty.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    where = _run([venv / "bin" / "python", "-c", "import orchestrator, toolchain, studies, ssp; "
+                  "print(orchestrator.__file__, ssp.__file__)"], empty, env=env)
+    assert str(fresh_purelib) in where and str(ROOT) not in where, where
+    built = _run([venv / "bin" / "fmurig", "build"], empty, env=env)
+    assert "packed" in built and (empty / "fmus" / "pantilt_sensors.ssp").is_file()
+    assert (empty / "fmus" / "PanTilt.fmu").is_file()
+    ran = _run([venv / "bin" / "fmurig", "run", "pantilt_sensors", "--stop-time", "0.1"], empty, env=env)
+    assert "pantilt_sensors: completed" in ran
+    assert (empty / "results" / "pantilt_sensors" / "PanTilt.csv").is_file()
+    studies = _run([venv / "bin" / "python", "-c", "import ssp, pathlib; "
+                    "print(len(list(pathlib.Path(ssp.__file__).parent.glob('studies/*.toml'))))"], empty, env=env)
+    assert int(studies) >= 7
