@@ -6,10 +6,11 @@ import re
 import time
 from pathlib import Path
 
-from benchmarks import flagship, fmu_costs, long_run, machine, sweep_speedup
+from benchmarks import export, flagship, fmu_costs, long_run, machine, sweep_speedup
 
 BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop (issue 7)", flagship),
               "fmu-costs": ("Cost of one FMU step (issue 7)", fmu_costs),
+              "export": ("The flagship exported as one FMU (issue 17)", export),
               "sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup),
               "long-run": ("One simulated hour of the flagship (issue 7)", long_run)}
 DEFAULT = tuple(BENCHMARKS)

@@ -35,6 +35,13 @@ def _validate(args):
     return 1 if bad else 0
 
 
+def _export(args):
+    from toolchain.export import export
+
+    print(f"wrote {export(args.system, args.parameter_set, args.algorithm, args.expose or (), args.output)}")
+    return 0
+
+
 def _demo(args):
     from studies.demo import run
 
@@ -230,6 +237,14 @@ def parser():
     r.add_argument("--output", help="results folder (default: results/<system>)")
     r.add_argument("--format", default="csv", choices=("csv", "parquet"))
     r.set_defaults(run=_run)
+    ex = sub.add_parser("export", help="write a system as one FMI 2.0 co-simulation FMU")
+    ex.add_argument("system", help="a .ssp archive, an unpacked folder or a built system's name")
+    ex.add_argument("--parameter-set", help="the parameter set whose values are the FMU's starts")
+    ex.add_argument("--algorithm", default="feedthrough", choices=("feedthrough", "jacobi"))
+    ex.add_argument("--expose", nargs="+", metavar="COMPONENT.VARIABLE",
+                    help="outputs, and inputs no connection drives, to expose (default: every output)")
+    ex.add_argument("--output", help="the FMU's path (default fmus/SYSTEM.fmu)")
+    ex.set_defaults(run=_export)
     pl = sub.add_parser("plot", help="write PNG figures of a results folder")
     pl.add_argument("results")
     pl.add_argument("--output", help="figure folder (default: RESULTS/plots)")

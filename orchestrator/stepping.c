@@ -249,6 +249,41 @@ int loop_read_outputs(Loop *loop, int index)
     return read_outputs(loop, index, loop->values + loop->slots[index].offset);
 }
 
+/* Steps 1–2 of tick k: the outputs due at k become visible, then the feedthrough pass. */
+static int begin_tick(Loop *loop, long k)
+{
+    for (int i = 0; i < loop->n_slots; i++) {
+        Slot *s = &loop->slots[i];
+        if (s->pending_tick == k) {
+            memcpy(loop->values + s->offset, s->pending, s->n_outputs * sizeof(double));
+            s->pending_tick = -1;
+        }
+    }
+    for (int p = 0; p < loop->n_passes; p++) {
+        int i = loop->passes[p];
+        Slot *s = &loop->slots[i];
+        if (k % s->m == 0) {
+            double started = now();
+            if (write_inputs(loop, i) || loop_read_outputs(loop, i))
+                return -1;
+            s->seconds += now() - started;
+        }
+    }
+    return 0;
+}
+
+/* The values visible at the next tick (steps 1–2 of it, nothing stepped): what a system
+   exported as one FMU reports at the end of its communication step. */
+int loop_settle(Loop *loop)
+{
+    return begin_tick(loop, loop->k);
+}
+
+double *loop_values(Loop *loop)
+{
+    return loop->values;
+}
+
 /* Run ticks k .. until (≤ total); returns 0 when done, 1 when it returned earlier
    between two ticks (stop requested, or the time slice used), -1 on a failure. Each
    component records at most one row per tick: the caller empties the rows
@@ -262,23 +297,8 @@ int loop_run(Loop *loop, long until)
         if (stepping_stop_requested || now() > deadline)
             return 1;
         const double t = loop->start + (double)k * loop->h;
-        for (int i = 0; i < loop->n_slots; i++) {
-            Slot *s = &loop->slots[i];
-            if (s->pending_tick == k) {
-                memcpy(loop->values + s->offset, s->pending, s->n_outputs * sizeof(double));
-                s->pending_tick = -1;
-            }
-        }
-        for (int p = 0; p < loop->n_passes; p++) {
-            int i = loop->passes[p];
-            Slot *s = &loop->slots[i];
-            if (k % s->m == 0) {
-                double started = now();
-                if (write_inputs(loop, i) || loop_read_outputs(loop, i))
-                    return -1;
-                s->seconds += now() - started;
-            }
-        }
+        if (begin_tick(loop, k))
+            return -1;
         for (int i = 0; i < loop->n_slots; i++)
             if (k % loop->slots[i].m == 0 && record(loop, i, t))
                 return -1;

@@ -41,6 +41,7 @@ from orchestrator.units import BASE_UNITS
 ROOT = Path(__file__).resolve().parent.parent
 PROJECT_PACKAGES = ("fmucore", "plants", "controllers")
 SHIM_SOURCE = ROOT / "fmucore" / "fmi_status_shim.c"
+SHIM_SOURCES = (SHIM_SOURCE, ROOT / "fmucore" / "file_uri.h")
 INNER_LIBRARY = "pythonfmu-export.so"
 
 # pythonfmu 0.7.0's loader (findClass) re-runs the entry file at every instantiation
@@ -145,7 +146,8 @@ def _bundle_tag(files, root):
     for rel in files:
         digest.update(str(rel).encode())
         digest.update((root / rel).read_bytes())
-    digest.update(SHIM_SOURCE.read_bytes())
+    for source in SHIM_SOURCES:
+        digest.update(source.read_bytes())
     return digest.hexdigest()[:12]
 
 
@@ -288,7 +290,7 @@ def _entries(raw, class_name, slave, temp):
     binary = f"binaries/linux64/{class_name}.so"
     entries[f"binaries/linux64/{INNER_LIBRARY}"] = entries.pop(binary)
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], slave)
-    digest = hashlib.sha256(SHIM_SOURCE.read_bytes())
+    digest = hashlib.sha256(b"".join(source.read_bytes() for source in SHIM_SOURCES))
     for name in sorted(entries):
         digest.update(name.encode() + b"\0" + entries[name])
     guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"fmurig:{class_name}:{digest.hexdigest()}"))

@@ -1,0 +1,44 @@
+/*
+ * The folder a resource location names: a file URI (file:///p, file://localhost/p,
+ * file:/p; percent-encoded) or a plain absolute path. Shared by the FMUs' status shim and
+ * the loader of exported systems.
+ */
+#ifndef FMURIG_FILE_URI_H
+#define FMURIG_FILE_URI_H
+
+#include <ctype.h>
+#include <stddef.h>
+#include <string.h>
+
+static int hex_digit(int c)
+{
+    return isdigit(c) ? c - '0' : tolower(c) - 'a' + 10;
+}
+
+static int resource_folder(const char *location, char *folder, size_t size)
+{
+    const char *p = location;
+    if (strncmp(p, "file://localhost/", 17) == 0)
+        p += 16;
+    else if (strncmp(p, "file:///", 8) == 0)
+        p += 7;
+    else if (strncmp(p, "file:/", 6) == 0)
+        p += 5;
+    if (*p != '/')
+        return 0;
+    size_t n = 0;
+    for (; *p && n + 1 < size; p++) {
+        if (p[0] == '%' && isxdigit((unsigned char)p[1]) && isxdigit((unsigned char)p[2])) {
+            folder[n++] = (char)(hex_digit((unsigned char)p[1]) * 16 + hex_digit((unsigned char)p[2]));
+            p += 2;
+        } else {
+            folder[n++] = *p;
+        }
+    }
+    folder[n] = '\0';
+    while (n > 1 && folder[n - 1] == '/')
+        folder[--n] = '\0';
+    return *p == '\0';
+}
+
+#endif

@@ -1,0 +1,593 @@
+/*
+ * A whole system as one FMI 2.0 co-simulation FMU: the loader compiled by `fmurig export`
+ * together with the master's own tick loop (orchestrator/stepping.c).
+ *
+ * The exported FMU's resources hold `plan.txt` — written by the Python planner: the
+ * components, their FMUs' folders, value references, connections, step multiples, pass
+ * order and start values, and the exposed variables — and each inner FMU unpacked. At
+ * fmi2Instantiate the loader reads the plan, dlopens every inner FMU's binary and
+ * instantiates it; initialization follows the master (start values, the parameter
+ * overrides set on this FMU, propagation in dependency order); each fmi2DoStep runs the
+ * ticks of its interval with stepping.c and makes the values of the next tick visible, so
+ * the exposed outputs are exactly what `fmurig run` records at that time. Inner messages
+ * reach the host prefixed with the component's name; a failing inner call answers
+ * fmi2Error with the component named.
+ */
+#define _GNU_SOURCE
+#include <ctype.h>
+#include <dlfcn.h>
+#include <limits.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "file_uri.h"   /* fmucore/ */
+
+#ifndef EXPORT_GUID
+#error "EXPORT_GUID must be defined"
+#endif
+
+/* orchestrator/stepping.c */
+typedef struct Loop Loop;
+typedef struct {
+    int slot, kind, group, status, position;
+    long tick;
+    double value;
+} Failure;
+Loop *loop_new(int n_slots, int n_values, long total, double start, double h);
+void loop_slot(Loop *loop, int index, void *component, void *do_step, long m, int n_outputs,
+               int offset, int n_columns, const int *columns, int capacity);
+int loop_group(Loop *loop, int index, int which, int type, void *function, int n,
+               const unsigned *vrs, const int *places);
+void loop_passes(Loop *loop, int n, const int *order);
+int loop_write_inputs(Loop *loop, int index);
+int loop_read_outputs(Loop *loop, int index);
+int loop_run(Loop *loop, long until);
+int loop_settle(Loop *loop);
+long loop_tick(const Loop *loop);
+double *loop_values(Loop *loop);
+const Failure *loop_failure(const Loop *loop);
+void loop_clear_rows(Loop *loop, int index);
+void loop_free(Loop *loop);
+
+#define CHUNK 4096          /* ticks per loop_run call: the rows kept per component */
+#define MAX_ENTRIES 4096
+
+enum { REAL = 0, INTEGER = 1, BOOLEAN = 2 };
+static const char *const set_names[] = {"fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean"};
+static const char *const get_names[] = {"fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean"};
+
+typedef struct Outer Outer;
+
+typedef struct {
+    Outer *outer;
+    char name[128], identifier[128], guid[64], folder[PATH_MAX + 8];
+    long m;
+    int n_outputs, feedthrough;
+    void *library;
+    fmi2Component instance;
+    fmi2CallbackFunctions callbacks;
+    fmi2SetupExperimentTYPE *SetupExperiment;
+    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
+    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
+    fmi2TerminateTYPE *Terminate;
+    fmi2FreeInstanceTYPE *FreeInstance;
+    void *set[3], *get[3], *do_step;
+} Component;
+
+typedef struct { int component, type; unsigned vr; int place; char name[64]; } Link;   /* output or input */
+typedef struct { int component, type; unsigned vr; double value; } Start;
+typedef struct { unsigned vr; int type, place; double value; int component; unsigned inner; } Exposed;
+
+struct Outer {
+    char name[256];
+    fmi2CallbackFunctions host;
+    int debug;
+    double h, start, stop;
+    int stop_defined;
+    int n_components, n_values;
+    Component *components;
+    Link outputs[MAX_ENTRIES], inputs[MAX_ENTRIES];
+    int n_out, n_in;
+    Start starts[MAX_ENTRIES];
+    int n_starts;
+    int passes[MAX_ENTRIES], n_passes;
+    Exposed exposed[MAX_ENTRIES];   /* inputs (place ≥ 0 in values), outputs, parameters */
+    char kinds[MAX_ENTRIES];        /* 'i' input, 'o' output, 'p' parameter */
+    int n_exposed;
+    Loop *loop;
+    long k;
+    int initialized;
+};
+
+static void say(Outer *o, fmi2Status status, const char *format, ...)
+{
+    if (!o->host.logger)
+        return;
+    char text[4096];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(text, sizeof text, format, args);
+    va_end(args);
+    o->host.logger(o->host.componentEnvironment, o->name, status,
+                   status >= fmi2Error ? "logStatusError" : "logAll", "%s", text);
+}
+
+/* Inner messages: to the host with the component's name; debug ones only when asked. */
+static void relay(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                  fmi2String category, fmi2String message, ...)
+{
+    Component *c = env;
+    (void)instance;
+    if (!c->outer->host.logger || (status < fmi2Warning && !c->outer->debug))
+        return;
+    char text[8192];
+    va_list args;
+    va_start(args, message);
+    vsnprintf(text, sizeof text, message ? message : "", args);
+    va_end(args);
+    c->outer->host.logger(c->outer->host.componentEnvironment, c->outer->name, status,
+                          category ? category : "", "component '%s': %s", c->name, text);
+}
+
+/* -- the plan ----------------------------------------------------------------------- */
+static double number(const char *text)
+{
+    return strtod(text, NULL);   /* C99 hex floats: exact */
+}
+
+static int read_plan(Outer *o, const char *resources)
+{
+    char path[PATH_MAX + 16], line[PATH_MAX + 512];
+    snprintf(path, sizeof path, "%s/plan.txt", resources);
+    FILE *file = fopen(path, "r");
+    if (!file) {
+        say(o, fmi2Error, "fmi2Instantiate: %s is missing: the resource location is not this FMU's", path);
+        return 0;
+    }
+    int ok = 1;
+    while (ok && fgets(line, sizeof line, file)) {
+        char word[32], a[PATH_MAX], b[128], c[128], d[64], e[64];
+        int i, j, t;
+        unsigned vr, inner;
+        if (sscanf(line, "%31s", word) != 1)
+            continue;
+        if (!strcmp(word, "base_step") && sscanf(line, "%*s %127s", b) == 1)
+            o->h = number(b);
+        else if (!strcmp(word, "start_time") && sscanf(line, "%*s %127s", b) == 1)
+            o->start = number(b);
+        else if (!strcmp(word, "components") && sscanf(line, "%*s %d %d", &o->n_components, &o->n_values) == 2)
+            o->components = calloc((size_t)o->n_components, sizeof(Component));
+        else if (!strcmp(word, "component")) {
+            long m;
+            int n_outputs, feed;
+            if (sscanf(line, "%*s %d %127s %127s %63s %ld %d %d %4095s", &i, b, c, d, &m, &n_outputs, &feed, a) != 8
+                || !o->components || i < 0 || i >= o->n_components) {
+                ok = 0;
+                break;
+            }
+            Component *k = &o->components[i];
+            k->outer = o;
+            snprintf(k->name, sizeof k->name, "%s", b);
+            snprintf(k->identifier, sizeof k->identifier, "%s", c);
+            snprintf(k->guid, sizeof k->guid, "%s", d);
+            if (strlen(resources) + strlen(a) + 2 > sizeof k->folder) {
+                ok = 0;
+                break;
+            }
+            strcpy(k->folder, resources);
+            strcat(k->folder, "/");
+            strcat(k->folder, a);
+            k->m = m;
+            k->n_outputs = n_outputs;
+            k->feedthrough = feed;
+        } else if (!strcmp(word, "output") && sscanf(line, "%*s %d %d %u %d %63s", &i, &t, &vr, &j, d) == 5
+                   && o->n_out < MAX_ENTRIES) {
+            o->outputs[o->n_out] = (Link){i, t, vr, j, ""};
+            snprintf(o->outputs[o->n_out++].name, sizeof o->outputs[0].name, "%s", d);
+        } else if (!strcmp(word, "input") && sscanf(line, "%*s %d %d %u %d", &i, &t, &vr, &j) == 4
+                   && o->n_in < MAX_ENTRIES)
+            o->inputs[o->n_in++] = (Link){i, t, vr, j, ""};
+        else if (!strcmp(word, "start") && sscanf(line, "%*s %d %d %u %63s", &i, &t, &vr, e) == 4
+                 && o->n_starts < MAX_ENTRIES)
+            o->starts[o->n_starts++] = (Start){i, t, vr, number(e)};
+        else if (!strcmp(word, "passes")) {
+            char *p = line + strlen("passes");
+            int n = (int)strtol(p, &p, 10);
+            for (int q = 0; q < n && q < MAX_ENTRIES; q++)
+                o->passes[o->n_passes++] = (int)strtol(p, &p, 10);
+        } else if (!strcmp(word, "exposed") && o->n_exposed < MAX_ENTRIES) {
+            char kind;
+            if (sscanf(line, "%*s %c %u %d %d %63s %d %u", &kind, &vr, &t, &j, e, &i, &inner) != 7) {
+                ok = 0;
+                break;
+            }
+            o->kinds[o->n_exposed] = kind;
+            o->exposed[o->n_exposed++] = (Exposed){vr, t, j, number(e), i, inner};
+        }
+    }
+    fclose(file);
+    if (!ok || !o->components || o->h <= 0.0)
+        say(o, fmi2Error, "fmi2Instantiate: %s is malformed", path);
+    return ok && o->components && o->h > 0.0;
+}
+
+#define BIND(field, symbol)                                                            \
+    if (!(*(void **)&k->field = dlsym(k->library, symbol))) {                          \
+        say(o, fmi2Error, "fmi2Instantiate: component '%s': %s has no %s", k->name, path, symbol); \
+        return 0;                                                                      \
+    }
+
+static int load_component(Outer *o, Component *k)
+{
+    char path[PATH_MAX + 512], uri[PATH_MAX + 64];
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", k->folder, k->identifier);
+    k->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!k->library) {
+        say(o, fmi2Error, "fmi2Instantiate: component '%s': %s", k->name, dlerror());
+        return 0;
+    }
+    fmi2InstantiateTYPE *instantiate;
+    *(void **)&instantiate = dlsym(k->library, "fmi2Instantiate");
+    if (!instantiate) {
+        say(o, fmi2Error, "fmi2Instantiate: component '%s': %s has no fmi2Instantiate", k->name, path);
+        return 0;
+    }
+    BIND(SetupExperiment, "fmi2SetupExperiment") BIND(EnterInitializationMode, "fmi2EnterInitializationMode")
+    BIND(ExitInitializationMode, "fmi2ExitInitializationMode") BIND(Terminate, "fmi2Terminate")
+    BIND(FreeInstance, "fmi2FreeInstance") BIND(do_step, "fmi2DoStep")
+    for (int t = REAL; t <= BOOLEAN; t++) {
+        BIND(set[t], set_names[t]) BIND(get[t], get_names[t])
+    }
+    k->callbacks = (fmi2CallbackFunctions){relay, calloc, free, NULL, k};
+    snprintf(uri, sizeof uri, "file://%s/resources", k->folder);
+    k->instance = instantiate(k->name, fmi2CoSimulation, k->guid, uri, &k->callbacks, fmi2False,
+                              o->debug ? fmi2True : fmi2False);
+    if (!k->instance) {
+        say(o, fmi2Error, "fmi2Instantiate: component '%s' could not be instantiated", k->name);
+        return 0;
+    }
+    return 1;
+}
+
+/* -- the FMI functions ---------------------------------------------------------------- */
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+static void release(Outer *o)
+{
+    for (int i = 0; o->components && i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        if (k->instance)
+            k->FreeInstance(k->instance);
+    }
+    if (o->loop)
+        loop_free(o->loop);
+    free(o->components);
+    free(o);
+}
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String location,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging)
+{
+    (void)visible;
+    if (!functions)
+        return NULL;
+    Outer *o = calloc(1, sizeof *o);
+    if (!o)
+        return NULL;
+    o->host = *functions;
+    o->debug = logging == fmi2True;
+    snprintf(o->name, sizeof o->name, "%s", name ? name : "");
+    char resources[PATH_MAX];
+    if (type != fmi2CoSimulation)
+        say(o, fmi2Error, "fmi2Instantiate: this FMU supports co-simulation only");
+    else if (!guid || strcmp(guid, EXPORT_GUID))
+        say(o, fmi2Error, "fmi2Instantiate: GUID '%s' is not this FMU's (%s)", guid ? guid : "(null)", EXPORT_GUID);
+    else if (!location || !resource_folder(location, resources, sizeof resources))
+        say(o, fmi2Error, "fmi2Instantiate: resource location '%s' is not a file URI", location ? location : "(null)");
+    else if (read_plan(o, resources)) {
+        int loaded = 1;
+        for (int i = 0; loaded && i < o->n_components; i++)
+            loaded = load_component(o, &o->components[i]);
+        if (loaded)
+            return o;
+    }
+    release(o);
+    return NULL;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    if (c)
+        release(c);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[])
+{
+    (void)n;
+    (void)categories;
+    ((Outer *)c)->debug = on == fmi2True;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolerance_defined, fmi2Real tolerance,
+                               fmi2Real start, fmi2Boolean stop_defined, fmi2Real stop)
+{
+    Outer *o = c;
+    (void)tolerance_defined;
+    (void)tolerance;
+    o->start = start;
+    o->stop = stop;
+    o->stop_defined = stop_defined == fmi2True;
+    return fmi2OK;
+}
+
+static fmi2Status failed(Outer *o, const char *what)
+{
+    const Failure *f = loop_failure(o->loop);
+    const char *component = o->components[f->slot].name;
+    double t = o->start + f->tick * o->h;
+    if (f->kind == 4) {   /* NON_FINITE: name the output, as the master does */
+        const char *output = "?";
+        for (int l = 0; l < o->n_out; l++)
+            if (o->outputs[l].component == f->slot && o->outputs[l].place == f->position)
+                output = o->outputs[l].name;
+        say(o, fmi2Error, "%s: component '%s': output '%s' is %g at t=%.9g s", what, component, output,
+            f->value, t);
+    } else {
+        static const char *const calls[] = {"a call", "fmi2Get (outputs)", "fmi2Set (inputs)", "fmi2DoStep",
+                                            "a call", "fmi2Get (recorded)"};
+        say(o, fmi2Error, "%s: component '%s': %s failed at t=%.9g s (status %d)", what, component,
+            calls[f->kind > 0 && f->kind < 6 ? f->kind : 0], t, f->status);
+    }
+    return fmi2Error;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    Outer *o = c;
+    for (int i = 0; i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        if (k->SetupExperiment(k->instance, fmi2False, 0.0, o->start, o->stop_defined, o->stop) > fmi2Warning
+            || k->EnterInitializationMode(k->instance) > fmi2Warning) {
+            say(o, fmi2Error, "fmi2EnterInitializationMode: component '%s' refused it", k->name);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+static int set_start(Component *k, int type, unsigned vr, double value)
+{
+    fmi2Real real = value;
+    fmi2Integer integer = (fmi2Integer)value;
+    fmi2Boolean boolean = value != 0.0;
+    void *v = type == REAL ? (void *)&real : type == INTEGER ? (void *)&integer : (void *)&boolean;
+    return ((fmi2Status(*)(fmi2Component, const fmi2ValueReference *, size_t, const void *))k->set[type])(
+        k->instance, &vr, 1, v) <= fmi2Warning;
+}
+
+static fmi2Status build_loop(Outer *o)
+{
+    long total = o->stop_defined ? lround((o->stop - o->start) / o->h) : LONG_MAX / 4;
+    o->loop = loop_new(o->n_components, o->n_values, total, o->start, o->h);
+    int offset = 0;
+    for (int i = 0; i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        loop_slot(o->loop, i, k->instance, k->do_step, k->m, k->n_outputs, offset, 0, NULL, CHUNK);
+        offset += k->n_outputs;
+        for (int which = 0; which <= 1; which++) {
+            const Link *links = which == 0 ? o->outputs : o->inputs;
+            int n_links = which == 0 ? o->n_out : o->n_in;
+            for (int t = REAL; t <= BOOLEAN; t++) {
+                unsigned vrs[MAX_ENTRIES];
+                int places[MAX_ENTRIES], n = 0;
+                for (int l = 0; l < n_links; l++)
+                    if (links[l].component == i && links[l].type == t) {
+                        vrs[n] = links[l].vr;
+                        places[n++] = links[l].place;
+                    }
+                if (n)
+                    loop_group(o->loop, i, which, t, which == 0 ? k->get[t] : k->set[t], n, vrs, places);
+            }
+        }
+    }
+    loop_passes(o->loop, o->n_passes, o->passes);
+    double *values = loop_values(o->loop);
+    for (int e = 0; e < o->n_exposed; e++)
+        if (o->kinds[e] == 'i')
+            values[o->exposed[e].place] = o->exposed[e].value;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    Outer *o = c;
+    for (int s = 0; s < o->n_starts; s++) {
+        const Start *st = &o->starts[s];
+        double value = st->value;
+        for (int e = 0; e < o->n_exposed; e++)   /* a parameter set on this FMU wins */
+            if (o->kinds[e] == 'p' && o->exposed[e].component == st->component && o->exposed[e].inner == st->vr)
+                value = o->exposed[e].value;
+        if (!set_start(&o->components[st->component], st->type, st->vr, value)) {
+            say(o, fmi2Error, "fmi2ExitInitializationMode: component '%s' refused a start value (vr %u)",
+                o->components[st->component].name, st->vr);
+            return fmi2Error;
+        }
+    }
+    build_loop(o);
+    for (int i = 0; i < o->n_components; i++)
+        if (!o->components[i].feedthrough && loop_read_outputs(o->loop, i))
+            return failed(o, "fmi2ExitInitializationMode");
+    int order[MAX_ENTRIES], n = 0;
+    if (o->n_passes)
+        for (int p = 0; p < o->n_passes; p++)
+            order[n++] = o->passes[p];
+    else
+        for (int r = 0; r < o->n_components; r++)
+            for (int i = 0; i < o->n_components; i++)
+                if (o->components[i].feedthrough && n < MAX_ENTRIES)
+                    order[n++] = i;
+    for (int p = 0; p < n; p++)
+        if (loop_write_inputs(o->loop, order[p]) || loop_read_outputs(o->loop, order[p]))
+            return failed(o, "fmi2ExitInitializationMode");
+    for (int i = 0; i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        if (loop_write_inputs(o->loop, i))
+            return failed(o, "fmi2ExitInitializationMode");
+        if (k->ExitInitializationMode(k->instance) > fmi2Warning) {
+            say(o, fmi2Error, "fmi2ExitInitializationMode: component '%s' refused it", k->name);
+            return fmi2Error;
+        }
+    }
+    for (int i = 0; i < o->n_components; i++)
+        if (loop_read_outputs(o->loop, i))
+            return failed(o, "fmi2ExitInitializationMode");
+    o->initialized = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real step, fmi2Boolean no_prior)
+{
+    Outer *o = c;
+    (void)no_prior;
+    double ratio = step / o->h;
+    long n = lround(ratio);
+    if (!o->initialized || n < 1 || fabs(ratio - n) > 1e-9 * fmax(1.0, ratio)) {
+        say(o, fmi2Error, "fmi2DoStep: the step %g s is not a whole number of the system's base step %g s",
+            step, o->h);
+        return fmi2Error;
+    }
+    long k = loop_tick(o->loop);
+    if (fabs(t - (o->start + k * o->h)) > 1e-9 * fmax(1.0, fabs(t))) {
+        say(o, fmi2Error, "fmi2DoStep: t = %.9g s is not the system's time %.9g s", t, o->start + k * o->h);
+        return fmi2Error;
+    }
+    for (long until = k + n - 1; loop_tick(o->loop) <= until;) {
+        long chunk = loop_tick(o->loop) + CHUNK - 1;
+        if (loop_run(o->loop, chunk < until ? chunk : until) < 0)
+            return failed(o, "fmi2DoStep");
+        for (int i = 0; i < o->n_components; i++)
+            loop_clear_rows(o->loop, i);
+    }
+    return loop_settle(o->loop) ? failed(o, "fmi2DoStep") : fmi2OK;
+}
+
+/* Exposed variables: inputs and outputs live in the loop's values, parameters are kept. */
+static Exposed *exposed(Outer *o, fmi2ValueReference vr, int type, char *kind)
+{
+    for (int e = 0; e < o->n_exposed; e++)
+        if (o->exposed[e].vr == vr && o->exposed[e].type == type) {
+            *kind = o->kinds[e];
+            return &o->exposed[e];
+        }
+    return NULL;
+}
+
+static fmi2Status set_values(Outer *o, int type, const fmi2ValueReference vr[], size_t n, const void *v)
+{
+    for (size_t i = 0; i < n; i++) {
+        char kind;
+        Exposed *x = exposed(o, vr[i], type, &kind);
+        double value = type == REAL ? ((const fmi2Real *)v)[i] : type == INTEGER ? ((const fmi2Integer *)v)[i]
+                                                                                 : ((const fmi2Boolean *)v)[i] != 0;
+        if (!x || kind == 'o' || (kind == 'p' && o->initialized)) {
+            say(o, fmi2Error, "%s: value reference %u cannot be set%s", set_names[type], vr[i],
+                x && kind == 'p' ? " after initialization (a fixed parameter)" : "");
+            return fmi2Error;
+        }
+        x->value = value;
+        if (kind == 'i' && o->loop)
+            loop_values(o->loop)[x->place] = value;
+    }
+    return fmi2OK;
+}
+
+static fmi2Status get_values(Outer *o, int type, const fmi2ValueReference vr[], size_t n, void *v)
+{
+    for (size_t i = 0; i < n; i++) {
+        char kind;
+        Exposed *x = exposed(o, vr[i], type, &kind);
+        if (!x) {
+            say(o, fmi2Error, "%s: no variable with value reference %u", get_names[type], vr[i]);
+            return fmi2Error;
+        }
+        double value = (kind == 'p' || !o->loop) ? x->value : loop_values(o->loop)[x->place];
+        if (type == REAL)
+            ((fmi2Real *)v)[i] = value;
+        else if (type == INTEGER)
+            ((fmi2Integer *)v)[i] = (fmi2Integer)value;
+        else
+            ((fmi2Boolean *)v)[i] = value != 0.0;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
+{ return set_values(c, REAL, vr, n, v); }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
+{ return set_values(c, INTEGER, vr, n, v); }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
+{ return set_values(c, BOOLEAN, vr, n, v); }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+{ return get_values(c, REAL, vr, n, v); }
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
+{ return get_values(c, INTEGER, vr, n, v); }
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
+{ return get_values(c, BOOLEAN, vr, n, v); }
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    Outer *o = c;
+    fmi2Status worst = fmi2OK;
+    for (int i = 0; i < o->n_components; i++) {
+        fmi2Status s = o->components[i].Terminate(o->components[i].instance);
+        worst = s > worst ? s : worst;
+    }
+    return worst;
+}
+
+static fmi2Status unsupported(fmi2Component c, const char *what)
+{
+    say(c, fmi2Error, "%s is not supported by an exported system", what);
+    return fmi2Error;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) { return unsupported(c, "fmi2Reset"); }
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
+{ (void)vr; (void)v; return n ? unsupported(c, "fmi2GetString") : fmi2OK; }
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
+{ (void)vr; (void)v; return n ? unsupported(c, "fmi2SetString") : fmi2OK; }
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2GetFMUstate"); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; return unsupported(c, "fmi2SetFMUstate"); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2FreeFMUstate"); }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n)
+{ (void)s; (void)n; return unsupported(c, "fmi2SerializedFMUstateSize"); }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+{ (void)s; (void)b; (void)n; return unsupported(c, "fmi2SerializeFMUstate"); }
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+{ (void)s; (void)b; (void)n; return unsupported(c, "fmi2DeSerializeFMUstate"); }
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
+{ (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz; return unsupported(c, "fmi2GetDirectionalDerivative"); }
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real v[])
+{ (void)vr; (void)n; (void)order; (void)v; return unsupported(c, "fmi2SetRealInputDerivatives"); }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer order[], fmi2Real v[])
+{ (void)vr; (void)n; (void)order; (void)v; return unsupported(c, "fmi2GetRealOutputDerivatives"); }
+fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
+{ (void)k; (void)v; return unsupported(c, "fmi2GetStatus"); }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
+{ (void)k; (void)v; return unsupported(c, "fmi2GetRealStatus"); }
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
+{ (void)k; (void)v; return unsupported(c, "fmi2GetIntegerStatus"); }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
+{ (void)k; (void)v; return unsupported(c, "fmi2GetBooleanStatus"); }
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
+{ (void)k; (void)v; return unsupported(c, "fmi2GetStringStatus"); }
