@@ -451,10 +451,51 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     return fmi2OK;
 }
 
+/* The inner FMUs are Python: each of their calls takes the GIL with PyGILState_Ensure.
+   From a thread Python does not know (a C master's worker), every such call would create
+   and destroy a thread state. So the thread that steps this FMU gets one thread state,
+   kept for the thread's life: each step takes the GIL with it once (the inner calls then
+   nest) and gives it back at the end. Without Python in the process this does nothing. */
+static int (*gil_ensure)(void);
+static void *(*save_thread)(void);
+static void (*restore_thread)(void *);
+static __thread void *kept_state;   /* this thread's Python thread state, GIL released */
+
+static int hold_python(void)
+{
+    if (!gil_ensure) {
+        *(void **)&gil_ensure = dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+        *(void **)&save_thread = dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+        *(void **)&restore_thread = dlsym(RTLD_DEFAULT, "PyEval_RestoreThread");
+    }
+    if (!gil_ensure || !save_thread || !restore_thread)
+        return 0;
+    if (kept_state)
+        restore_thread(kept_state);
+    else
+        gil_ensure();   /* never released: the thread state lives on */
+    return 1;
+}
+
+static void release_python(int held)
+{
+    if (held)
+        kept_state = save_thread();
+}
+
+static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step);
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real step, fmi2Boolean no_prior)
 {
-    Outer *o = c;
     (void)no_prior;
+    int state = hold_python();
+    fmi2Status status = run_step(c, t, step);
+    release_python(state);
+    return status;
+}
+
+static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
+{
     double ratio = step / o->h;
     long n = lround(ratio);
     if (!o->initialized || n < 1 || fabs(ratio - n) > 1e-9 * fmax(1.0, ratio)) {

@@ -54,6 +54,8 @@ def pack_system(folder, fmu_dir, target):
         sources.add(component.get("source"))
         for existing in component.findall("ssd:ParameterBindings", NS):
             component.remove(existing)
+        if not sets:
+            continue   # SSP 1.0 wants at least one binding inside ParameterBindings
         bindings = etree.Element(SSD + "ParameterBindings")
         for set_name, by_component in sets:
             binding = etree.SubElement(bindings, SSD + "ParameterBinding")
