@@ -379,7 +379,8 @@ static int names_library(const char *path)
     return strncmp(name, "libpython", 9) == 0 || strstr(name, ".so") != NULL;
 }
 
-static int python3_on_path(char *found, size_t size)
+/* The executable `name` in a folder of PATH, as a shell finds it. */
+static int on_path(const char *name, char *found, size_t size)
 {
     const char *path = getenv("PATH");
     if (!path)
@@ -387,7 +388,7 @@ static int python3_on_path(char *found, size_t size)
     char copy[8192];
     snprintf(copy, sizeof copy, "%s", path);
     for (char *save = NULL, *dir = strtok_r(copy, ":", &save); dir; dir = strtok_r(NULL, ":", &save)) {
-        snprintf(found, size, "%s/python3", *dir ? dir : ".");
+        snprintf(found, size, "%s/%s", *dir ? dir : ".", name);
         if (access(found, X_OK) == 0 && is_file(found))
             return 1;
     }
@@ -411,6 +412,9 @@ static void start_python(void)
     }
     const char *chosen = getenv("FMURIG_PYTHON");
     if (chosen && *chosen) {
+        char resolved[PATH_MAX];
+        if (!strchr(chosen, '/') && !names_library(chosen) && on_path(chosen, resolved, sizeof resolved))
+            chosen = resolved;   /* a bare command name, looked up on PATH */
         python_ready = names_library(chosen) ? start_library("FMURIG_PYTHON", chosen, NULL)
                                              : start_executable("FMURIG_PYTHON", chosen);
         return;
@@ -423,7 +427,7 @@ static void start_python(void)
         tried("the interpreter that built the FMU: %s is gone", BUILD_PYTHON);
     }
     char found[PATH_MAX];
-    if (python3_on_path(found, sizeof found)) {
+    if (on_path("python3", found, sizeof found)) {
         if ((python_ready = start_executable("python3 on PATH", found)))
             return;
     } else {

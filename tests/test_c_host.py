@@ -127,6 +127,14 @@ def test_a_preloaded_libpython_is_started_with_its_own_home(unpacked, tmp_path):
     assert len(run.answers(0, "row")) == 11
 
 
+def test_fmurig_python_may_be_a_command_name_on_path(unpacked, tmp_path):
+    fmu = unpacked["Signal"]
+    run = fmi_host.run_script(fmu.load(0, debug_logging=True),
+                              env=fmi_host.clean_environment(python="python3", home=tmp_path))
+    assert run.answers(0, "ok") == ["ok 0 load", "ok 0 instantiate"], run.describe()
+    assert any("found through FMURIG_PYTHON" in line for line in run.logs), run.logs
+
+
 def _lifecycle(first, second, free_first_loaded):
     """Both FMUs loaded and run; one freed and unloaded; the other steps on and is freed."""
     commands = first.load(0, "first") + second.load(1, "second")
