@@ -240,7 +240,7 @@ class Sweep:
         return self.write_table()
 
     def _run_on_dask(self, pending, scheduler, workers, record, log, signals):
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, as_completed
 
         cluster = None
         if scheduler:
@@ -250,8 +250,7 @@ class Sweep:
                 raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         else:
             count = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
+            cluster = _local_cluster(count)
             client = Client(cluster)
         try:
             log(f"dask: {len(client.scheduler_info()['workers'])} workers at {client.scheduler.address}")
@@ -284,6 +283,25 @@ class Sweep:
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+def _local_cluster(count):
+    """A local cluster whose worker processes ignore SIGINT: a Ctrl-C in the terminal
+    reaches the whole process group, and the sweep (not each worker, with a traceback)
+    answers it. An ignored signal stays ignored in the processes started meanwhile."""
+    import signal
+    import threading
+
+    from dask.distributed import LocalCluster
+
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        return LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+                            silence_logs=40)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
 
 
 def default_metrics(description):

@@ -3,6 +3,7 @@ stop it at one tick with every table consistent and no FMU blamed; SIGKILL leave
 table readable up to its last flush; one run per output folder; a serial sweep stops on
 Ctrl-C without storing the interrupted run, and resumes it."""
 import json
+import os
 import random
 import re
 import signal
@@ -178,15 +179,17 @@ def test_a_serial_sweep_stops_on_ctrl_c_and_resumes_the_interrupted_run(fmu_dir,
 
 
 def test_a_dask_sweep_stops_on_ctrl_c_without_a_traceback(fmu_dir, tmp_path):
+    """Ctrl-C in a terminal signals the whole process group, the workers included."""
     out = tmp_path / "dask"
     command = [FMURIG, "sweep", str(fmu_dir / "quadrotor_double_integrator_pid.ssp"), "--vary",
                "Plant.b_hat=uniform(0.008, 0.012)", "--samples", "40", "--workers", "2",
                "--stop-time", "4", "--output", str(out)]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
     deadline = time.monotonic() + 180
     while len(list((out / "rows").glob("*.json"))) < 2 and time.monotonic() < deadline:
         time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
+    os.killpg(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=180)
     assert process.returncode == 130, err
     assert "Traceback" not in err, err
