@@ -28,15 +28,19 @@ def test_fmurig_validate_reports_zero_findings(fmu_dir):
     assert f"{len(NAMES)} of {len(NAMES)} FMUs valid, 0 findings" in result.stdout
 
 
-def test_validate_reports_an_fmu_the_c_host_cannot_run(fmu_dir, tmp_path):
-    """A model description whose GUID is not the binary's: every host is refused."""
-    broken = tmp_path / "Signal.fmu"
-    with zipfile.ZipFile(fmu_dir / "Signal.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
+def _with_model_description(source, target, edit):
+    """A copy of the FMU `source` whose modelDescription.xml is `edit(bytes)`."""
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(target, "w") as dst:
         for item in src.infolist():
             data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                data = re.sub(rb'guid="[^"]*"', b'guid="{00000000-1111-2222-3333-444444444444}"', data)
-            dst.writestr(item, data)
+            dst.writestr(item, edit(data) if item.filename == "modelDescription.xml" else data)
+    return target
+
+
+def test_validate_reports_an_fmu_the_c_host_cannot_run(fmu_dir, tmp_path):
+    """A model description whose GUID is not the binary's: every host is refused."""
+    broken = _with_model_description(fmu_dir / "Signal.fmu", tmp_path / "Signal.fmu", lambda data: re.sub(
+        rb'guid="[^"]*"', b'guid="{00000000-1111-2222-3333-444444444444}"', data))
     result = subprocess.run([str(BIN / "fmurig"), "validate", str(broken)],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 1
@@ -44,14 +48,8 @@ def test_validate_reports_an_fmu_the_c_host_cannot_run(fmu_dir, tmp_path):
 
 
 def test_validate_fails_on_a_finding(fmu_dir, tmp_path):
-    broken = tmp_path / "Encoder.fmu"
-    with zipfile.ZipFile(fmu_dir / "Encoder.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                data = data.replace(b"<InitialUnknowns>", b"<InitialUnknownsX>").replace(
-                    b"</InitialUnknowns>", b"</InitialUnknownsX>")
-            dst.writestr(item, data)
+    broken = _with_model_description(fmu_dir / "Encoder.fmu", tmp_path / "Encoder.fmu", lambda data: data.replace(
+        b"<InitialUnknowns>", b"<InitialUnknownsX>").replace(b"</InitialUnknowns>", b"</InitialUnknownsX>"))
     result = subprocess.run([str(BIN / "fmurig"), "validate", str(broken)],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 1
