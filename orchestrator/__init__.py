@@ -11,7 +11,8 @@ API — what the studies and users import — is this package's namespace:
 from orchestrator.api import RESULTS, RunResult, built_systems_folder, resolve_system, run
 from orchestrator.errors import InputError, RunFailure, RunInterrupted, ValueRefused
 from orchestrator.interrupts import DeferredSignals
-from orchestrator.plan import FEEDTHROUGH, JACOBI, build_plan, model_description, settable
+from orchestrator.plan import FEEDTHROUGH, JACOBI, build_plan, model_description
+from orchestrator.values import settable
 from orchestrator.recording import read_table
 from orchestrator.ssp import load as load_system
 

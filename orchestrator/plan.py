@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 from fmpy import read_model_description
 
 from orchestrator.archive import check_xml, read_entry
-from orchestrator.errors import InputError, ValueRefused
+from orchestrator.errors import InputError
+from orchestrator.values import parse_override, parse_step_size, parse_value, settable
 
 FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"
 MIN_BASE_STEP = 1e-9      # libcosim's time resolution: finer steps cannot be exchanged
@@ -62,6 +63,20 @@ class Plan:
     overrides: dict
     passes: list              # component indices in feedthrough order (may repeat)
     total_ticks: int
+    boundary: list = field(default_factory=list)   # [SystemConnection]: the system's own connectors
+
+
+@dataclass
+class SystemConnection:
+    """A connector of the system itself and the component variable it is connected to: an
+    input of the system drives a component input, an output of the system shows a
+    component output. `fmurig run` leaves such inputs at their start values; an exported
+    system makes both its own variables."""
+
+    connector: str
+    kind: str                 # "input" or "output"
+    component: object         # ComponentPlan
+    variable: object          # Variable
 
 
 def model_description(component):
@@ -106,76 +121,6 @@ def _dependencies(md, variables):
             depends[v.name] = [d.name for d in unknown.dependencies if d.causality == "input"]
     # String outputs are neither exchanged nor recorded: the stepping loop moves numbers
     return [variables[v.name] for v in outputs if v.type != "String"], depends
-
-
-INT32 = (-2 ** 31, 2 ** 31 - 1)
-
-
-def _within_bounds(variable, value, what):
-    """`value`, if the FMU's min/max admit it."""
-    if variable.minimum is not None and value < variable.minimum:
-        raise ValueRefused(f"{what}: {value} is below the minimum {variable.minimum:g} of '{variable.name}'")
-    if variable.maximum is not None and value > variable.maximum:
-        raise ValueRefused(f"{what}: {value} is above the maximum {variable.maximum:g} of '{variable.name}'")
-    return value
-
-
-def _integer(text):
-    if isinstance(text, str) and text.strip().lstrip("+-").isdigit():
-        return int(text)
-    if isinstance(text, (int, float)) and not isinstance(text, bool) and float(text).is_integer():
-        return int(text)
-    raise ValueError
-
-
-def parse_value(variable, text, what):
-    """A parameter or override value of the variable's FMI type, within its min/max
-    (and, for an Integer, within FMI's 32 bits)."""
-    try:
-        if variable.type == "Real":
-            value = float(text)
-            if value != value or value in (float("inf"), float("-inf")):
-                raise ValueError
-            return _within_bounds(variable, value, what)
-        if variable.type in ("Integer", "Enumeration"):
-            value = _integer(text)
-            if not INT32[0] <= value <= INT32[1]:
-                raise ValueRefused(f"{what}: {value} does not fit an FMI Integer (32 bits: "
-                                 f"{INT32[0]} … {INT32[1]})")
-            return _within_bounds(variable, value, what)
-        if variable.type == "Boolean":
-            if isinstance(text, bool):
-                return text
-            lowered = str(text).strip().lower()
-            if lowered in ("true", "1"):
-                return True
-            if lowered in ("false", "0"):
-                return False
-            raise ValueError
-        return str(text)
-    except (TypeError, ValueError):
-        raise InputError(f"{what}: '{text}' is not a valid {variable.type} value") from None
-
-
-def settable(component, name, what):
-    variable = component.variables.get(name)
-    if variable is None:
-        raise InputError(f"{what}: component '{component.name}' has no variable '{name}'")
-    if variable.causality not in ("parameter", "input"):
-        raise InputError(f"{what}: '{component.name}.{name}' is {variable.causality}, not a "
-                         "parameter or input")
-    if variable.variability == "constant":
-        raise InputError(f"{what}: '{component.name}.{name}' is a constant")
-    return variable
-
-
-def parse_override(text):
-    """'component.variable=value' -> (component, variable, value text)."""
-    target, sep, value = text.partition("=")
-    component, dot, variable = target.strip().partition(".")
-    if not sep or not dot or not component or not variable or not value.strip():
-        raise InputError(f"--set '{text}': expected component.variable=value")
-    return component, variable.strip(), value.strip()
 
 
 def _step_multiple(name, hint, base, total_ticks):
@@ -249,20 +194,6 @@ def _feedthrough_passes(components):
         order.extend(ready)
         done.update(ready)
     return order
-
-
-def parse_step_size(text):
-    """'component=seconds' → (component, seconds)."""
-    component, eq, value = text.partition("=")
-    try:
-        seconds = float(value)
-    except ValueError:
-        seconds = None
-    if not eq or not component or seconds is None:
-        raise InputError(f"--step-size '{text}': expected COMPONENT=SECONDS")
-    if not math.isfinite(seconds) or seconds <= 0:
-        raise InputError(f"--step-size '{text}': the step must be a positive number of seconds")
-    return component.strip(), seconds
 
 
 def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
@@ -356,6 +287,8 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         driven[key] = str(connection)
         sink.inputs.append((inp, source, source.outputs.index(out)))
 
+    boundary = _system_connections(system, by_name, driven)
+
     chosen = parameter_set if parameter_set is not None else system.default_parameter_set
     if chosen is not None:
         if chosen not in system.parameter_sets:
@@ -390,4 +323,51 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
             raise InputError("algebraic loop through direct feedthrough: " + " -> ".join(loop))
         passes = _feedthrough_passes(components)
     return Plan(system, components, system.base_step, system.start_time, stop, algorithm,
-                chosen, parsed_overrides, passes, total_ticks)
+                chosen, parsed_overrides, passes, total_ticks, boundary)
+
+
+def _system_connections(system, by_name, driven):
+    """The connections between the system's own connectors and its components, checked."""
+    found, shown = [], set()
+    for connection in system.boundary:
+        what = f"connection {connection}"
+        if not connection.start_element and not connection.end_element:
+            raise InputError(f"{what}: connects the system to itself")
+        inward = not connection.start_element
+        name, element, connector = ((connection.start_connector, connection.end_element, connection.end_connector)
+                                    if inward else
+                                    (connection.end_connector, connection.start_element, connection.start_connector))
+        kind = "input" if inward else "output"
+        if name not in system.connectors:
+            raise InputError(f"{what}: the system declares no connector '{name}'")
+        declared_kind, declared_type, unit = system.connectors[name]
+        if declared_kind != kind:
+            raise InputError(f"{what}: system connector '{name}' is declared '{declared_kind}', "
+                             f"but the connection makes it an {kind}")
+        component = by_name.get(element)
+        if component is None:
+            raise InputError(f"{what}: unknown component '{element}'")
+        variable = component.variables.get(connector)
+        if variable is None:
+            raise InputError(f"{what}: component '{element}' has no connector '{connector}'")
+        if variable.causality != kind:
+            raise InputError(f"{what}: '{element}.{connector}' is {variable.causality}, not an {kind}")
+        if declared_type is not None and declared_type != variable.type:
+            raise InputError(f"{what}: type mismatch, system connector '{name}' is {declared_type}, "
+                             f"'{element}.{connector}' is {variable.type}")
+        if variable.type == "String":
+            raise InputError(f"{what}: String connections are not supported")
+        if variable.type == "Real" and unit and variable.unit and unit != variable.unit:
+            raise InputError(f"{what}: unit mismatch, system connector '{name}' in '{unit}', "
+                             f"'{element}.{connector}' in '{variable.unit}'")
+        if inward:
+            key = (element, connector)
+            if key in driven:
+                raise InputError(f"input '{element}.{connector}' is driven twice: by {driven[key]} and by {connection}")
+            driven[key] = str(connection)
+        elif name in shown:
+            raise InputError(f"{what}: system output '{name}' is connected twice")
+        else:
+            shown.add(name)
+        found.append(SystemConnection(name, kind, component, variable))
+    return found

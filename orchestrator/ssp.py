@@ -52,7 +52,9 @@ class Connection:
     end_connector: str
 
     def __str__(self):
-        return f"{self.start_element}.{self.start_connector} -> {self.end_element}.{self.end_connector}"
+        start = f"{self.start_element}.{self.start_connector}" if self.start_element else f"system.{self.start_connector}"
+        end = f"{self.end_element}.{self.end_connector}" if self.end_element else f"system.{self.end_connector}"
+        return f"{start} -> {end}"
 
 
 @dataclass
@@ -69,6 +71,8 @@ class SystemDescription:
     connections: list
     parameter_sets: dict       # set name -> {(component, variable): (type, text value)}
     default_parameter_set: str
+    connectors: dict = field(default_factory=dict)   # the system's own: name -> (kind, type, unit)
+    boundary: list = field(default_factory=list)     # connections with the system as one end
 
 
 def _xml(data, what):
@@ -116,21 +120,24 @@ def _annotations(root):
     return hints, base_step
 
 
+def _connectors(element):
+    """{connector: (kind, type, unit)} declared on an SSD element (system or component)."""
+    found = {}
+    for connector in element.findall("ssd:Connectors/ssd:Connector", NS):
+        kind_type, unit = None, None
+        for child in connector:
+            if isinstance(child.tag, str) and child.tag.startswith("{%s}" % NS["ssc"]):
+                kind_type = etree.QName(child).localname
+                unit = child.get("unit")
+                break
+        found[connector.get("name")] = (connector.get("kind"), kind_type, unit)
+    return found
+
+
 def _connector_types(root):
     """{component: {connector: (kind, type, unit)}} from the raw SSD."""
-    types = {}
-    for element in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
-        found = {}
-        for connector in element.findall("ssd:Connectors/ssd:Connector", NS):
-            kind_type, unit = None, None
-            for child in connector:
-                if isinstance(child.tag, str) and child.tag.startswith("{%s}" % NS["ssc"]):
-                    kind_type = etree.QName(child).localname
-                    unit = child.get("unit")
-                    break
-            found[connector.get("name")] = (connector.get("kind"), kind_type, unit)
-        types[element.get("name")] = found
-    return types
+    return {element.get("name"): _connectors(element)
+            for element in root.findall("ssd:System/ssd:Elements/ssd:Component", NS)}
 
 
 def _zip_of_folder(folder):
@@ -220,6 +227,10 @@ def load(path, workdir):
         raise InputError(f"{path}: the system has no components")
     connections = [Connection(c.startElement, c.startConnector, c.endElement, c.endConnector)
                    for c in ssd.system.connections]
+    # a connection end without an element is a connector of the system itself
+    boundary = [c for c in connections if not c.start_element or not c.end_element]
+    connections = [c for c in connections if c.start_element and c.end_element]
+    system_element = root.find("ssd:System", NS)
     experiment = root.find("ssd:DefaultExperiment", NS)
     start = _float(experiment.get("startTime", "0"), "DefaultExperiment startTime") if experiment is not None else 0.0
     stop = None
@@ -229,4 +240,5 @@ def load(path, workdir):
                              base_step=base_step, start_time=start, stop_time=stop,
                              components=components, connections=connections,
                              parameter_sets=parameter_sets,
-                             default_parameter_set=order[0] if order else None)
+                             default_parameter_set=order[0] if order else None,
+                             connectors=_connectors(system_element), boundary=boundary)

@@ -79,6 +79,7 @@ typedef struct {
     int n_passes;
     int *passes;
     long total, k;
+    long settled;     /* the tick whose steps 1–2 loop_settle has done, or -1 */
     double start, h;
     Failure failure;
 } Loop;
@@ -90,6 +91,7 @@ Loop *loop_new(int n_slots, int n_values, long total, double start, double h)
     loop->slots = calloc(n_slots, sizeof(Slot));
     loop->values = calloc(n_values > 0 ? n_values : 1, sizeof(double));
     loop->total = total;
+    loop->settled = -1;
     loop->start = start;
     loop->h = h;
     return loop;
@@ -273,10 +275,14 @@ static int begin_tick(Loop *loop, long k)
 }
 
 /* The values visible at the next tick (steps 1–2 of it, nothing stepped): what a system
-   exported as one FMU reports at the end of its communication step. */
+   exported as one FMU reports at the end of its communication step. loop_run then starts
+   that tick at step 3, so every FMU sees the calls `fmurig run` makes; calling it again
+   at the same tick repeats the feedthrough pass (an exposed input was set since). */
 int loop_settle(Loop *loop)
 {
-    return begin_tick(loop, loop->k);
+    int failed = begin_tick(loop, loop->k);
+    loop->settled = failed ? -1 : loop->k;
+    return failed;
 }
 
 double *loop_values(Loop *loop)
@@ -297,7 +303,7 @@ int loop_run(Loop *loop, long until)
         if (stepping_stop_requested || now() > deadline)
             return 1;
         const double t = loop->start + (double)k * loop->h;
-        if (begin_tick(loop, k))
+        if (k != loop->settled && begin_tick(loop, k))
             return -1;
         for (int i = 0; i < loop->n_slots; i++)
             if (k % loop->slots[i].m == 0 && record(loop, i, t))

@@ -10,17 +10,23 @@ HEAD = """<?xml version="1.0" encoding="UTF-8"?>
     xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
     xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" name={name} version="1.0">
   <ssd:System name={name}>
-    <ssd:Elements>
 """
 OSP = '<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">{}</ssc:Annotation></ssd:Annotations>'
 
 
 def ssd_text(name, components, connections, base_step=0.001, stop_time=1.0, parameter_sets=(),
-             start_time=0.0):
+             start_time=0.0, system_connectors=()):
     """components: [(name, fmu file name, step hint or None, [(connector, kind, type)])];
-    connections: [(start element, connector, end element, connector)];
-    parameter_sets: [(set name, {component: [(variable, type, value)]})]."""
+    connections: [(start element, connector, end element, connector)], an element None
+    for the system itself; parameter_sets: [(set name, {component: [(variable, type, value)]})];
+    system_connectors: the system's own [(connector, kind, type, unit or None)]."""
     out = [HEAD.format(name=quoteattr(name))]
+    if system_connectors:
+        out += ["    <ssd:Connectors>\n"] + [
+            f"      <ssd:Connector name={quoteattr(c)} kind=\"{kind}\"><ssc:{typ}"
+            + (f" unit={quoteattr(unit)}" if unit else "") + "/></ssd:Connector>\n"
+            for c, kind, typ, unit in system_connectors] + ["    </ssd:Connectors>\n"]
+    out.append("    <ssd:Elements>\n")
     for comp, fmu, step, connectors in components:
         out.append(f'      <ssd:Component name={quoteattr(comp)} source="resources/{fmu}">\n')
         if connectors:
@@ -43,8 +49,10 @@ def ssd_text(name, components, connections, base_step=0.001, stop_time=1.0, para
     if connections:
         out.append("    <ssd:Connections>\n")
         for a, b, c, d in connections:
-            out.append(f"      <ssd:Connection startElement={quoteattr(a)} startConnector={quoteattr(b)} "
-                       f"endElement={quoteattr(c)} endConnector={quoteattr(d)}/>\n")
+            start = f"startElement={quoteattr(a)} " if a is not None else ""
+            end = f"endElement={quoteattr(c)} " if c is not None else ""
+            out.append(f"      <ssd:Connection {start}startConnector={quoteattr(b)} "
+                       f"{end}endConnector={quoteattr(d)}/>\n")
         out.append("    </ssd:Connections>\n")
     out.append("  </ssd:System>\n")
     out.append(f'  <ssd:DefaultExperiment startTime="{start_time!r}" stopTime="{stop_time!r}">\n    '

@@ -98,7 +98,7 @@ def test_an_inner_error_is_the_exported_fmus_error_with_the_component_named(test
     assert names[:2] == ["amplifier.u", "amplifier.y"]
     unpacked = fmi_host.unpack(fmu, tmp_path / "gain")
     host = fmi_host.run_script(unpacked.load(0, "gain") + [
-        "simulate 0 0 0.002 0.001", f"set 0 r 0 {float('nan')}", "step 0 0.002 0.001"],
+        "initialize 0 0 0.01", "step 0 0 0.002", f"set 0 r 0 {float('nan')}", "step 0 0.002 0.001"],
         env=fmi_host.clean_environment(home=tmp_path))
     assert "status 0 fmi2DoStep 3" in host.lines, host.describe()
     message = " ".join(host.logs)
@@ -125,3 +125,149 @@ def test_fmurig_validate_covers_an_exported_fmu(fmu_dir, tmp_path):
     fmu = export(fmu_dir / "quadrotor_double_integrator_pid.ssp", output=tmp_path / "double.fmu")
     report = validate([fmu])[fmu]
     assert report.findings == [] and "equal to fmpy bit for bit" in report.c_host
+
+
+def _chain(test_fmu_dir, tmp_path, connectors=None, connections=None):
+    """command (system input) -> amplifier (Gain, k = 3, feedthrough) -> amplified (system
+    output) and -> sampler (Sampler, 2 ms, no feedthrough) -> sampled (system output)."""
+    connectors = connectors or [("command", "input", "Real", "s"), ("amplified", "output", "Real", "s"),
+                                ("sampled", "output", "Real", None)]
+    connections = connections or [(None, "command", "amplifier", "u"), ("amplifier", "y", "sampler", "u"),
+                                  ("amplifier", "y", None, "amplified"), ("sampler", "seen", None, "sampled")]
+    ssd = ssd_text("chain", [("amplifier", "Gain.fmu", None, []), ("sampler", "Sampler.fmu", 0.002, [])],
+                   connections, parameter_sets=[("triple", {"amplifier": [("k", "Real", 3.0)]})],
+                   system_connectors=connectors)
+    return write_archive(tmp_path / "chain.ssp", ssd, [test_fmu_dir / "Gain.fmu", test_fmu_dir / "Sampler.fmu"])
+
+
+def _dependencies(fmu):
+    md = read_model_description(str(fmu))
+    names = [v.name for v in md.modelVariables]
+    return ({names.index(u.variable.name) + 1: sorted(names.index(d.name) + 1 for d in u.dependencies)
+             for u in md.outputs},
+            {names.index(u.variable.name) + 1: sorted(names.index(d.name) + 1 for d in u.dependencies)
+             for u in md.initialUnknowns}, names)
+
+
+def _values(host):
+    return [[float.fromhex(x) for x in line.split()[2:]] for line in host.lines if line.startswith("values 0")]
+
+
+@pytest.mark.parametrize("algorithm", ["feedthrough", "jacobi"])
+def test_the_systems_own_connectors_are_the_interface_with_dependencies_from_the_inner_graph(
+        test_fmu_dir, tmp_path, algorithm):
+    fmu = export(_chain(test_fmu_dir, tmp_path), algorithm=algorithm, output=tmp_path / f"{algorithm}.fmu")
+    assert validate_fmu(str(fmu)) == []
+    outputs, initial, names = _dependencies(fmu)
+    assert names == ["command", "amplified", "sampled", "amplifier.k"]
+    variables = {v.name: v for v in read_model_description(str(fmu)).modelVariables}
+    assert [variables[n].causality for n in names] == ["input", "output", "output", "parameter"]
+    assert variables["amplified"].unit == "s" and variables["amplifier.k"].start == "3.0"
+    # amplified = k·command within one tick through the feedthrough pass; sampled never directly
+    assert outputs == ({2: [1], 3: []} if algorithm == "feedthrough" else {2: [], 3: []})
+    assert initial == {2: [1, 4], 3: [1, 4]}
+
+    unpacked = fmi_host.unpack(fmu, tmp_path / "chain")
+    host = fmi_host.run_script(unpacked.load(0, "chain") + unpacked.set_commands(0, {"command": 1.5}) + [
+        "initialize 0 0 0.01", "step 0 0 0.004", "get 0 r 1 2", "set 0 r 0 2.0", "get 0 r 1 2",
+        "step 0 0.004 0.001", "get 0 r 1 2", "step 0 0.005 0.001", "get 0 r 1 2",
+        "step 0 0.006 0.002", "get 0 r 1 2", "step 0 0.008 0.003", "free 0"],
+        env=fmi_host.clean_environment(home=tmp_path))
+    assert host.returncode == 0, host.describe()
+    if algorithm == "feedthrough":
+        # the new command is amplified at once; the sampler, due at 4 ms, sees it and shows it at 6 ms
+        assert _values(host) == [[4.5, 4.5], [6.0, 4.5], [6.0, 4.5], [6.0, 6.0], [6.0, 6.0]]
+    else:
+        # Jacobi: the amplifier steps with it at 4 ms (visible at 5 ms); the sampler took 4.5 at 4 ms
+        # and the amplified 6.0 at 6 ms (visible at 8 ms)
+        assert _values(host) == [[4.5, 4.5], [4.5, 4.5], [6.0, 4.5], [6.0, 4.5], [6.0, 6.0]]
+    assert host.failures() == ["status 0 fmi2DoStep 3"], host.describe()
+    assert any("after the stop time 0.01 s" in line for line in host.logs), host.logs
+
+
+def test_fmurig_run_leaves_the_systems_inputs_at_their_start_values(test_fmu_dir, tmp_path):
+    run = orchestrator.run(_chain(test_fmu_dir, tmp_path), stop_time=0.01, output=tmp_path / "run")
+    assert np.all(run["amplifier"]["y"] == 0.0)
+    assert list(run["sampler"]["seen"][:3]) == [-1.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("connectors, connections, message", [
+    ([("command", "input", "Real", None)], [(None, "nothing", "amplifier", "u")],
+     "the system declares no connector 'nothing'"),
+    ([("command", "output", "Real", None)], [(None, "command", "amplifier", "u")],
+     "system connector 'command' is declared 'output', but the connection makes it an input"),
+    ([("command", "input", "Integer", None)], [(None, "command", "amplifier", "u")],
+     "type mismatch, system connector 'command' is Integer"),
+    ([("command", "input", "Real", "rad")], [(None, "command", "amplifier", "u")],
+     "unit mismatch, system connector 'command' in 'rad'"),
+    ([("command", "input", "Real", None)], [(None, "command", "amplifier", "y")],
+     "'amplifier.y' is output, not an input"),
+    ([("shown", "output", "Real", None)], [("amplifier", "y", None, "shown"), ("sampler", "seen", None, "shown")],
+     "system output 'shown' is connected twice"),
+    ([("command", "input", "Real", None)], [(None, "command", "amplifier", "u"), ("sampler", "seen", "amplifier", "u")],
+     "input 'amplifier.u' is driven twice"),
+])
+def test_a_wrong_system_connection_is_refused_by_run_and_export(test_fmu_dir, tmp_path, connectors, connections,
+                                                                  message):
+    archive = _chain(test_fmu_dir, tmp_path, connectors, connections)
+    for attempt in (lambda: orchestrator.run(archive, stop_time=0.01, output=tmp_path / "run"),
+                    lambda: export(archive, output=tmp_path / "chain.fmu")):
+        with pytest.raises(orchestrator.InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+            attempt()
+
+
+def test_an_unconnected_system_connector_and_a_name_clash_are_refused_by_export(test_fmu_dir, tmp_path):
+    loose = _chain(test_fmu_dir, tmp_path, connectors=[("command", "input", "Real", None),
+                                                       ("spare", "output", "Real", None)],
+                   connections=[(None, "command", "amplifier", "u")])
+    with pytest.raises(orchestrator.InputError, match="system connector.s. spare are not connected"):
+        export(loose, output=tmp_path / "loose.fmu")
+    archive = _chain(test_fmu_dir, tmp_path)
+    with pytest.raises(orchestrator.InputError, match=r"'amplifier.u'.*\('u' is input, driven by a connection\)"):
+        export(archive, expose=["amplifier.u"], output=tmp_path / "x.fmu")
+    with pytest.raises(orchestrator.InputError, match="'sampler.seen': named twice"):
+        export(archive, expose=["sampler.seen", "sampler.seen"], output=tmp_path / "x.fmu")
+    fmu = export(archive, expose=["sampler.seen"], output=tmp_path / "more.fmu")
+    assert _dependencies(fmu)[2] == ["command", "amplified", "sampled", "sampler.seen", "amplifier.k"]
+
+
+def test_each_instance_runs_from_its_own_temporary_copy_removed_when_freed(fmu_dir, tmp_path, monkeypatch):
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    fmu = export(fmu_dir / "pantilt_sensors.ssp", expose=["PanTilt.alpha"], output=tmp_path / "sensors.fmu")
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    monkeypatch.setenv("TMPDIR", str(temporary))
+    md = read_model_description(str(fmu))
+    unzipped = extract(str(fmu), unzipdir=str(tmp_path / "unzipped"))
+    slaves = []
+    for name in ("first", "second"):
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                          instanceName=name)
+        slave.instantiate()
+        slaves.append(slave)
+    copies = sorted(temporary.glob("fmurig_system_*"))
+    assert len(copies) == 2
+    assert all((c / "0" / "modelDescription.xml").is_file() for c in copies)
+    for slave in slaves:
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        slave.doStep(0.0, 0.01)
+    values = [slave.getReal([0])[0] for slave in slaves]
+    assert values[0] == values[1] and values[0] != 0.0
+    slaves[0].terminate()
+    slaves[0].freeInstance()
+    assert sorted(temporary.glob("fmurig_system_*")) == [c for c in copies if c.exists()] and len(
+        list(temporary.glob("fmurig_system_*"))) == 1
+    slaves[1].doStep(0.01, 0.01)
+    slaves[1].terminate()
+    slaves[1].freeInstance()
+    assert list(temporary.glob("fmurig_system_*")) == []
+    # a host that exits without fmi2FreeInstance leaves no copy either
+    unpacked = fmi_host.unpack(fmu, tmp_path / "c-host")
+    host = fmi_host.run_script(unpacked.load(0, "left") + ["simulate 0 0 0.01 0.001"],
+                               env=fmi_host.clean_environment(home=tmp_path, TMPDIR=temporary))
+    assert host.returncode == 0 and not host.failures(), host.describe()
+    assert list(temporary.glob("fmurig_system_*")) == []

@@ -8,16 +8,21 @@ per line, reals as C99 hex floats, no XML to parse), unpacks every component's F
 (`orchestrator/stepping.c`) and the loader `toolchain/export_loader.c`. The exported FMU
 runs the system with the master's semantics; see docs/master_timing.md.
 
-Its interface: the outputs named with `expose` (`COMP.VAR`; default: every component
-output), inputs no connection drives when exposed, and, as parameters named `COMP.VAR`,
-everything the system's parameter sets set, with the chosen set's values as starts.
-Outputs change only in fmi2DoStep, so none depends directly on an input.
+Its interface: the system's own connectors when its SSD declares them (named as there),
+the variables named with `expose` (`COMP.VAR`: outputs, and inputs no connection
+drives), every component output when there is neither, and, as parameters named
+`COMP.VAR`, everything the system's parameter sets set, with the chosen set's values as
+starts. Each output's dependencies come from the inner graph: in feedthrough mode an
+exposed input reaches an output within one tick through the feedthrough pass (the
+loader repeats that tick's pass when such an input is set), under Jacobi never; its
+initial value depends on the inputs and parameters of every component upstream.
 """
 import hashlib
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from orchestrator import FEEDTHROUGH, InputError, build_plan, load_system, resolve_system
@@ -44,40 +49,82 @@ def _start_of(component, name):
     return float(variable.start)
 
 
+@dataclass
+class Exposed:
+    """A variable of the exported FMU: `kind` 'o' (an inner output), 'i' (an input driving
+    `sinks`, inner inputs no connection drives) or 'p' (an inner parameter)."""
+
+    name: str
+    kind: str
+    component: object        # the ComponentPlan it reads or sets (an input: its first sink)
+    variable: object
+    start: float
+    description: str
+    sinks: list = field(default_factory=list)   # inputs: [(ComponentPlan, Variable)]
+    vr: int = None
+
+
 def _exposures(plan, expose):
-    """[(component plan, variable, kind 'o' or 'i')] named by `expose` (or every output)."""
+    """The exported inputs and outputs: the system's own connectors (when its SSD declares
+    them) and what `expose` names (`COMP.VAR`); with neither, every component output."""
     by_name = {c.name: c for c in plan.components}
     driven = {(c.name, v.name) for c in plan.components for v, _, _ in c.inputs}
-    if not expose:
-        return [(c, v, "o") for c in plan.components for v in c.outputs]
-    chosen = []
+    driven |= {(b.component.name, b.variable.name) for b in plan.boundary if b.kind == "input"}
+    chosen = {}
+    for b in plan.boundary:
+        c, v = b.component, b.variable
+        if b.kind == "output":
+            chosen[b.connector] = Exposed(b.connector, "o", c, v, _start_of(c, v.name),
+                                          f"system output, {c.name}.{v.name}: {_described(c, v)}")
+        elif b.connector in chosen:
+            chosen[b.connector].sinks.append((c, v))
+        else:
+            chosen[b.connector] = Exposed(b.connector, "i", c, v, _start_of(c, v.name),
+                                          f"system input, to {c.name}.{v.name}: {_described(c, v)}", [(c, v)])
+    declared = set(plan.system.connectors) - set(chosen)
+    if declared:
+        raise InputError(f"{plan.system.name}: system connector(s) {', '.join(sorted(declared))} are not connected")
     for text in expose:
         component, dot, name = text.partition(".")
         if component not in by_name or name not in by_name[component].variables:
             raise InputError(f"--expose '{text}': no such component variable")
-        variable = by_name[component].variables[name]
-        if variable.causality == "output" and variable in by_name[component].outputs:
-            chosen.append((by_name[component], variable, "o"))
-        elif variable.causality == "input" and (component, name) not in driven:
-            chosen.append((by_name[component], variable, "i"))
+        c = by_name[component]
+        v = c.variables[name]
+        if text in chosen:
+            raise InputError(f"--expose '{text}': named twice, or the name of a system connector")
+        if v.causality == "output" and v in c.outputs:
+            chosen[text] = Exposed(text, "o", c, v, _start_of(c, name), f"{c.name}: {_described(c, v)}")
+        elif v.causality == "input" and (component, name) not in driven:
+            chosen[text] = Exposed(text, "i", c, v, _start_of(c, name), f"{c.name}: {_described(c, v)}", [(c, v)])
         else:
             raise InputError(f"--expose '{text}': only outputs and inputs that no connection drives "
-                             f"can be exposed ('{name}' is {variable.causality}"
+                             f"can be exposed ('{name}' is {v.causality}"
                              + (", driven by a connection" if (component, name) in driven else "") + ")")
-    return chosen
+    if not chosen:
+        return [Exposed(f"{c.name}.{v.name}", "o", c, v, _start_of(c, v.name), f"{c.name}: {_described(c, v)}")
+                for c in plan.components for v in c.outputs]
+    return list(chosen.values())
 
 
-def _plan_text(plan, exposures, parameters):
+def _described(component, variable):
+    found = next(v for v in component.model.modelVariables if v.name == variable.name)
+    return found.description or variable.name
+
+
+def _plan_text(plan, exposed):
+    """plan.txt: the records export_loader.c reads. Sets the exposed variables' `vr`."""
     offsets, total = {}, 0
     for c in plan.components:
         offsets[c.index] = total
         total += len(c.outputs)
     lines = ["fmurig-export 1", f"base_step {plan.base_step.hex()}", f"start_time {plan.start_time.hex()}"]
-    extra = {}
-    for c, v, kind in exposures:
-        if kind == "i":
-            extra[(c.index, v.name)] = total + len(extra)
-    lines.append(f"components {len(plan.components)} {total + len(extra) + 1}")
+    places, extra = {}, {}
+    for e in exposed:
+        if e.kind == "i":
+            places[e.name] = total + len(places)
+            for c, v in e.sinks:
+                extra[(c.index, v.name)] = places[e.name]
+    lines.append(f"components {len(plan.components)} {total + len(places) + 1}")
     for c in plan.components:
         md = c.model
         lines.append(f"component {c.index} {c.name} {md.coSimulation.modelIdentifier} {md.guid} {c.step_multiple} "
@@ -90,29 +137,23 @@ def _plan_text(plan, exposures, parameters):
             v = c.variables[name]
             lines.append(f"input {c.index} {TYPE_CODES[v.type]} {v.vr} {place}")
         starts = dict(c.start_values)
-        starts.update({v.name: value for (comp, v, value) in parameters if comp is c and v.name not in starts})
+        starts.update({e.variable.name: e.start for e in exposed
+                       if e.kind == "p" and e.component is c and e.variable.name not in starts})
         for name, value in starts.items():
             v = c.variables[name]
             lines.append(f"start {c.index} {TYPE_CODES[v.type]} {v.vr} {_hex(value, 'Real')}")
     passes = plan.passes if plan.algorithm == FEEDTHROUGH else []
     lines.append(f"passes {len(passes)} " + " ".join(map(str, passes)))
-    vr = 0
-    variables = []
-    for c, v, kind in exposures:
-        place = offsets[c.index] + c.outputs.index(v) if kind == "o" else extra[(c.index, v.name)]
-        start = _start_of(c, v.name)
-        lines.append(f"exposed {kind} {vr} {TYPE_CODES[v.type]} {place} {float(start).hex()} {c.index} {v.vr}")
-        variables.append((vr, kind, c, v, start))
-        vr += 1
-    for c, v, value in parameters:
-        lines.append(f"exposed p {vr} {TYPE_CODES[v.type]} -1 {float(value).hex()} {c.index} {v.vr}")
-        variables.append((vr, "p", c, v, value))
-        vr += 1
-    return "\n".join(lines) + "\n", variables
+    for vr, e in enumerate(exposed):
+        e.vr = vr
+        c, v = e.component, e.variable
+        place = offsets[c.index] + c.outputs.index(v) if e.kind == "o" else places.get(e.name, -1)
+        lines.append(f"exposed {e.kind} {vr} {TYPE_CODES[v.type]} {place} {float(e.start).hex()} {c.index} {v.vr}")
+    return "\n".join(lines) + "\n"
 
 
 def _parameters(plan, description):
-    """(component plan, variable, start) for everything the system's parameter sets set."""
+    """Everything the system's parameter sets set, as parameters `COMP.VAR` of the export."""
     by_name = {c.name: c for c in plan.components}
     names = []
     for values in description.parameter_sets.values():
@@ -123,11 +164,52 @@ def _parameters(plan, description):
     for component, name in names:
         c = by_name[component]
         value = c.start_values.get(name)
-        found.append((c, c.variables[name], float(value) if value is not None else _start_of(c, name)))
+        start = float(value) if value is not None else _start_of(c, name)
+        found.append(Exposed(f"{component}.{name}", "p", c, c.variables[name], start,
+                             f"{component}: {_described(c, c.variables[name])}"))
     return found
 
 
-def _model_description(system_name, guid, plan, variables):
+def _reaching(plan, exposed):
+    """For each exposed output: the exposed inputs it depends on directly (through the
+    feedthrough pass of one tick: inner inputs to outputs by the inner FMUs' declared
+    dependencies, outputs to inputs by connections; none under Jacobi), and the inputs and
+    parameters its initial value may depend on (those of every component upstream)."""
+    feeds = {}   # (component, variable) -> [(component, variable)] reached within one tick
+    for c in plan.components:
+        for output, inputs in c.depends_on.items():
+            for name in inputs:
+                feeds.setdefault((c.name, name), []).append((c.name, output))
+        for v, source, position in c.inputs:
+            feeds.setdefault((source.name, source.outputs[position].name), []).append((c.name, v.name))
+    upstream = {c.name: {s.name for _, s, _ in c.inputs} for c in plan.components}
+
+    def closure(start, step):
+        seen, todo = set(start), list(start)
+        while todo:
+            for nxt in step(todo.pop()):
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        return seen
+
+    inputs = [e for e in exposed if e.kind == "i"]
+    reached = {e.name: closure([(c.name, v.name) for c, v in e.sinks], lambda n: feeds.get(n, []))
+               for e in inputs}
+    result = {}
+    for e in exposed:
+        if e.kind != "o":
+            continue
+        target = (e.component.name, e.variable.name)
+        direct = [i for i in inputs if plan.algorithm == FEEDTHROUGH and target in reached[i.name]]
+        sources = closure([e.component.name], lambda n: upstream[n])
+        initial = [x for x in exposed if (x.kind == "p" and x.component.name in sources)
+                   or (x.kind == "i" and any(c.name in sources for c, _ in x.sinks))]
+        result[e.name] = (direct, initial)
+    return result
+
+
+def _model_description(system_name, guid, plan, exposed):
     root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=system_name, guid=guid,
                       description=f"The system {system_name} as one FMU (fmurig export: every component at its "
                       f"own step, {plan.algorithm} semantics)", author="fmurig", version=_version(),
@@ -136,35 +218,34 @@ def _model_description(system_name, guid, plan, variables):
                   canHandleVariableCommunicationStepSize="true", canBeInstantiatedOnlyOncePerProcess="false",
                   canNotUseMemoryManagementFunctions="true", canGetAndSetFMUstate="false",
                   canSerializeFMUstate="false")
-    units = {v.unit for _, _, _, v, _ in variables if v.type == "Real" and v.unit}
+    units = {e.variable.unit for e in exposed if e.variable.type == "Real" and e.variable.unit}
     root.append(_unit_definitions(units))
     ET.SubElement(root, "DefaultExperiment", startTime=repr(plan.start_time), stopTime=repr(plan.stop_time),
                   stepSize=repr(plan.base_step))
     model_variables = ET.SubElement(root, "ModelVariables")
-    descriptions = {}
-    for c in plan.components:
-        for v in c.model.modelVariables:
-            descriptions[(c.name, v.name)] = v.description or v.name
-    for vr, kind, c, v, start in variables:
-        causality = {"o": "output", "i": "input", "p": "parameter"}[kind]
-        variability = "fixed" if kind == "p" else "continuous" if v.type == "Real" else "discrete"
-        sv = ET.SubElement(model_variables, "ScalarVariable", name=f"{c.name}.{v.name}", valueReference=str(vr),
-                           description=f"{c.name}: {descriptions[(c.name, v.name)]}", causality=causality,
-                           variability=variability)
+    for e in exposed:
+        v = e.variable
+        causality = {"o": "output", "i": "input", "p": "parameter"}[e.kind]
+        variability = "fixed" if e.kind == "p" else "continuous" if v.type == "Real" else "discrete"
+        sv = ET.SubElement(model_variables, "ScalarVariable", name=e.name, valueReference=str(e.vr),
+                           description=e.description, causality=causality, variability=variability)
         element = ET.SubElement(sv, FMI_TYPES[v.type])
         if v.type == "Real" and v.unit:
             element.set("unit", v.unit)
-        if kind != "o":
-            element.set("start", repr(float(start)) if v.type == "Real" else
-                        ("true" if start else "false") if v.type == "Boolean" else str(int(start)))
+        if e.kind != "o":
+            element.set("start", repr(float(e.start)) if v.type == "Real" else
+                        ("true" if e.start else "false") if v.type == "Boolean" else str(int(e.start)))
     structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(structure, "Outputs")
     initial = ET.SubElement(structure, "InitialUnknowns")
-    indices = [position for position, (_, kind, *_) in enumerate(variables, start=1) if kind != "o"]
-    for position, (_, kind, *_) in enumerate(variables, start=1):
-        if kind == "o":
-            ET.SubElement(outputs, "Unknown", _dependencies(position, []))
-            ET.SubElement(initial, "Unknown", _dependencies(position, indices))
+    index = {e.name: position for position, e in enumerate(exposed, start=1)}
+    dependencies = _reaching(plan, exposed)
+    for e in exposed:
+        if e.kind == "o":
+            direct, initial_ones = dependencies[e.name]
+            ET.SubElement(outputs, "Unknown", _dependencies(index[e.name], sorted(index[x.name] for x in direct)))
+            ET.SubElement(initial, "Unknown", _dependencies(index[e.name],
+                                                            sorted(index[x.name] for x in initial_ones)))
     _indent(root)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
@@ -175,27 +256,27 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
     with tempfile.TemporaryDirectory(prefix="fmurig_export_") as temp:
         description = load_system(path, temp)
         plan = build_plan(description, parameter_set, algorithm=algorithm)
-        exposures = _exposures(plan, expose)
-        parameters = _parameters(plan, description)
-        if not exposures:
-            raise InputError(f"{description.name}: nothing to expose")
-        plan_text, variables = _plan_text(plan, exposures, parameters)
-        entries = {"resources/plan.txt": plan_text.encode()}
+        exposed = _exposures(plan, expose)
+        names = {e.name for e in exposed}
+        exposed += [p for p in _parameters(plan, description) if p.name not in names]
+        entries = {"resources/plan.txt": _plan_text(plan, exposed).encode()}
         for c in plan.components:
             with zipfile.ZipFile(c.fmu) as inner:
                 for item in inner.infolist():
-                    if not item.is_dir():
+                    # the exported binary is linux64: other platforms' inner binaries are dead weight
+                    if not item.is_dir() and not (item.filename.startswith("binaries/")
+                                                  and not item.filename.startswith("binaries/linux64/")):
                         entries[f"resources/fmus/{Path(c.fmu).stem}/{item.filename}"] = inner.read(item)
         digest = hashlib.sha256(b"".join(p.read_bytes() for p in (LOADER_SOURCE, STEPPING_SOURCE, *SHIM_SOURCES)))
         for name in sorted(entries):
             digest.update(name.encode() + b"\0" + entries[name])
         guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"fmurig-export:{description.name}:{digest.hexdigest()}"))
         identifier = description.name
-        entries["modelDescription.xml"] = _model_description(identifier, guid, plan, variables)
+        entries["modelDescription.xml"] = _model_description(identifier, guid, plan, exposed)
         try:
             binary = compile_library([LOADER_SOURCE, STEPPING_SOURCE], Path(temp) / f"{identifier}.so",
                                      [f'-DEXPORT_GUID="{guid}"', f"-I{_fmi_headers()}", f"-I{ROOT / 'fmucore'}",
-                                      "-ldl", "-lm"])
+                                      "-ldl", "-lm", "-pthread"])
         except CompileError as exc:
             raise InputError(str(exc)) from None
         entries[f"binaries/linux64/{identifier}.so"] = binary.read_bytes()

@@ -5,23 +5,34 @@
  * The exported FMU's resources hold `plan.txt` — written by the Python planner: the
  * components, their FMUs' folders, value references, connections, step multiples, pass
  * order and start values, and the exposed variables — and each inner FMU unpacked. At
- * fmi2Instantiate the loader reads the plan, dlopens every inner FMU's binary and
- * instantiates it; initialization follows the master (start values, the parameter
+ * fmi2Instantiate the loader reads the plan, copies the inner FMUs into a private
+ * temporary folder (so two instances never share a loaded binary; removed at
+ * fmi2FreeInstance), dlopens every inner FMU's binary there and instantiates it;
+ * initialization follows the master (start values, the parameter
  * overrides set on this FMU, propagation in dependency order); each fmi2DoStep runs the
  * ticks of its interval with stepping.c and makes the values of the next tick visible, so
- * the exposed outputs are exactly what `fmurig run` records at that time. Inner messages
+ * the exposed outputs are exactly what `fmurig run` records at that time; an exposed
+ * input set after that repeats the feedthrough pass of that tick before its outputs are
+ * read or the next step runs (the direct dependencies the model description declares).
+ * Inner messages
  * reach the host prefixed with the component's name; a failing inner call answers
  * fmi2Error with the component named.
  */
 #define _GNU_SOURCE
-#include <ctype.h>
+#include <dirent.h>
 #include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <ftw.h>
 #include <limits.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 #include "file_uri.h"   /* fmucore/ */
@@ -99,8 +110,10 @@ struct Outer {
     char kinds[MAX_ENTRIES];        /* 'i' input, 'o' output, 'p' parameter */
     int n_exposed;
     Loop *loop;
-    long k;
     int initialized;
+    int inputs_changed;             /* an exposed input was set since the last settle */
+    char private_folder[PATH_MAX];  /* this instance's copy of the inner FMUs, or "" */
+    Outer *next_live;               /* instances not freed yet: their copies go at exit */
 };
 
 static void say(Outer *o, fmi2Status status, const char *format, ...)
@@ -174,13 +187,11 @@ static int read_plan(Outer *o, const char *resources)
             snprintf(k->name, sizeof k->name, "%s", b);
             snprintf(k->identifier, sizeof k->identifier, "%s", c);
             snprintf(k->guid, sizeof k->guid, "%s", d);
-            if (strlen(resources) + strlen(a) + 2 > sizeof k->folder) {
+            if (strlen(a) >= sizeof k->folder || strstr(a, "..") || a[0] == '/') {
                 ok = 0;
                 break;
             }
-            strcpy(k->folder, resources);
-            strcat(k->folder, "/");
-            strcat(k->folder, a);
+            strcpy(k->folder, a);   /* relative to resources/; made absolute by private_copy */
             k->m = m;
             k->n_outputs = n_outputs;
             k->feedthrough = feed;
@@ -214,6 +225,128 @@ static int read_plan(Outer *o, const char *resources)
         say(o, fmi2Error, "fmi2Instantiate: %s is malformed", path);
     return ok && o->components && o->h > 0.0;
 }
+
+/* -- the private copy of the inner FMUs ------------------------------------------------- */
+static int copy_file(const char *from, const char *to, mode_t mode)
+{
+    int in = open(from, O_RDONLY | O_CLOEXEC), out = -1, ok = in >= 0;
+    if (ok)
+        ok = (out = open(to, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, mode & 0777)) >= 0;
+    char buffer[1 << 16];
+    ssize_t n = 0;
+    while (ok && (n = read(in, buffer, sizeof buffer)) > 0)
+        for (ssize_t done = 0; ok && done < n;) {
+            ssize_t w = write(out, buffer + done, (size_t)(n - done));
+            ok = w > 0;
+            done += w > 0 ? w : 0;
+        }
+    ok = ok && n == 0;
+    if (in >= 0)
+        close(in);
+    if (out >= 0 && close(out))
+        ok = 0;
+    return ok;
+}
+
+/* Copy the tree `from` into the new folder `to` (regular files and folders only). */
+static int copy_tree(const char *from, const char *to)
+{
+    DIR *dir = opendir(from);
+    if (!dir || mkdir(to, 0700)) {
+        if (dir)
+            closedir(dir);
+        return 0;
+    }
+    int ok = 1;
+    for (struct dirent *entry; ok && (entry = readdir(dir));) {
+        if (!strcmp(entry->d_name, ".") || !strcmp(entry->d_name, ".."))
+            continue;
+        char source[PATH_MAX], target[PATH_MAX];
+        struct stat st;
+        ok = snprintf(source, sizeof source, "%s/%s", from, entry->d_name) < (int)sizeof source
+             && snprintf(target, sizeof target, "%s/%s", to, entry->d_name) < (int)sizeof target
+             && lstat(source, &st) == 0;
+        if (ok && S_ISDIR(st.st_mode))
+            ok = copy_tree(source, target);
+        else if (ok && S_ISREG(st.st_mode))
+            ok = copy_file(source, target, st.st_mode);
+    }
+    closedir(dir);
+    return ok;
+}
+
+static int remove_entry(const char *path, const struct stat *st, int flag, struct FTW *ftw)
+{
+    (void)st;
+    (void)flag;
+    (void)ftw;
+    remove(path);
+    return 0;
+}
+
+static pthread_mutex_t live_lock = PTHREAD_MUTEX_INITIALIZER;
+static Outer *live;
+
+static void remove_private_copy(Outer *o)
+{
+    if (o->private_folder[0])
+        nftw(o->private_folder, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+}
+
+static void set_live(Outer *o, int is_live)
+{
+    pthread_mutex_lock(&live_lock);
+    if (is_live) {
+        o->next_live = live;
+        live = o;
+    } else
+        for (Outer **p = &live; *p; p = &(*p)->next_live)
+            if (*p == o) {
+                *p = o->next_live;
+                break;
+            }
+    pthread_mutex_unlock(&live_lock);
+}
+
+/* A host that exits (or unloads this binary) without fmi2FreeInstance leaves no copies behind. */
+__attribute__((destructor)) static void remove_live_copies(void)
+{
+    for (Outer *o = live; o; o = o->next_live)
+        remove_private_copy(o);
+}
+
+/* Each instance gets its own copy of the inner FMUs under $TMPDIR (or /tmp). */
+static int private_copy(Outer *o, const char *resources)
+{
+    const char *base = getenv("TMPDIR");
+    if (!base || !*base)
+        base = "/tmp";
+    if (snprintf(o->private_folder, sizeof o->private_folder, "%s/fmurig_system_XXXXXX", base)
+            >= (int)sizeof o->private_folder || !mkdtemp(o->private_folder)) {
+        say(o, fmi2Error, "fmi2Instantiate: cannot create a private folder in %s: %s", base, strerror(errno));
+        o->private_folder[0] = '\0';
+        return 0;
+    }
+    set_live(o, 1);
+    for (int i = 0; i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        char source[PATH_MAX], target[PATH_MAX];
+        struct stat st;
+        if (snprintf(source, sizeof source, "%s/%s", resources, k->folder) >= (int)sizeof source
+            || snprintf(target, sizeof target, "%s/%d", o->private_folder, i) >= (int)sizeof target) {
+            say(o, fmi2Error, "fmi2Instantiate: component '%s': path too long", k->name);
+            return 0;
+        }
+        if (stat(source, &st) || !S_ISDIR(st.st_mode) || !copy_tree(source, target)) {
+            say(o, fmi2Error, "fmi2Instantiate: component '%s': cannot copy %s into %s: %s", k->name, source,
+                o->private_folder, strerror(errno));
+            return 0;
+        }
+        strcpy(k->folder, target);
+    }
+    return 1;
+}
+
 
 #define BIND(field, symbol)                                                            \
     if (!(*(void **)&k->field = dlsym(k->library, symbol))) {                          \
@@ -263,9 +396,13 @@ static void release(Outer *o)
         Component *k = &o->components[i];
         if (k->instance)
             k->FreeInstance(k->instance);
+        if (k->library)
+            dlclose(k->library);
     }
     if (o->loop)
         loop_free(o->loop);
+    set_live(o, 0);
+    remove_private_copy(o);
     free(o->components);
     free(o);
 }
@@ -289,7 +426,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         say(o, fmi2Error, "fmi2Instantiate: GUID '%s' is not this FMU's (%s)", guid ? guid : "(null)", EXPORT_GUID);
     else if (!location || !resource_folder(location, resources, sizeof resources))
         say(o, fmi2Error, "fmi2Instantiate: resource location '%s' is not a file URI", location ? location : "(null)");
-    else if (read_plan(o, resources)) {
+    else if (read_plan(o, resources) && private_copy(o, resources)) {
         int loaded = 1;
         for (int i = 0; loaded && i < o->n_components; i++)
             loaded = load_component(o, &o->components[i]);
@@ -485,6 +622,12 @@ static void release_python(int held)
 
 static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step);
 
+static int settle(Outer *o)
+{
+    o->inputs_changed = 0;
+    return loop_settle(o->loop);
+}
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real step, fmi2Boolean no_prior)
 {
     (void)no_prior;
@@ -508,6 +651,13 @@ static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
         say(o, fmi2Error, "fmi2DoStep: t = %.9g s is not the system's time %.9g s", t, o->start + k * o->h);
         return fmi2Error;
     }
+    if (o->stop_defined && k + n > lround((o->stop - o->start) / o->h)) {
+        say(o, fmi2Error, "fmi2DoStep: t + h = %.9g s is after the stop time %.9g s set in fmi2SetupExperiment",
+            t + step, o->stop);
+        return fmi2Error;
+    }
+    if (o->inputs_changed && settle(o))
+        return failed(o, "fmi2DoStep");
     for (long until = k + n - 1; loop_tick(o->loop) <= until;) {
         long chunk = loop_tick(o->loop) + CHUNK - 1;
         if (loop_run(o->loop, chunk < until ? chunk : until) < 0)
@@ -515,7 +665,7 @@ static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
         for (int i = 0; i < o->n_components; i++)
             loop_clear_rows(o->loop, i);
     }
-    return loop_settle(o->loop) ? failed(o, "fmi2DoStep") : fmi2OK;
+    return settle(o) ? failed(o, "fmi2DoStep") : fmi2OK;
 }
 
 /* Exposed variables: inputs and outputs live in the loop's values, parameters are kept. */
@@ -542,14 +692,23 @@ static fmi2Status set_values(Outer *o, int type, const fmi2ValueReference vr[], 
             return fmi2Error;
         }
         x->value = value;
-        if (kind == 'i' && o->loop)
+        if (kind == 'i' && o->loop) {
             loop_values(o->loop)[x->place] = value;
+            o->inputs_changed = o->n_passes > 0;   /* only the feedthrough pass reads it now */
+        }
     }
     return fmi2OK;
 }
 
 static fmi2Status get_values(Outer *o, int type, const fmi2ValueReference vr[], size_t n, void *v)
 {
+    if (o->inputs_changed && o->initialized) {
+        int held = hold_python();
+        int failure = settle(o);
+        release_python(held);
+        if (failure)
+            return failed(o, get_names[type]);
+    }
     for (size_t i = 0; i < n; i++) {
         char kind;
         Exposed *x = exposed(o, vr[i], type, &kind);

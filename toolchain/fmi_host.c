@@ -14,6 +14,7 @@
  *   simulate S START STOP STEP     setup (stop defined), initialize, then fmpy's loop:
  *                                  t_{n+1} = START + (n+1)·STEP, one doStep per interval,
  *                                  a row after initialization and after every step
+ *   initialize S START STOP        setup (stop defined) and initialize, no step
  *   step S T H                     one fmi2DoStep
  *   get S r|i|b VR ...             print the values
  *   terminate S | free S | unload S
@@ -176,11 +177,16 @@ static int close_to(double a, double b)
     return fabs(a - b) <= 1e-9 * fmax(fabs(a), fabs(b));   /* Python's math.isclose */
 }
 
+static int initialize(Slot *slot, int s, double start, double stop)
+{
+    return check(s, "fmi2SetupExperiment", slot->SetupExperiment(slot->instance, fmi2False, 0.0, start, fmi2True, stop))
+           && check(s, "fmi2EnterInitializationMode", slot->EnterInitializationMode(slot->instance))
+           && check(s, "fmi2ExitInitializationMode", slot->ExitInitializationMode(slot->instance));
+}
+
 static void simulate(Slot *slot, int s, double start, double stop, double step)
 {
-    if (!check(s, "fmi2SetupExperiment", slot->SetupExperiment(slot->instance, fmi2False, 0.0, start, fmi2True, stop))
-        || !check(s, "fmi2EnterInitializationMode", slot->EnterInitializationMode(slot->instance))
-        || !check(s, "fmi2ExitInitializationMode", slot->ExitInitializationMode(slot->instance)))
+    if (!initialize(slot, s, start, stop))
         return;
     double t = start;
     row(slot, s, t);
@@ -264,6 +270,10 @@ int main(void)
         } else if (!strcmp(command, "simulate") && n == 5) {
             Slot *slot = instance_at(words[1], &s);
             simulate(slot, s, real_number(words[2]), real_number(words[3]), real_number(words[4]));
+        } else if (!strcmp(command, "initialize") && n == 4) {
+            Slot *slot = instance_at(words[1], &s);
+            if (initialize(slot, s, real_number(words[2]), real_number(words[3])))
+                printf("ok %d initialize\n", s);
         } else if (!strcmp(command, "step") && n == 4) {
             Slot *slot = instance_at(words[1], &s);
             if (check(s, "fmi2DoStep", slot->DoStep(slot->instance, real_number(words[2]),
