@@ -242,7 +242,8 @@ def parser():
     ex.add_argument("--parameter-set", help="the parameter set whose values are the FMU's starts")
     ex.add_argument("--algorithm", default="feedthrough", choices=("feedthrough", "jacobi"))
     ex.add_argument("--expose", nargs="+", metavar="COMPONENT.VARIABLE",
-                    help="outputs, and inputs no connection drives, to expose (default: every output)")
+                    help="outputs, and inputs no connection drives, to expose besides the system's own "
+                    "connectors (default, when the system declares none: every output)")
     ex.add_argument("--output", help="the FMU's path (default fmus/SYSTEM.fmu)")
     ex.set_defaults(run=_export)
     pl = sub.add_parser("plot", help="write PNG figures of a results folder")
