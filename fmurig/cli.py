@@ -344,6 +344,10 @@ def main(argv=None):
     except (build_module.BuildError, InputError) as exc:
         print(f"fmurig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:   # a path the user gave that cannot be read or written
+        where = " -> ".join(str(f) for f in (exc.filename, exc.filename2) if f is not None)
+        print(f"fmurig: error: {where + ': ' if where else ''}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
     except RunInterrupted as exc:
         print(f"fmurig: {exc}", file=sys.stderr)
         return 128 + exc.signal

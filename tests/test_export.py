@@ -271,3 +271,39 @@ def test_each_instance_runs_from_its_own_temporary_copy_removed_when_freed(fmu_d
                                env=fmi_host.clean_environment(home=tmp_path, TMPDIR=temporary))
     assert host.returncode == 0 and not host.failures(), host.describe()
     assert list(temporary.glob("fmurig_system_*")) == []
+
+
+def test_a_damaged_plan_an_unusable_temporary_folder_and_calls_out_of_order_are_refused(fmu_dir, tmp_path):
+    fmu = export(fmu_dir / "quadrotor_double_integrator_pid.ssp", expose=["Plant.phi"], output=tmp_path / "q.fmu")
+    unpacked = fmi_host.unpack(fmu, tmp_path / "q")
+    env = fmi_host.clean_environment(home=tmp_path)
+    nowhere = fmi_host.run_script(unpacked.load(0, "q"), env={**env, "TMPDIR": str(tmp_path / "missing")})
+    assert "null 0" in nowhere.lines and any("cannot create a private folder" in m for m in nowhere.logs), \
+        nowhere.describe()
+    early = fmi_host.run_script(unpacked.load(0, "q") + ["step 0 0 0.002", "initialize 0 0 0.01",
+                                                         "step 0 0 0.002", "terminate 0", "step 0 0.002 0.002"],
+                                env=env)
+    assert early.failures() == ["status 0 fmi2DoStep 3", "status 0 fmi2DoStep 3"], early.describe()
+    assert [m.split(": ", 1)[1] for m in early.logs if "fmi2DoStep" in m] == [
+        "fmi2DoStep: the FMU is not initialized", "fmi2DoStep: the FMU is terminated"], early.logs
+    plan = unpacked.folder / "resources" / "plan.txt"
+    text = plan.read_text()
+    for damage in (lambda t: t.replace("\ninput ", "\ninput 0 0 0 99999 #", 1),
+                   lambda t: t.replace("\npasses ", "\npasses 1 77 #", 1),
+                   lambda t: t.replace("\ncomponents ", "\ncomponents 0 #", 1)):
+        plan.write_text(damage(text))
+        refused = fmi_host.run_script(unpacked.load(0, "q"), env=env)
+        assert "null 0" in refused.lines and any("plan.txt is malformed" in m for m in refused.logs), \
+            refused.describe()
+    plan.write_text(text)
+
+
+def test_fmurig_export_names_an_output_it_cannot_write(fmu_dir, tmp_path, capsys):
+    from fmurig.cli import main
+
+    system = str(fmu_dir / "quadrotor_double_integrator_pid.ssp")
+    assert main(["export", system, "--output", str(tmp_path)]) == 2
+    assert f"--output {tmp_path}: is a folder" in capsys.readouterr().err
+    (tmp_path / "a-file").write_text("not a folder")
+    assert main(["export", system, "--output", str(tmp_path / "a-file" / "q.fmu")]) == 2
+    assert f"--output {tmp_path / 'a-file' / 'q.fmu'}: cannot be written" in capsys.readouterr().err

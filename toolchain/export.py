@@ -281,5 +281,10 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
             raise InputError(str(exc)) from None
         entries[f"binaries/linux64/{identifier}.so"] = binary.read_bytes()
         target = Path(output) if output else Path("fmus") / f"{identifier}.fmu"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        return write_reproducible_zip(target, entries)
+        if target.is_dir():
+            raise InputError(f"--output {target}: is a folder, not the FMU's file name")
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            return write_reproducible_zip(target, entries)
+        except OSError as exc:
+            raise InputError(f"--output {target}: cannot be written ({exc.strerror or exc})") from None

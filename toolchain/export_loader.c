@@ -110,7 +110,7 @@ struct Outer {
     char kinds[MAX_ENTRIES];        /* 'i' input, 'o' output, 'p' parameter */
     int n_exposed;
     Loop *loop;
-    int initialized;
+    int initialized, terminated;
     int inputs_changed;             /* an exposed input was set since the last settle */
     char private_folder[PATH_MAX];  /* this instance's copy of the inner FMUs, or "" */
     Outer *next_live;               /* instances not freed yet: their copies go at exit */
@@ -152,6 +152,50 @@ static double number(const char *text)
     return strtod(text, NULL);   /* C99 hex floats: exact */
 }
 
+/* Every index in the plan within its range: a damaged plan is refused, never followed. */
+static int consistent(const Outer *o)
+{
+    if (!o->components || o->n_components < 1 || !(o->h > 0.0) || !isfinite(o->h) || o->n_values < 1)
+        return 0;
+    int outputs = 0;
+    for (int i = 0; i < o->n_components; i++) {
+        const Component *k = &o->components[i];
+        if (!k->name[0] || k->m < 1 || k->n_outputs < 0)
+            return 0;
+        outputs += k->n_outputs;
+    }
+    if (outputs >= o->n_values)
+        return 0;
+    for (int l = 0; l < o->n_out; l++) {
+        const Link *x = &o->outputs[l];
+        if (x->component < 0 || x->component >= o->n_components || x->type < REAL || x->type > BOOLEAN
+            || x->place < 0 || x->place >= o->components[x->component].n_outputs)
+            return 0;
+    }
+    for (int l = 0; l < o->n_in; l++) {
+        const Link *x = &o->inputs[l];
+        if (x->component < 0 || x->component >= o->n_components || x->type < REAL || x->type > BOOLEAN
+            || x->place < 0 || x->place >= o->n_values)
+            return 0;
+    }
+    for (int q = 0; q < o->n_starts; q++)
+        if (o->starts[q].component < 0 || o->starts[q].component >= o->n_components
+            || o->starts[q].type < REAL || o->starts[q].type > BOOLEAN)
+            return 0;
+    for (int q = 0; q < o->n_passes; q++)
+        if (o->passes[q] < 0 || o->passes[q] >= o->n_components)
+            return 0;
+    for (int e = 0; e < o->n_exposed; e++) {
+        const Exposed *x = &o->exposed[e];
+        char kind = o->kinds[e];
+        if ((kind != 'i' && kind != 'o' && kind != 'p') || x->type < REAL || x->type > BOOLEAN
+            || x->component < 0 || x->component >= o->n_components
+            || (kind != 'p' && (x->place < 0 || x->place >= o->n_values)))
+            return 0;
+    }
+    return 1;
+}
+
 static int read_plan(Outer *o, const char *resources)
 {
     char path[PATH_MAX + 16], line[PATH_MAX + 512];
@@ -172,7 +216,10 @@ static int read_plan(Outer *o, const char *resources)
             o->h = number(b);
         else if (!strcmp(word, "start_time") && sscanf(line, "%*s %127s", b) == 1)
             o->start = number(b);
-        else if (!strcmp(word, "components") && sscanf(line, "%*s %d %d", &o->n_components, &o->n_values) == 2)
+        else if (!strcmp(word, "components") && !o->components
+                 && sscanf(line, "%*s %d %d", &o->n_components, &o->n_values) == 2
+                 && o->n_components > 0 && o->n_components <= MAX_ENTRIES && o->n_values > 0
+                 && o->n_values <= MAX_ENTRIES * 4)
             o->components = calloc((size_t)o->n_components, sizeof(Component));
         else if (!strcmp(word, "component")) {
             long m;
@@ -208,7 +255,7 @@ static int read_plan(Outer *o, const char *resources)
         else if (!strcmp(word, "passes")) {
             char *p = line + strlen("passes");
             int n = (int)strtol(p, &p, 10);
-            for (int q = 0; q < n && q < MAX_ENTRIES; q++)
+            for (int q = 0; q < n && o->n_passes < MAX_ENTRIES; q++)
                 o->passes[o->n_passes++] = (int)strtol(p, &p, 10);
         } else if (!strcmp(word, "exposed") && o->n_exposed < MAX_ENTRIES) {
             char kind;
@@ -221,9 +268,10 @@ static int read_plan(Outer *o, const char *resources)
         }
     }
     fclose(file);
-    if (!ok || !o->components || o->h <= 0.0)
+    ok = ok && consistent(o);
+    if (!ok)
         say(o, fmi2Error, "fmi2Instantiate: %s is malformed", path);
-    return ok && o->components && o->h > 0.0;
+    return ok;
 }
 
 /* -- the private copy of the inner FMUs ------------------------------------------------- */
@@ -544,6 +592,10 @@ static fmi2Status build_loop(Outer *o)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     Outer *o = c;
+    if (o->loop) {
+        say(o, fmi2Error, "fmi2ExitInitializationMode: the FMU is initialized already");
+        return fmi2Error;
+    }
     for (int s = 0; s < o->n_starts; s++) {
         const Start *st = &o->starts[s];
         double value = st->value;
@@ -639,9 +691,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real step, fmi2Boolean no
 
 static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
 {
+    if (!o->initialized || o->terminated) {
+        say(o, fmi2Error, "fmi2DoStep: the FMU is %s", o->terminated ? "terminated" : "not initialized");
+        return fmi2Error;
+    }
     double ratio = step / o->h;
     long n = lround(ratio);
-    if (!o->initialized || n < 1 || fabs(ratio - n) > 1e-9 * fmax(1.0, ratio)) {
+    if (!isfinite(ratio) || n < 1 || fabs(ratio - n) > 1e-9 * fmax(1.0, ratio)) {
         say(o, fmi2Error, "fmi2DoStep: the step %g s is not a whole number of the system's base step %g s",
             step, o->h);
         return fmi2Error;
@@ -744,6 +800,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
 {
     Outer *o = c;
     fmi2Status worst = fmi2OK;
+    o->terminated = 1;
     for (int i = 0; i < o->n_components; i++) {
         fmi2Status s = o->components[i].Terminate(o->components[i].instance);
         worst = s > worst ? s : worst;
