@@ -288,7 +288,11 @@ class Sweep:
 def _local_cluster(count):
     """A local cluster whose worker processes ignore SIGINT: a Ctrl-C in the terminal
     reaches the whole process group, and the sweep (not each worker, with a traceback)
-    answers it. An ignored signal stays ignored in the processes started meanwhile."""
+    answers it. An ignored signal stays ignored in the processes started meanwhile.
+    Dask's own messages are kept to critical ones: a worker whose heartbeat meets the
+    scheduler already closing logs an error with a traceback, and a lost worker is
+    reported by the sweep itself."""
+    import logging
     import signal
     import threading
 
@@ -298,7 +302,7 @@ def _local_cluster(count):
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         return LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
-                            silence_logs=40)
+                            silence_logs=logging.CRITICAL)
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
