@@ -4,15 +4,14 @@ against libcosim running the flagship SSP (the ratio is reported) and against `f
 of the same system (target: the exported FMU at least as fast, within 10 %).
 
 libcosim hands every step of every FMU to a worker thread and waits for it. On this
-virtual machine a waiting thread's CPU halts, and waking it costs tens of µs — for any
-FMU: a plain C FMU (`busy_fmu.c`) whose step only keeps its CPU busy, either not at all or
-as long as the exported FMU's step takes, run the same way with and without the handoff
-(libcosim confined to one CPU), measures that cost. The exported FMU is therefore also
-timed where the host's handoff is cheap — libcosim
-confined to one CPU (a child process), the plain C host (`toolchain/fmi_host.c`, a whole
-process: starting Python, loading, 20 000 steps) and fmpy, each at 1 ms steps. Best of
-three, runs interleaved; the exported FMU's outputs are checked equal to `fmurig run`'s
-first.
+virtual machine a waiting thread's CPU halts, and waking it costs tens of µs, whatever the
+FMU: the plain C probe FMU (`toolchain/probe_fmu.c`), whose step only keeps its CPU busy —
+not at all, or as long as the exported FMU's step takes — run with and without that
+handoff (libcosim confined to one CPU, in a child process), measures it. The exported FMU
+is therefore also timed where the host's handoff is cheap: libcosim confined to one CPU,
+the plain C host (`toolchain/fmi_host.c`, a whole process: starting Python, loading,
+20 000 steps) and fmpy, each at 1 ms steps. Best of three, runs interleaved; the exported
+FMU's outputs are checked equal to `fmurig run`'s first.
 """
 import os
 import subprocess
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.flagship import REPEATS, STOP, _archive_with_set_first, _libcosim, _ours
+from toolchain.probe import BUSY_VR, probe_fmu
 
 
 def _libcosim_fmu(fmu, stop, busy=None):
@@ -36,37 +36,9 @@ def _libcosim_fmu(fmu, stop, busy=None):
     execution = CosimExecution.from_step_size(step_size=int(round(1e-3 * 1e9)))
     index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="flagship"))
     if busy is not None:
-        execution.real_initial_value(index, 1, busy)
+        execution.real_initial_value(index, BUSY_VR, busy)
     assert execution.simulate_until(target_time=int(round(stop * 1e9)))
     return time.perf_counter() - start
-
-
-def _busy_fmu(workdir):
-    """The FMU of `busy_fmu.c`."""
-    from orchestrator.archive import write_reproducible_zip
-    from orchestrator.native import compile_library
-    from toolchain.fmi_host import _fmi_headers
-
-    binary = compile_library([Path(__file__).with_name("busy_fmu.c")], Path(workdir) / "busy.so",
-                             [f"-I{_fmi_headers()}"])
-    return write_reproducible_zip(Path(workdir) / "busy.fmu", {
-        "modelDescription.xml": _BUSY_DESCRIPTION.encode(), "binaries/linux64/busy.so": binary.read_bytes()})
-
-
-_BUSY_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="busy" guid="{6c0e6f8e-1d5b-4c57-9d53-7f0a8d3b1e11}"
-    description="each step keeps the CPU busy for busy seconds: the host's own cost per step">
-  <CoSimulation modelIdentifier="busy" canHandleVariableCommunicationStepSize="true"/>
-  <DefaultExperiment startTime="0.0" stopTime="20.0" stepSize="0.001"/>
-  <ModelVariables>
-    <ScalarVariable name="t" valueReference="0" causality="output" variability="continuous" initial="exact"
-        description="the time of the last communication point"><Real start="0.0"/></ScalarVariable>
-    <ScalarVariable name="busy" valueReference="1" causality="parameter" variability="fixed"
-        description="wall time each step keeps the CPU busy"><Real start="0.0" unit="s"/></ScalarVariable>
-  </ModelVariables>
-  <ModelStructure><Outputs><Unknown index="1" dependencies=""/></Outputs></ModelStructure>
-</fmiModelDescription>
-"""
 
 
 def _libcosim_one_cpu(fmu, stop, busy=None):
@@ -114,7 +86,7 @@ def measure(log=print):
         archive = _archive_with_set_first(workdir)
         fmu = export(archive, algorithm="jacobi", expose=["PanTilt.alpha", "PanTilt.beta"],
                      output=Path(workdir) / "flagship.fmu")
-        busy = _busy_fmu(workdir)
+        busy = probe_fmu(workdir)
         _, short = _ours(archive, 0.4, Path(workdir) / "short")
         exported = simulate_fmu(str(fmu), stop_time=0.4, output_interval=1e-3)
         difference = float(np.abs(exported["PanTilt.alpha"] - short["PanTilt"]["alpha"]).max())

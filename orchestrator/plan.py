@@ -256,19 +256,8 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
     driven = {}
     for connection in system.connections:
         what = f"connection {connection}"
-        ends = []
-        for element, connector in ((connection.start_element, connection.start_connector),
-                                   (connection.end_element, connection.end_connector)):
-            component = by_name.get(element)
-            if component is None:
-                raise InputError(f"{what}: unknown component '{element}'")
-            variable = component.variables.get(connector)
-            if variable is None:
-                raise InputError(f"{what}: component '{element}' has no connector '{connector}'")
-            if system.components[element].connectors and connector not in system.components[element].connectors:
-                raise InputError(f"{what}: connector '{connector}' is not declared on component '{element}'")
-            ends.append((component, variable))
-        (source, out), (sink, inp) = ends
+        (source, out), (sink, inp) = (_end(system, by_name, connection.start_element, connection.start_connector, what),
+                                      _end(system, by_name, connection.end_element, connection.end_connector, what))
         if out.causality != "output":
             raise InputError(f"{what}: '{source.name}.{out.name}' is {out.causality}, not an output")
         if inp.causality != "input":
@@ -326,6 +315,19 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
                 chosen, parsed_overrides, passes, total_ticks, boundary)
 
 
+def _end(system, by_name, element, connector, what):
+    """(component plan, variable) at one end of a connection, checked."""
+    component = by_name.get(element)
+    if component is None:
+        raise InputError(f"{what}: unknown component '{element}'")
+    variable = component.variables.get(connector)
+    if variable is None:
+        raise InputError(f"{what}: component '{element}' has no connector '{connector}'")
+    if system.components[element].connectors and connector not in system.components[element].connectors:
+        raise InputError(f"{what}: connector '{connector}' is not declared on component '{element}'")
+    return component, variable
+
+
 def _system_connections(system, by_name, driven):
     """The connections between the system's own connectors and its components, checked."""
     found, shown = [], set()
@@ -344,12 +346,7 @@ def _system_connections(system, by_name, driven):
         if declared_kind != kind:
             raise InputError(f"{what}: system connector '{name}' is declared '{declared_kind}', "
                              f"but the connection makes it an {kind}")
-        component = by_name.get(element)
-        if component is None:
-            raise InputError(f"{what}: unknown component '{element}'")
-        variable = component.variables.get(connector)
-        if variable is None:
-            raise InputError(f"{what}: component '{element}' has no connector '{connector}'")
+        component, variable = _end(system, by_name, element, connector, what)
         if variable.causality != kind:
             raise InputError(f"{what}: '{element}.{connector}' is {variable.causality}, not an {kind}")
         if declared_type is not None and declared_type != variable.type:

@@ -80,6 +80,7 @@ typedef struct {
     int *passes;
     long total, k;
     long settled;     /* the tick whose steps 1–2 loop_settle has done, or -1 */
+    int warned;       /* a call answered fmi2Warning since loop_warned last cleared it */
     double start, h;
     Failure failure;
 } Loop;
@@ -153,6 +154,14 @@ static double now(void)
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
+/* Whether a call's status stops the loop (above fmi2Warning); a warning is remembered. */
+static int failing(Loop *loop, int status)
+{
+    if (status == 1)
+        loop->warned = 1;
+    return status > 1;
+}
+
 static int fail(Loop *loop, int slot, int kind, int group, int status)
 {
     loop->failure = (Failure){slot, kind, group, status, -1, loop->k, 0.0};
@@ -165,7 +174,7 @@ static int get_group(Loop *loop, int index, int kind, int gi, Group *g, double *
     Slot *s = &loop->slots[index];
     void *buffer = g->type == REAL ? (void *)g->reals : (void *)g->ints;
     int status = ((GetFunction)g->function)(s->component, g->vrs, g->n, buffer);
-    if (status > 1)
+    if (failing(loop, status))
         return fail(loop, index, kind, gi, status);
     if (g->type == REAL) {
         for (size_t i = 0; i < g->n; i++) {
@@ -212,7 +221,7 @@ static int write_inputs(Loop *loop, int index)
             buffer = g->ints;
         }
         int status = ((SetFunction)g->function)(s->component, g->vrs, g->n, buffer);
-        if (status > 1)
+        if (failing(loop, status))
             return fail(loop, index, FAILED_SET, gi, status);
     }
     return 0;
@@ -231,7 +240,7 @@ static int record(Loop *loop, int index, double t)
         Group *g = &s->extras[gi];
         void *buffer = g->type == REAL ? (void *)g->reals : (void *)g->ints;
         int status = ((GetFunction)g->function)(s->component, g->vrs, g->n, buffer);
-        if (status > 1)
+        if (failing(loop, status))
             return fail(loop, index, FAILED_RECORD, gi, status);
         for (size_t i = 0; i < g->n; i++)
             row[g->places[i] + 1] = g->type == REAL ? g->reals[i] : (double)g->ints[i];
@@ -318,7 +327,7 @@ int loop_run(Loop *loop, long until)
             if (!s->in_pass && write_inputs(loop, i))
                 return -1;
             int status = s->do_step(s->component, t, (double)s->m * loop->h, 1);
-            if (status > 1)
+            if (failing(loop, status))
                 return fail(loop, i, FAILED_STEP, 0, status);
             s->seconds += now() - started;
         }
@@ -339,6 +348,14 @@ int loop_run(Loop *loop, long until)
 double loop_seconds(const Loop *loop, int index)
 {
     return loop->slots[index].seconds;
+}
+
+/* Whether a call answered fmi2Warning since the last call to this; clears it. */
+int loop_warned(Loop *loop)
+{
+    int warned = loop->warned;
+    loop->warned = 0;
+    return warned;
 }
 
 long loop_tick(const Loop *loop)

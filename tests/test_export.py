@@ -307,3 +307,25 @@ def test_fmurig_export_names_an_output_it_cannot_write(fmu_dir, tmp_path, capsys
     (tmp_path / "a-file").write_text("not a folder")
     assert main(["export", system, "--output", str(tmp_path / "a-file" / "q.fmu")]) == 2
     assert f"--output {tmp_path / 'a-file' / 'q.fmu'}: cannot be written" in capsys.readouterr().err
+
+
+def test_the_worst_inner_status_is_the_exported_fmus(test_fmu_dir, tmp_path):
+    from toolchain.probe import probe_fmu
+
+    probe = probe_fmu(tmp_path)
+    ssd = ssd_text("warned", [("probe", "Probe.fmu", None, []), ("amplifier", "Gain.fmu", None, [])],
+                   [("probe", "t", "amplifier", "u")],
+                   parameter_sets=[("calm", {"probe": [("warn", "Boolean", "false")]})])
+    fmu = export(write_archive(tmp_path / "warned.ssp", ssd, [probe, test_fmu_dir / "Gain.fmu"]),
+                 expose=["amplifier.y"], output=tmp_path / "warned.fmu")
+    unpacked = fmi_host.unpack(fmu, tmp_path / "warned")
+    runs = {}
+    for warn in (False, True):
+        runs[warn] = fmi_host.run_script(unpacked.load(0, "w") + unpacked.set_commands(0, {"probe.warn": warn})
+                                         + unpacked.record_commands(0, unpacked.outputs())
+                                         + ["simulate 0 0 0.003 0.001"], env=fmi_host.clean_environment(home=tmp_path))
+        assert runs[warn].returncode == 0, runs[warn].describe()
+    assert runs[False].failures() == []
+    assert runs[True].failures() == ["status 0 fmi2DoStep 1"] * 3   # fmi2Warning, each step
+    rows = [line.split()[2:] for line in runs[True].lines if line.startswith("row 0")]
+    assert [float.fromhex(r[1]) for r in rows] == [0.0, 0.002, 0.004, 0.006]   # y = 2·t: stepping goes on

@@ -59,6 +59,7 @@ int loop_read_outputs(Loop *loop, int index);
 int loop_run(Loop *loop, long until);
 int loop_settle(Loop *loop);
 long loop_tick(const Loop *loop);
+int loop_warned(Loop *loop);
 double *loop_values(Loop *loop);
 const Failure *loop_failure(const Loop *loop);
 void loop_clear_rows(Loop *loop, int index);
@@ -535,25 +536,28 @@ static fmi2Status failed(Outer *o, const char *what)
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     Outer *o = c;
+    fmi2Status worst = fmi2OK;
     for (int i = 0; i < o->n_components; i++) {
         Component *k = &o->components[i];
-        if (k->SetupExperiment(k->instance, fmi2False, 0.0, o->start, o->stop_defined, o->stop) > fmi2Warning
-            || k->EnterInitializationMode(k->instance) > fmi2Warning) {
+        fmi2Status setup = k->SetupExperiment(k->instance, fmi2False, 0.0, o->start, o->stop_defined, o->stop);
+        fmi2Status enter = setup > fmi2Warning ? setup : k->EnterInitializationMode(k->instance);
+        if (enter > fmi2Warning) {
             say(o, fmi2Error, "fmi2EnterInitializationMode: component '%s' refused it", k->name);
             return fmi2Error;
         }
+        worst = setup > worst ? setup : enter > worst ? enter : worst;
     }
-    return fmi2OK;
+    return worst;
 }
 
-static int set_start(Component *k, int type, unsigned vr, double value)
+static fmi2Status set_start(Component *k, int type, unsigned vr, double value)
 {
     fmi2Real real = value;
     fmi2Integer integer = (fmi2Integer)value;
     fmi2Boolean boolean = value != 0.0;
     void *v = type == REAL ? (void *)&real : type == INTEGER ? (void *)&integer : (void *)&boolean;
     return ((fmi2Status(*)(fmi2Component, const fmi2ValueReference *, size_t, const void *))k->set[type])(
-        k->instance, &vr, 1, v) <= fmi2Warning;
+        k->instance, &vr, 1, v);
 }
 
 static fmi2Status build_loop(Outer *o)
@@ -596,13 +600,16 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
         say(o, fmi2Error, "fmi2ExitInitializationMode: the FMU is initialized already");
         return fmi2Error;
     }
+    int warned = 0;
     for (int s = 0; s < o->n_starts; s++) {
         const Start *st = &o->starts[s];
         double value = st->value;
         for (int e = 0; e < o->n_exposed; e++)   /* a parameter set on this FMU wins */
             if (o->kinds[e] == 'p' && o->exposed[e].component == st->component && o->exposed[e].inner == st->vr)
                 value = o->exposed[e].value;
-        if (!set_start(&o->components[st->component], st->type, st->vr, value)) {
+        fmi2Status status = set_start(&o->components[st->component], st->type, st->vr, value);
+        warned |= status == fmi2Warning;
+        if (status > fmi2Warning) {
             say(o, fmi2Error, "fmi2ExitInitializationMode: component '%s' refused a start value (vr %u)",
                 o->components[st->component].name, st->vr);
             return fmi2Error;
@@ -628,7 +635,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
         Component *k = &o->components[i];
         if (loop_write_inputs(o->loop, i))
             return failed(o, "fmi2ExitInitializationMode");
-        if (k->ExitInitializationMode(k->instance) > fmi2Warning) {
+        fmi2Status status = k->ExitInitializationMode(k->instance);
+        warned |= status == fmi2Warning;
+        if (status > fmi2Warning) {
             say(o, fmi2Error, "fmi2ExitInitializationMode: component '%s' refused it", k->name);
             return fmi2Error;
         }
@@ -637,7 +646,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
         if (loop_read_outputs(o->loop, i))
             return failed(o, "fmi2ExitInitializationMode");
     o->initialized = 1;
-    return fmi2OK;
+    return loop_warned(o->loop) || warned ? fmi2Warning : fmi2OK;   /* the worst inner status */
 }
 
 /* The inner FMUs are Python: each of their calls takes the GIL with PyGILState_Ensure.
@@ -721,7 +730,9 @@ static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
         for (int i = 0; i < o->n_components; i++)
             loop_clear_rows(o->loop, i);
     }
-    return settle(o) ? failed(o, "fmi2DoStep") : fmi2OK;
+    if (settle(o))
+        return failed(o, "fmi2DoStep");
+    return loop_warned(o->loop) ? fmi2Warning : fmi2OK;   /* the worst inner status */
 }
 
 /* Exposed variables: inputs and outputs live in the loop's values, parameters are kept. */

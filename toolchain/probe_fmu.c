@@ -1,8 +1,10 @@
 /*
- * An FMI 2.0 co-simulation FMU whose step only keeps its CPU busy for the parameter `busy`
- * seconds of wall time (0: it returns at once); one Real output holds the time. A host
- * running it shows its own cost per communication step, with steps as short or as long
- * as a real FMU's (benchmarks/export.py). Plain C, no Python.
+ * The probe: a plain C FMI 2.0 co-simulation FMU (no Python) for measuring and checking
+ * hosts. Its step only keeps its CPU busy for the parameter `busy` seconds of wall time
+ * (0: it returns at once), so a host running it shows its own cost per communication step
+ * with steps as short or as long as a real FMU's (benchmarks/export.py); with `warn` set
+ * every step answers fmi2Warning. One Real output `t` holds the time. Built by
+ * toolchain/probe.py.
  */
 #include <stdlib.h>
 #include <time.h>
@@ -10,6 +12,7 @@
 #include "fmi2Functions.h"
 
 static double now_seen, busy;
+static int warn;
 
 static double wall(void)
 {
@@ -50,6 +53,14 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
             busy = v[i];
     return fmi2OK;
 }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
+{
+    (void)c;
+    for (size_t i = 0; i < n; i++)
+        if (vr[i] == 2)
+            warn = v[i] != fmi2False;
+    return fmi2OK;
+}
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior)
 {
     (void)c;
@@ -57,7 +68,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_pr
     for (double until = wall() + busy; wall() < until;)
         ;
     now_seen = t + h;
-    return fmi2OK;
+    return warn ? fmi2Warning : fmi2OK;
 }
 
 #define NOTHING_TO_DO(name, ...) fmi2Status name(fmi2Component c, __VA_ARGS__) { (void)c; return fmi2OK; }
@@ -67,7 +78,6 @@ NOTHING_TO_DO(fmi2GetInteger, const fmi2ValueReference vr[], size_t n, fmi2Integ
 NOTHING_TO_DO(fmi2GetBoolean, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
 NOTHING_TO_DO(fmi2GetString, const fmi2ValueReference vr[], size_t n, fmi2String v[])
 NOTHING_TO_DO(fmi2SetInteger, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
-NOTHING_TO_DO(fmi2SetBoolean, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
 NOTHING_TO_DO(fmi2SetString, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
 UNSUPPORTED(fmi2GetFMUstate, fmi2FMUstate *s)
 UNSUPPORTED(fmi2SetFMUstate, fmi2FMUstate s)
