@@ -2,6 +2,8 @@
 plain C host, exposed outputs bit-identical to `fmurig run` of the same system at each
 component's communication points; two instances with different parameters each equal
 their own run; an inner error surfaces as the exported FMU's fmi2Error, component named."""
+import os
+
 import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
@@ -329,3 +331,41 @@ def test_the_worst_inner_status_is_the_exported_fmus(test_fmu_dir, tmp_path):
     assert runs[True].failures() == ["status 0 fmi2DoStep 1"] * 3   # fmi2Warning, each step
     rows = [line.split()[2:] for line in runs[True].lines if line.startswith("row 0")]
     assert [float.fromhex(r[1]) for r in rows] == [0.0, 0.002, 0.004, 0.006]   # y = 2·t: stepping goes on
+    # the probe may be instantiated once per process: each instance gets its own copy of it
+    both = fmi_host.run_script(
+        unpacked.load(0, "calm") + unpacked.load(1, "warning") + unpacked.set_commands(1, {"probe.warn": True})
+        + ["simulate 0 0 0.003 0.001", "simulate 1 0 0.003 0.001"], env=fmi_host.clean_environment(home=tmp_path))
+    assert both.failures() == ["status 1 fmi2DoStep 1"] * 3, both.describe()
+
+
+def test_instances_share_one_copy_of_each_inner_binary_per_process(fmu_dir, tmp_path):
+    """pythonfmu's binaries stay mapped once loaded: instances (also of re-extracted copies
+    of the exported FMU) load each inner binary from one per-process copy, so repeated
+    instantiation does not pile up libraries."""
+    fmu = export(fmu_dir / "quadrotor_identified_pid.ssp", expose=["Plant.phi"], output=tmp_path / "quad.fmu")
+    script = f"""
+import sys
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description({str(fmu)!r})
+def mapped():
+    return sum(1 for line in open("/proc/self/maps") if "fmurig_" in line)
+counts = []
+for round in range(4):
+    folder = extract({str(fmu)!r})   # a new extraction each time, as fmpy's simulate_fmu does
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="quad")
+    slave.instantiate(); slave.setupExperiment(startTime=0.0); slave.enterInitializationMode()
+    slave.exitInitializationMode(); slave.doStep(0.0, 0.01); slave.terminate(); slave.freeInstance()
+    counts.append(mapped())
+print(counts)
+"""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "TMPDIR": str(tmp_path)})
+    assert done.returncode == 0, done.stderr
+    counts = eval(done.stdout.strip().splitlines()[-1])
+    assert counts[0] > 0 and len(set(counts)) == 1, counts
+    assert list(tmp_path.glob("fmurig_binaries_*")) == [] and list(tmp_path.glob("fmurig_system_*")) == []

@@ -127,8 +127,9 @@ def _plan_text(plan, exposed):
     lines.append(f"components {len(plan.components)} {total + len(places) + 1}")
     for c in plan.components:
         md = c.model
+        once = int(bool(md.coSimulation.canBeInstantiatedOnlyOncePerProcess))
         lines.append(f"component {c.index} {c.name} {md.coSimulation.modelIdentifier} {md.guid} {c.step_multiple} "
-                     f"{len(c.outputs)} {int(c.feedthrough)} fmus/{Path(c.fmu).stem}")
+                     f"{len(c.outputs)} {int(c.feedthrough)} {once} fmus/{Path(c.fmu).stem}")
         for position, v in enumerate(c.outputs):
             lines.append(f"output {c.index} {TYPE_CODES[v.type]} {v.vr} {position} {v.name}")
         for v, source, position in c.inputs:

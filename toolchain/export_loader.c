@@ -76,9 +76,9 @@ typedef struct Outer Outer;
 
 typedef struct {
     Outer *outer;
-    char name[128], identifier[128], guid[64], folder[PATH_MAX + 8];
+    char name[128], identifier[128], guid[64], folder[PATH_MAX + 8], binaries[PATH_MAX + 8];
     long m;
-    int n_outputs, feedthrough;
+    int n_outputs, feedthrough, once;   /* once: may be instantiated once per process only */
     void *library;
     fmi2Component instance;
     fmi2CallbackFunctions callbacks;
@@ -224,8 +224,9 @@ static int read_plan(Outer *o, const char *resources)
             o->components = calloc((size_t)o->n_components, sizeof(Component));
         else if (!strcmp(word, "component")) {
             long m;
-            int n_outputs, feed;
-            if (sscanf(line, "%*s %d %127s %127s %63s %ld %d %d %4095s", &i, b, c, d, &m, &n_outputs, &feed, a) != 8
+            int n_outputs, feed, once;
+            if (sscanf(line, "%*s %d %127s %127s %63s %ld %d %d %d %4095s", &i, b, c, d, &m, &n_outputs, &feed,
+                       &once, a) != 9
                 || !o->components || i < 0 || i >= o->n_components) {
                 ok = 0;
                 break;
@@ -243,6 +244,7 @@ static int read_plan(Outer *o, const char *resources)
             k->m = m;
             k->n_outputs = n_outputs;
             k->feedthrough = feed;
+            k->once = once;
         } else if (!strcmp(word, "output") && sscanf(line, "%*s %d %d %u %d %63s", &i, &t, &vr, &j, d) == 5
                    && o->n_out < MAX_ENTRIES) {
             o->outputs[o->n_out] = (Link){i, t, vr, j, ""};
@@ -297,8 +299,9 @@ static int copy_file(const char *from, const char *to, mode_t mode)
     return ok;
 }
 
-/* Copy the tree `from` into the new folder `to` (regular files and folders only). */
-static int copy_tree(const char *from, const char *to)
+/* Copy the tree `from` into the new folder `to` (regular files and folders only), less
+   the top-level entry named `skip` (when not NULL). */
+static int copy_tree(const char *from, const char *to, const char *skip)
 {
     DIR *dir = opendir(from);
     if (!dir || mkdir(to, 0700)) {
@@ -308,7 +311,7 @@ static int copy_tree(const char *from, const char *to)
     }
     int ok = 1;
     for (struct dirent *entry; ok && (entry = readdir(dir));) {
-        if (!strcmp(entry->d_name, ".") || !strcmp(entry->d_name, ".."))
+        if (!strcmp(entry->d_name, ".") || !strcmp(entry->d_name, "..") || (skip && !strcmp(entry->d_name, skip)))
             continue;
         char source[PATH_MAX], target[PATH_MAX];
         struct stat st;
@@ -316,7 +319,7 @@ static int copy_tree(const char *from, const char *to)
              && snprintf(target, sizeof target, "%s/%s", to, entry->d_name) < (int)sizeof target
              && lstat(source, &st) == 0;
         if (ok && S_ISDIR(st.st_mode))
-            ok = copy_tree(source, target);
+            ok = copy_tree(source, target, NULL);
         else if (ok && S_ISREG(st.st_mode))
             ok = copy_file(source, target, st.st_mode);
     }
@@ -357,11 +360,72 @@ static void set_live(Outer *o, int is_live)
     pthread_mutex_unlock(&live_lock);
 }
 
+/* Inner binaries: a pythonfmu binary stays mapped after dlclose, so every copy loaded
+   would stay in the process. Each inner binary is therefore copied once per process,
+   into $TMPDIR/fmurig_binaries_UID_PID/IDENTIFIER-HASH (named by its content, the same
+   for every exported FMU in the process), and every instance loads it from there; an
+   inner FMU that may be instantiated only once per process gets its own copy per
+   instance. This library stays loaded once instantiated, so the folder lives until the
+   process exits, when it is removed. */
+static char binaries_folder[PATH_MAX];   /* under live_lock */
+
+static int process_folder(Outer *o)
+{
+    const char *base = getenv("TMPDIR");
+    base = base && *base ? base : "/tmp";
+    snprintf(binaries_folder, sizeof binaries_folder, "%s/fmurig_binaries_%u_%ld", base, (unsigned)getuid(),
+             (long)getpid());
+    struct stat st;
+    if (mkdir(binaries_folder, 0700) && (errno != EEXIST || lstat(binaries_folder, &st) || !S_ISDIR(st.st_mode)
+                                          || st.st_uid != getuid() || (st.st_mode & 077))) {
+        say(o, fmi2Error, "fmi2Instantiate: cannot use %s for the inner binaries: %s", binaries_folder,
+            errno == EEXIST ? "it exists and is not a private folder of this user" : strerror(errno));
+        binaries_folder[0] = '\0';
+        return 0;
+    }
+    Dl_info self;   /* keep this library, and so the folder's name, for the process's life */
+    if (dladdr((void *)&process_folder, &self) && self.dli_fname)
+        dlopen(self.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+    return 1;
+}
+
+static unsigned long long content_hash(const char *path)   /* FNV-1a, 64 bits */
+{
+    unsigned long long hash = 1469598103934665603ULL;
+    FILE *file = fopen(path, "rb");
+    if (!file)
+        return 0;
+    for (int c; (c = fgetc(file)) != EOF;)
+        hash = (hash ^ (unsigned char)c) * 1099511628211ULL;
+    fclose(file);
+    return hash;
+}
+
+static int shared_binaries(Outer *o, Component *k, const char *source)
+{
+    char library[PATH_MAX + 256];
+    snprintf(library, sizeof library, "%s/%s.so", source, k->identifier);
+    unsigned long long hash = content_hash(library);
+    pthread_mutex_lock(&live_lock);
+    int ok = binaries_folder[0] || process_folder(o);
+    struct stat st;
+    if (ok && (snprintf(k->binaries, sizeof k->binaries, "%s/%s-%016llx", binaries_folder, k->identifier, hash)
+                   >= (int)sizeof k->binaries
+               || (stat(k->binaries, &st) && !copy_tree(source, k->binaries, NULL)))) {
+        say(o, fmi2Error, "fmi2Instantiate: component '%s': cannot copy %s: %s", k->name, source, strerror(errno));
+        ok = 0;
+    }
+    pthread_mutex_unlock(&live_lock);
+    return ok;
+}
+
 /* A host that exits (or unloads this binary) without fmi2FreeInstance leaves no copies behind. */
 __attribute__((destructor)) static void remove_live_copies(void)
 {
     for (Outer *o = live; o; o = o->next_live)
         remove_private_copy(o);
+    if (binaries_folder[0])
+        nftw(binaries_folder, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
 }
 
 /* Each instance gets its own copy of the inner FMUs under $TMPDIR (or /tmp). */
@@ -386,12 +450,18 @@ static int private_copy(Outer *o, const char *resources)
             say(o, fmi2Error, "fmi2Instantiate: component '%s': path too long", k->name);
             return 0;
         }
-        if (stat(source, &st) || !S_ISDIR(st.st_mode) || !copy_tree(source, target)) {
+        if (stat(source, &st) || !S_ISDIR(st.st_mode) || !copy_tree(source, target, k->once ? NULL : "binaries")) {
             say(o, fmi2Error, "fmi2Instantiate: component '%s': cannot copy %s into %s: %s", k->name, source,
                 o->private_folder, strerror(errno));
             return 0;
         }
         strcpy(k->folder, target);
+        char binaries[PATH_MAX + 32];
+        snprintf(binaries, sizeof binaries, "%s/binaries/linux64", k->once ? target : source);
+        if (k->once)
+            strcpy(k->binaries, binaries);
+        else if (!shared_binaries(o, k, binaries))
+            return 0;
     }
     return 1;
 }
@@ -406,7 +476,7 @@ static int private_copy(Outer *o, const char *resources)
 static int load_component(Outer *o, Component *k)
 {
     char path[PATH_MAX + 512], uri[PATH_MAX + 64];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", k->folder, k->identifier);
+    snprintf(path, sizeof path, "%s/%s.so", k->binaries, k->identifier);
     k->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!k->library) {
         say(o, fmi2Error, "fmi2Instantiate: component '%s': %s", k->name, dlerror());
