@@ -369,3 +369,52 @@ print(counts)
     counts = eval(done.stdout.strip().splitlines()[-1])
     assert counts[0] > 0 and len(set(counts)) == 1, counts
     assert list(tmp_path.glob("fmurig_binaries_*")) == [] and list(tmp_path.glob("fmurig_system_*")) == []
+
+
+def test_an_exported_system_is_a_component_of_a_system_run_by_fmurig(fmu_dir, tmp_path):
+    run = _reference(fmu_dir, tmp_path, "pantilt_sensors")
+    fmu = export(fmu_dir / "pantilt_sensors.ssp", output=tmp_path / "sensors.fmu")
+    step = run.metadata["base_step"]
+    nested = write_archive(tmp_path / "nested.ssp",
+                           ssd_text("nested", [("sensors", "sensors.fmu", None, [])], [], base_step=step),
+                           [fmu])
+    outer = orchestrator.run(nested, stop_time=STOP, output=tmp_path / "nested")
+    _assert_equal({"time": outer["sensors"]["time"], **{name: outer["sensors"][name]
+                                                        for name in outer["sensors"] if name != "time"}}, run)
+
+
+def test_a_forked_child_exiting_leaves_its_parents_copies(fmu_dir, tmp_path):
+    fmu = export(fmu_dir / "quadrotor_double_integrator_pid.ssp", expose=["Plant.phi"], output=tmp_path / "q.fmu")
+    script = f"""
+import os, sys, glob
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description({str(fmu)!r})
+folder = extract({str(fmu)!r})
+def instance():
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="q")
+    slave.instantiate()
+    return slave
+copies = lambda: sorted(glob.glob(os.path.join(os.environ["TMPDIR"], "fmurig_binaries_*")))
+first = instance()
+first.terminate(); first.freeInstance()
+before = copies()
+child = os.fork()
+if child == 0:
+    sys.exit(0)   # a normal exit: the loader's destructor runs in the child
+status = os.waitpid(child, 0)[1]
+print(len(before), before == copies(), status)
+second = instance()
+second.setupExperiment(startTime=0.0); second.enterInitializationMode(); second.exitInitializationMode()
+second.doStep(0.0, 0.002)
+second.terminate(); second.freeInstance()
+"""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "TMPDIR": str(tmp_path)})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["1", "True", "0"], done.stdout
+    assert list(tmp_path.glob("fmurig_system_*")) == [] and list(tmp_path.glob("fmurig_binaries_*")) == []

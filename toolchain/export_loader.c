@@ -368,6 +368,7 @@ static void set_live(Outer *o, int is_live)
    instance. This library stays loaded once instantiated, so the folder lives until the
    process exits, when it is removed. */
 static char binaries_folder[PATH_MAX];   /* under live_lock */
+static pid_t owner;                      /* the process that made the folders: only it removes them */
 
 static int process_folder(Outer *o)
 {
@@ -383,6 +384,8 @@ static int process_folder(Outer *o)
         binaries_folder[0] = '\0';
         return 0;
     }
+    if (!owner)
+        owner = getpid();
     Dl_info self;   /* keep this library, and so the folder's name, for the process's life */
     if (dladdr((void *)&process_folder, &self) && self.dli_fname)
         dlopen(self.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
@@ -395,8 +398,10 @@ static unsigned long long content_hash(const char *path)   /* FNV-1a, 64 bits */
     FILE *file = fopen(path, "rb");
     if (!file)
         return 0;
-    for (int c; (c = fgetc(file)) != EOF;)
-        hash = (hash ^ (unsigned char)c) * 1099511628211ULL;
+    unsigned char buffer[1 << 16];
+    for (size_t n; (n = fread(buffer, 1, sizeof buffer, file)) > 0;)
+        for (size_t i = 0; i < n; i++)
+            hash = (hash ^ buffer[i]) * 1099511628211ULL;
     fclose(file);
     return hash;
 }
@@ -409,12 +414,19 @@ static int shared_binaries(Outer *o, Component *k, const char *source)
     pthread_mutex_lock(&live_lock);
     int ok = binaries_folder[0] || process_folder(o);
     struct stat st;
-    if (ok && (snprintf(k->binaries, sizeof k->binaries, "%s/%s-%016llx", binaries_folder, k->identifier, hash)
-                   >= (int)sizeof k->binaries
-               || (stat(k->binaries, &st) && !copy_tree(source, k->binaries, NULL)))) {
-        say(o, fmi2Error, "fmi2Instantiate: component '%s': cannot copy %s: %s", k->name, source, strerror(errno));
+    char partial[PATH_MAX + 32];
+    if (ok && snprintf(k->binaries, sizeof k->binaries, "%s/%s-%016llx", binaries_folder, k->identifier, hash)
+                  >= (int)sizeof k->binaries)
         ok = 0;
+    else if (ok && stat(k->binaries, &st)) {   /* not there yet: copied whole, or not at all */
+        snprintf(partial, sizeof partial, "%s.partial", k->binaries);
+        nftw(partial, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+        ok = copy_tree(source, partial, NULL) && rename(partial, k->binaries) == 0;
+        if (!ok)
+            nftw(partial, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
     }
+    if (!ok && binaries_folder[0])
+        say(o, fmi2Error, "fmi2Instantiate: component '%s': cannot copy %s: %s", k->name, source, strerror(errno));
     pthread_mutex_unlock(&live_lock);
     return ok;
 }
@@ -422,6 +434,8 @@ static int shared_binaries(Outer *o, Component *k, const char *source)
 /* A host that exits (or unloads this binary) without fmi2FreeInstance leaves no copies behind. */
 __attribute__((destructor)) static void remove_live_copies(void)
 {
+    if (owner != getpid())   /* a forked child exiting leaves its parent's folders alone */
+        return;
     for (Outer *o = live; o; o = o->next_live)
         remove_private_copy(o);
     if (binaries_folder[0])
@@ -440,6 +454,8 @@ static int private_copy(Outer *o, const char *resources)
         o->private_folder[0] = '\0';
         return 0;
     }
+    if (!owner)
+        owner = getpid();
     set_live(o, 1);
     for (int i = 0; i < o->n_components; i++) {
         Component *k = &o->components[i];
@@ -456,10 +472,14 @@ static int private_copy(Outer *o, const char *resources)
             return 0;
         }
         strcpy(k->folder, target);
-        char binaries[PATH_MAX + 32];
-        snprintf(binaries, sizeof binaries, "%s/binaries/linux64", k->once ? target : source);
+        char binaries[sizeof k->binaries];
+        if (snprintf(binaries, sizeof binaries, "%s/binaries/linux64", k->once ? target : source)
+            >= (int)sizeof binaries) {
+            say(o, fmi2Error, "fmi2Instantiate: component '%s': path too long", k->name);
+            return 0;
+        }
         if (k->once)
-            strcpy(k->binaries, binaries);
+            memcpy(k->binaries, binaries, sizeof binaries);
         else if (!shared_binaries(o, k, binaries))
             return 0;
     }
