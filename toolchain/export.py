@@ -90,6 +90,8 @@ def _exposures(plan, expose):
             raise InputError(f"--expose '{text}': no such component variable")
         c = by_name[component]
         v = c.variables[name]
+        if v.type == "String":
+            raise InputError(f"--expose '{text}': String variables cannot be exposed")
         if text in chosen:
             raise InputError(f"--expose '{text}': named twice, or the name of a system connector")
         if v.causality == "output" and v in c.outputs:
@@ -164,6 +166,8 @@ def _parameters(plan, description):
     found = []
     for component, name in names:
         c = by_name[component]
+        if c.variables[name].type == "String":
+            raise InputError(f"parameter '{component}.{name}': String parameters cannot be exported")
         value = c.start_values.get(name)
         start = float(value) if value is not None else _start_of(c, name)
         found.append(Exposed(f"{component}.{name}", "p", c, c.variables[name], start,
