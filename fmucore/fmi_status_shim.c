@@ -53,6 +53,7 @@
 
 #include "fmi2Functions.h"
 #include "file_uri.h"
+#include "fmi_message.h"
 
 #if !defined(INNER_LIBRARY) || !defined(FMU_GUID) || !defined(ENTRY_MODULE) || !defined(BUILD_PYTHON)
 #error "INNER_LIBRARY, FMU_GUID, ENTRY_MODULE and BUILD_PYTHON must be defined"
@@ -498,10 +499,7 @@ static void relay_logger(fmi2ComponentEnvironment env, fmi2String instance,
         }
     }
     char text[8192];
-    va_list args;
-    va_start(args, message);
-    vsnprintf(text, sizeof text, message ? message : "", args);
-    va_end(args);
+    FORMAT_MESSAGE(text, message);
     w->host.logger(w->host.componentEnvironment, instance, status, category, text);
 }
 

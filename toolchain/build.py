@@ -41,7 +41,7 @@ from orchestrator.units import BASE_UNITS
 ROOT = Path(__file__).resolve().parent.parent
 PROJECT_PACKAGES = ("fmucore", "plants", "controllers")
 SHIM_SOURCE = ROOT / "fmucore" / "fmi_status_shim.c"
-SHIM_SOURCES = (SHIM_SOURCE, ROOT / "fmucore" / "file_uri.h")
+SHIM_SOURCES = (SHIM_SOURCE, ROOT / "fmucore" / "file_uri.h", ROOT / "fmucore" / "fmi_message.h")
 INNER_LIBRARY = "pythonfmu-export.so"
 
 # pythonfmu 0.7.0's loader (findClass) re-runs the entry file at every instantiation

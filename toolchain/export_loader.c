@@ -35,7 +35,8 @@
 #include <unistd.h>
 
 #include "fmi2Functions.h"
-#include "file_uri.h"   /* fmucore/ */
+#include "file_uri.h"      /* fmucore/ */
+#include "fmi_message.h"   /* fmucore/ */
 
 #ifndef EXPORT_GUID
 #error "EXPORT_GUID must be defined"
@@ -139,10 +140,7 @@ static void relay(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status 
     if (!c->outer->host.logger || (status < fmi2Warning && !c->outer->debug))
         return;
     char text[8192];
-    va_list args;
-    va_start(args, message);
-    vsnprintf(text, sizeof text, message ? message : "", args);
-    va_end(args);
+    FORMAT_MESSAGE(text, message);
     c->outer->host.logger(c->outer->host.componentEnvironment, c->outer->name, status,
                           category ? category : "", "component '%s': %s", c->name, text);
 }
