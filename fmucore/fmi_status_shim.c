@@ -39,14 +39,17 @@
 #define _GNU_SOURCE
 #include <ctype.h>
 #include <dlfcn.h>
+#include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <math.h>
 #include <pthread.h>
 #include <spawn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -54,6 +57,8 @@
 #include "fmi2Functions.h"
 #include "file_uri.h"
 #include "fmi_message.h"
+#include "fmi_states.h"
+#include "fmu_state.h"
 
 #if !defined(INNER_LIBRARY) || !defined(FMU_GUID) || !defined(ENTRY_MODULE) || !defined(BUILD_PYTHON)
 #error "INNER_LIBRARY, FMU_GUID, ENTRY_MODULE and BUILD_PYTHON must be defined"
@@ -69,6 +74,8 @@ typedef struct {
     fmi2Component inner;
     PyObject *slave, *log_queue, *do_step;   /* fast path, or NULL */
     PyObject *set[3], *get[3];               /* bound set_/get_real, _integer, _boolean */
+    int state;                               /* fmi_states.h */
+    double time;                             /* the FMU's time: the next communication point */
     char name[256];
     fmi2CallbackFunctions host;
     fmi2CallbackFunctions own;
@@ -230,6 +237,20 @@ static int home_of_library(const char *library, int minor, char *home, size_t si
     return 0;
 }
 
+static void restore_environment(const char *name, char *saved)
+{
+    if (saved) {
+        setenv(name, saved, 1);
+        free(saved);
+    } else {
+        unsetenv(name);
+    }
+}
+
+static int start_locked(const char *origin, const char *library, const char *home, int major, int minor,
+                        int (*is_initialized)(void), void (*initialize)(int), void *(*save_thread)(void),
+                        void *handle);
+
 /* Load `library`, check it is CPython 3.10+ and start it with `home` (found beside the
    library when NULL). `origin` names the candidate in messages. */
 static int start_library(const char *origin, const char *library, const char *home)
@@ -283,18 +304,40 @@ static int start_library(const char *origin, const char *library, const char *ho
         dlclose(handle);
         return 0;
     }
+    /* Every FMU carries its own copy of this code, so two FMUs instantiated at once from
+       two threads would both start the interpreter. A lock on the library's file (flock:
+       per open file, so it holds between threads too) lets exactly one of them start it. */
+    Dl_info where;
+    int lock = dladdr((void *)get_version, &where) && where.dli_fname
+                   ? open(where.dli_fname, O_RDONLY | O_CLOEXEC) : -1;
+    if (lock >= 0)
+        while (flock(lock, LOCK_EX) != 0 && errno == EINTR)
+            ;
+    int started = start_locked(origin, library, home, major, minor, is_initialized, initialize,
+                               save_thread, handle);
+    if (lock >= 0)
+        close(lock);   /* releases the lock */
+    return started;
+}
+
+static int start_locked(const char *origin, const char *library, const char *home, int major, int minor,
+                        int (*is_initialized)(void), void (*initialize)(int), void *(*save_thread)(void),
+                        void *handle)
+{
     if (!is_initialized()) {
+        /* file names in UTF-8 whatever the host's locale (a desktop launcher starts hosts
+           without LANG, and the C locale cannot encode 'Área de Trabalho') */
+        int *utf8_mode = (int *)dlsym(handle, "Py_UTF8Mode");
+        if (utf8_mode)
+            *utf8_mode = 1;
         /* the home is passed the one way every version from 3.10 on reads */
-        const char *previous = getenv("PYTHONHOME");
-        char *saved = previous ? strdup(previous) : NULL;
+        const char *previous = getenv("PYTHONHOME"), *previous_utf8 = getenv("PYTHONUTF8");
+        char *saved = previous ? strdup(previous) : NULL, *saved_utf8 = previous_utf8 ? strdup(previous_utf8) : NULL;
         setenv("PYTHONHOME", home, 1);
+        setenv("PYTHONUTF8", "1", 1);
         initialize(0);   /* 0: the host keeps its signal handlers */
-        if (saved) {
-            setenv("PYTHONHOME", saved, 1);
-            free(saved);
-        } else {
-            unsetenv("PYTHONHOME");
-        }
+        restore_environment("PYTHONHOME", saved);
+        restore_environment("PYTHONUTF8", saved_utf8);
         if (!is_initialized()) {
             tried("%s: %s did not initialize", origin, library);
             return 0;
@@ -532,6 +575,11 @@ static struct {
     unsigned long (*Thread_get_thread_ident)(void);
     void (*IncRef)(PyObject *);
     void (*DecRef)(PyObject *);
+    PyObject *(*Bytes_FromStringAndSize)(const char *, long);
+    int (*Bytes_AsStringAndSize)(PyObject *, char **, long *);
+    void *(*GILState_GetThisThreadState)(void);
+    void *(*Eval_SaveThread)(void);
+    void (*Eval_RestoreThread)(void *);
 } py;
 static int py_found;
 static pthread_once_t py_once = PTHREAD_ONCE_INIT;
@@ -556,7 +604,58 @@ static void find_python(void)
     PY(Object_Str, "PyObject_Str") PY(Unicode_AsUTF8, "PyUnicode_AsUTF8")
     PY(Thread_get_thread_ident, "PyThread_get_thread_ident")
     PY(IncRef, "Py_IncRef") PY(DecRef, "Py_DecRef")
+    PY(Bytes_FromStringAndSize, "PyBytes_FromStringAndSize")
+    PY(Bytes_AsStringAndSize, "PyBytes_AsStringAndSize")
+    PY(GILState_GetThisThreadState, "PyGILState_GetThisThreadState")
+    PY(Eval_SaveThread, "PyEval_SaveThread") PY(Eval_RestoreThread, "PyEval_RestoreThread")
     py_found = 1;
+}
+
+/*
+ * The GIL for a call. PyGILState_Ensure on a host thread Python does not know (a C
+ * master's worker) creates a thread state and the matching release destroys it: about
+ * 0.75 of a small step's cost on every call. Such a thread is therefore given a thread
+ * state once, kept (the GIL released) until the thread ends; each call then only takes
+ * the GIL. Threads Python knows keep their own.
+ */
+static pthread_key_t kept_key;
+static pthread_once_t kept_once = PTHREAD_ONCE_INIT;
+static __thread int thread_known;
+
+static void drop_kept_state(void *kept)
+{
+    if (py.IsInitialized()) {
+        py.Eval_RestoreThread(kept);
+        py.GILState_Release(1);   /* PyGILState_UNLOCKED: the last release deletes it */
+    }
+}
+
+static void make_kept_key(void)
+{
+    /* the key's destructor is this library's code: it stays loaded from now on */
+    Dl_info self;
+    if (dladdr((void *)&make_kept_key, &self) && self.dli_fname)
+        dlopen(self.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+    pthread_key_create(&kept_key, drop_kept_state);
+}
+
+static int enter_python(void)
+{
+    if (!thread_known) {
+        thread_known = 1;
+        if (!py.GILState_GetThisThreadState()) {
+            py.GILState_Ensure();
+            void *kept = py.Eval_SaveThread();
+            pthread_once(&kept_once, make_kept_key);
+            pthread_setspecific(kept_key, kept);
+        }
+    }
+    return py.GILState_Ensure();
+}
+
+static void leave_python(int gil)
+{
+    py.GILState_Release(gil);
 }
 
 /* Drop the references given (NULL ones skipped); GIL held. */
@@ -593,7 +692,7 @@ static void take_fast_path(Wrapper *w, const char *instance_name)
     pthread_once(&py_once, find_python);
     if (!py_found || !py.IsInitialized())
         return;
-    int gil = py.GILState_Ensure();
+    int gil = enter_python();
     PyObject *registry = py.Import_ImportModule("_fmurig_slaves");
     PyObject *by_thread = registry ? py.Object_GetAttrString(registry, "by_thread") : NULL;
     PyObject *key = py.Long_FromUnsignedLong(py.Thread_get_thread_ident());
@@ -618,7 +717,7 @@ static void take_fast_path(Wrapper *w, const char *instance_name)
     }
     RELEASE(name, key, by_thread, registry);
     py.Err_Clear();
-    py.GILState_Release(gil);
+    leave_python(gil);
 }
 
 /* After a fast call (GIL held): report a raised exception as an error, deliver the
@@ -657,7 +756,7 @@ static PyObject *references(const fmi2ValueReference vr[], size_t n)
 /* slave.set_*(vrs, values) with `values` fmi2Real, fmi2Integer or fmi2Boolean */
 static fmi2Status fast_set(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n, const void *v)
 {
-    int gil = py.GILState_Ensure();
+    int gil = enter_python();
     PyObject *vrs = references(vr, n), *values = py.List_New((long)n);
     for (size_t i = 0; values && i < n; i++) {
         PyObject *item = kind == REAL ? py.Float_FromDouble(((const fmi2Real *)v)[i])
@@ -668,14 +767,14 @@ static fmi2Status fast_set(Wrapper *w, int kind, const fmi2ValueReference vr[], 
     PyObject *result = vrs && values ? py.Object_CallFunctionObjArgs(w->set[kind], vrs, values, NULL) : NULL;
     RELEASE(result, values, vrs);
     fmi2Status status = finish_fast_call(w, set_functions[kind], fmi2OK);
-    py.GILState_Release(gil);
+    leave_python(gil);
     return status;
 }
 
 /* values = slave.get_*(vrs), into fmi2Real, fmi2Integer or fmi2Boolean `v` */
 static fmi2Status fast_get(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n, void *v)
 {
-    int gil = py.GILState_Ensure();
+    int gil = enter_python();
     PyObject *vrs = references(vr, n);
     PyObject *result = vrs ? py.Object_CallFunctionObjArgs(w->get[kind], vrs, NULL) : NULL;
     fmi2Status status = fmi2OK;
@@ -704,13 +803,13 @@ static fmi2Status fast_get(Wrapper *w, int kind, const fmi2ValueReference vr[], 
     }
     RELEASE(result, vrs);
     status = finish_fast_call(w, get_functions[kind], status);
-    py.GILState_Release(gil);
+    leave_python(gil);
     return status;
 }
 
 static fmi2Status fast_do_step(Wrapper *w, fmi2Real t, fmi2Real h)
 {
-    int gil = py.GILState_Ensure();
+    int gil = enter_python();
     PyObject *time = py.Float_FromDouble(t), *step = py.Float_FromDouble(h);
     PyObject *result = time && step ? py.Object_CallFunctionObjArgs(w->do_step, time, step, NULL) : NULL;
     fmi2Status status = fmi2OK;
@@ -720,21 +819,166 @@ static fmi2Status fast_do_step(Wrapper *w, fmi2Real t, fmi2Real h)
     }
     RELEASE(result, step, time);
     status = finish_fast_call(w, "fmi2DoStep", status);
-    py.GILState_Release(gil);
+    leave_python(gil);
     return status;
 }
 
-/* A call during which the slave logged an error answers fmi2Error. */
-#define GUARDED(call)                                                         \
+/* -- the state machine ------------------------------------------------------------ */
+static void say(Wrapper *w, fmi2Status status, const char *format, ...)
+{
+    if (!w->host.logger)
+        return;
+    char text[4096];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(text, sizeof text, format, args);
+    va_end(args);
+    w->host.logger(w->host.componentEnvironment, w->name, status,
+                   status >= fmi2Error ? "logStatusError" : "logAll", "%s", text);
+}
+
+/* The call `function` is allowed in the instance's state (fmi_states.h); logged if not. */
+static int allowed(Wrapper *w, const char *function, int mask)
+{
+    if (!w)
+        return 0;
+    if (w->state & mask)
+        return 1;
+    say(w, fmi2Error, "%s: not allowed in the state '%s' (FMI 2.0 co-simulation state machine)",
+        function, fmi_state_name(w->state));
+    return 0;
+}
+
+static fmi2Status settle(Wrapper *w, fmi2Status status)
+{
+    w->state = fmi_state_after(w->state, status);
+    return status;
+}
+
+/* A call during which the slave logged an error answers fmi2Error; an error moves the
+   instance to the error state. */
+#define GUARDED(function, mask, call)                                         \
     Wrapper *w = (Wrapper *)c;                                                \
+    if (!allowed(w, function, mask))                                          \
+        return fmi2Error;                                                     \
     w->error_logged = 0;                                                      \
     fmi2Status status = (call);                                               \
     if (w->error_logged && status < fmi2Error)                                \
         status = fmi2Error;                                                   \
-    return status;
+    return settle(w, status);
 
+/* Run `call` guarded; on success (fmi2OK or fmi2Warning) move to `next`. */
+static fmi2Status transition(Wrapper *w, fmi2Status status, int next)
+{
+    if (w->error_logged && status < fmi2Error)
+        status = fmi2Error;
+    if (status <= fmi2Warning)
+        w->state = next;
+    return settle(w, status);
+}
+
+/* -- FMU state ---------------------------------------------------------------------- */
+#define STATE_MAGIC 0x53524d46u   /* a state of this shim, as fmi2FMUstate */
+
+typedef struct {
+    unsigned magic;
+    int machine;          /* the state-machine state it was taken in */
+    double time;
+    size_t size;
+    unsigned char *bytes; /* the slave's fmu_state() */
+} SavedState;
+
+static SavedState *saved_state(Wrapper *w, const char *function, fmi2FMUstate s)
+{
+    SavedState *state = (SavedState *)s;
+    if (!state || state->magic != STATE_MAGIC) {
+        say(w, fmi2Error, "%s: the FMU state is not one this FMU made", function);
+        return NULL;
+    }
+    return state;
+}
+
+static int without_fast_path(Wrapper *w, const char *function)
+{
+    if (w->slave)
+        return 0;
+    say(w, fmi2Error, "%s: the FMU's Python slave is not reachable from the shim, so its state "
+        "cannot be taken or restored", function);
+    return 1;
+}
+
+/* slave.fmu_state() into `into` (its old bytes replaced). */
+static fmi2Status take_state(Wrapper *w, SavedState *into)
+{
+    int gil = enter_python();
+    PyObject *method = py.Object_GetAttrString(w->slave, "fmu_state");
+    PyObject *result = method ? py.Object_CallFunctionObjArgs(method, NULL) : NULL;
+    char *data = NULL;
+    long length = 0;
+    fmi2Status status = fmi2OK;
+    if (result && py.Bytes_AsStringAndSize(result, &data, &length) == 0) {
+        unsigned char *copy = malloc(length > 0 ? (size_t)length : 1);
+        if (copy) {
+            memcpy(copy, data, (size_t)length);
+            free(into->bytes);
+            into->bytes = copy;
+            into->size = (size_t)length;
+        } else {
+            status = fmi2Error;
+        }
+    }
+    RELEASE(result, method);
+    status = finish_fast_call(w, "fmi2GetFMUstate", status);
+    leave_python(gil);
+    return status;
+}
+
+static fmi2Status give_state(Wrapper *w, const SavedState *from)
+{
+    int gil = enter_python();
+    PyObject *method = py.Object_GetAttrString(w->slave, "restore_fmu_state");
+    PyObject *data = py.Bytes_FromStringAndSize((const char *)from->bytes, (long)from->size);
+    PyObject *result = method && data ? py.Object_CallFunctionObjArgs(method, data, NULL) : NULL;
+    fmi2Status status = result && py.Object_IsTrue(result) > 0 ? fmi2OK : fmi2Error;
+    RELEASE(result, data, method);
+    status = finish_fast_call(w, "fmi2SetFMUstate", status);
+    leave_python(gil);
+    return status;
+}
+
+/* -- the FMI functions ---------------------------------------------------------------- */
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
+
+/* pythonfmu turns every "%20" of the location into a space: a folder whose own name holds
+   "%20" is handed over as a descriptor of it (/proc/self/fd/N), opened once per folder
+   and kept while the process lives, since Python keeps importing from it. */
+static pthread_mutex_t folders_lock = PTHREAD_MUTEX_INITIALIZER;
+static struct Opened { struct Opened *next; int fd; char folder[]; } *opened;
+
+static int inner_location(const char *folder, char *location, size_t size)
+{
+    if (!strstr(folder, "%20"))
+        return snprintf(location, size, "file://%s", folder) < (int)size;
+    pthread_mutex_lock(&folders_lock);
+    struct Opened *o = opened;
+    while (o && strcmp(o->folder, folder))
+        o = o->next;
+    if (!o && (o = malloc(sizeof *o + strlen(folder) + 1))) {
+        o->fd = open(folder, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+        strcpy(o->folder, folder);
+        o->next = opened;
+        if (o->fd >= 0) {
+            opened = o;
+        } else {
+            free(o);
+            o = NULL;
+        }
+    }
+    int fd = o ? o->fd : -1;
+    pthread_mutex_unlock(&folders_lock);
+    return fd >= 0 && snprintf(location, size, "file:///proc/self/fd/%d", fd) < (int)size;
+}
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
                               fmi2String fmuGUID, fmi2String fmuResourceLocation,
@@ -770,6 +1014,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     pthread_once(&load_once, load_inner);
     if (load_error[0])
         return refuse(functions, instanceName, "fmi2Instantiate: %s", load_error);
+    char location[PATH_MAX + 32];
+    if (!inner_location(folder, location, sizeof location))
+        return refuse(functions, instanceName, "fmi2Instantiate: cannot open the resource folder %s: %s",
+                      folder, strerror(errno));
     Wrapper *w = calloc(1, sizeof *w);
     if (!w)
         return NULL;
@@ -778,9 +1026,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     w->own.logger = relay_logger;
     w->own.componentEnvironment = w;
     w->debug_logging = loggingOn == fmi2True;
-    /* pythonfmu reads a file:// URI (only %20 decoded): give it the folder in that form */
-    char location[PATH_MAX + 8];
-    snprintf(location, sizeof location, "file://%s", folder);
+    w->state = INSTANTIATED;
     w->inner = api.Instantiate(instanceName, fmuType, fmuGUID, location, &w->own, visible, fmi2True);
     if (!w->inner) {
         free(w);
@@ -791,16 +1037,21 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     return w;
 }
 
+static void drop_fast_path(Wrapper *w)
+{
+    if (w->slave && py.IsInitialized()) {
+        int gil = enter_python();
+        release_fast_path(w);
+        leave_python(gil);
+    }
+}
+
 void fmi2FreeInstance(fmi2Component c)
 {
     Wrapper *w = (Wrapper *)c;
     if (!w)
         return;
-    if (w->slave && py.IsInitialized()) {
-        int gil = py.GILState_Ensure();
-        release_fast_path(w);
-        py.GILState_Release(gil);
-    }
+    drop_fast_path(w);
     api.FreeInstance(w->inner);
     free(w);
 }
@@ -808,75 +1059,278 @@ void fmi2FreeInstance(fmi2Component c)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[])
 {
     Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2SetDebugLogging", MASK_fmi2SetDebugLogging))
+        return fmi2Error;
     if (n > MAX_CATEGORIES)
         n = MAX_CATEGORIES;
     w->debug_logging = on == fmi2True;
-    w->n_categories = on == fmi2True ? n : 0;
+    w->n_categories = on == fmi2True && cats ? n : 0;
     for (size_t i = 0; i < w->n_categories; i++)
         snprintf(w->categories[i], sizeof w->categories[i], "%s", cats[i] ? cats[i] : "");
     w->error_logged = 0;
     fmi2Status status = api.SetDebugLogging(w->inner, fmi2True, 0, NULL);
-    return w->error_logged && status < fmi2Error ? fmi2Error : status;
+    return settle(w, w->error_logged && status < fmi2Error ? fmi2Error : status);
 }
+
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1)
-{ GUARDED(api.SetupExperiment(w->inner, td, tol, t0, sd, t1)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2SetupExperiment", MASK_fmi2SetupExperiment))
+        return fmi2Error;
+    if (!isfinite(t0) || (sd == fmi2True && !(t1 >= t0))) {
+        say(w, fmi2Error, "fmi2SetupExperiment: the start time %g s must be finite and the stop time "
+            "%g s not before it", t0, t1);
+        return fmi2Error;
+    }
+    w->error_logged = 0;
+    fmi2Status status = api.SetupExperiment(w->inner, td, tol, t0, sd, t1);
+    if (status <= fmi2Warning && !w->error_logged)
+        w->time = t0;
+    return transition(w, status, INSTANTIATED);
+}
+
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
-{ GUARDED(api.EnterInitializationMode(w->inner)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2EnterInitializationMode", MASK_fmi2EnterInitializationMode))
+        return fmi2Error;
+    w->error_logged = 0;
+    return transition(w, api.EnterInitializationMode(w->inner), INITIALIZATION_MODE);
+}
+
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
-{ GUARDED(api.ExitInitializationMode(w->inner)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2ExitInitializationMode", MASK_fmi2ExitInitializationMode))
+        return fmi2Error;
+    w->error_logged = 0;
+    return transition(w, api.ExitInitializationMode(w->inner), STEP_COMPLETE);
+}
+
 fmi2Status fmi2Terminate(fmi2Component c)
-{ GUARDED(api.Terminate(w->inner)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2Terminate", MASK_fmi2Terminate))
+        return fmi2Error;
+    w->error_logged = 0;
+    return transition(w, api.Terminate(w->inner), TERMINATED);
+}
+
+/* pythonfmu's reset makes a new Python slave from the class, as fmi2Instantiate did: the
+   fast path moves to it, and the instance is back in the state 'instantiated'. */
 fmi2Status fmi2Reset(fmi2Component c)
-{ GUARDED(api.Reset(w->inner)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2Reset", MASK_fmi2Reset))
+        return fmi2Error;
+    drop_fast_path(w);
+    w->error_logged = 0;
+    fmi2Status status = api.Reset(w->inner);
+    take_fast_path(w, w->name);
+    w->time = 0.0;
+    return transition(w, status, INSTANTIATED);
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
-{ GUARDED(w->slave ? fast_get(w, REAL, vr, n, v) : api.GetReal(w->inner, vr, n, v)) }
+{ GUARDED("fmi2GetReal", MASK_fmi2GetValues, w->slave ? fast_get(w, REAL, vr, n, v) : api.GetReal(w->inner, vr, n, v)) }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
-{ GUARDED(w->slave ? fast_get(w, INTEGER, vr, n, v) : api.GetInteger(w->inner, vr, n, v)) }
+{ GUARDED("fmi2GetInteger", MASK_fmi2GetValues, w->slave ? fast_get(w, INTEGER, vr, n, v) : api.GetInteger(w->inner, vr, n, v)) }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
-{ GUARDED(w->slave ? fast_get(w, BOOLEAN, vr, n, v) : api.GetBoolean(w->inner, vr, n, v)) }
+{ GUARDED("fmi2GetBoolean", MASK_fmi2GetValues, w->slave ? fast_get(w, BOOLEAN, vr, n, v) : api.GetBoolean(w->inner, vr, n, v)) }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
-{ GUARDED(api.GetString(w->inner, vr, n, v)) }
+{ GUARDED("fmi2GetString", MASK_fmi2GetValues, api.GetString(w->inner, vr, n, v)) }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
-{ GUARDED(w->slave ? fast_set(w, REAL, vr, n, v) : api.SetReal(w->inner, vr, n, v)) }
+{ GUARDED("fmi2SetReal", MASK_fmi2SetValues, w->slave ? fast_set(w, REAL, vr, n, v) : api.SetReal(w->inner, vr, n, v)) }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
-{ GUARDED(w->slave ? fast_set(w, INTEGER, vr, n, v) : api.SetInteger(w->inner, vr, n, v)) }
+{ GUARDED("fmi2SetInteger", MASK_fmi2SetValues, w->slave ? fast_set(w, INTEGER, vr, n, v) : api.SetInteger(w->inner, vr, n, v)) }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
-{ GUARDED(w->slave ? fast_set(w, BOOLEAN, vr, n, v) : api.SetBoolean(w->inner, vr, n, v)) }
+{ GUARDED("fmi2SetBoolean", MASK_fmi2SetValues, w->slave ? fast_set(w, BOOLEAN, vr, n, v) : api.SetBoolean(w->inner, vr, n, v)) }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
-{ GUARDED(api.SetString(w->inner, vr, n, v)) }
+{ GUARDED("fmi2SetString", MASK_fmi2SetValues, api.SetString(w->inner, vr, n, v)) }
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
-{ GUARDED(api.GetFMUstate(w->inner, s)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2GetFMUstate", MASK_fmi2GetFMUstate))
+        return fmi2Error;
+    if (!s) {
+        say(w, fmi2Error, "fmi2GetFMUstate: FMUstate is NULL");
+        return fmi2Error;
+    }
+    SavedState *into = *s ? saved_state(w, "fmi2GetFMUstate", *s) : calloc(1, sizeof *into);
+    if (!into || without_fast_path(w, "fmi2GetFMUstate")) {
+        if (!*s)
+            free(into);
+        return fmi2Error;
+    }
+    w->error_logged = 0;
+    fmi2Status status = take_state(w, into);
+    if (w->error_logged && status < fmi2Error)
+        status = fmi2Error;
+    if (status > fmi2Warning) {
+        if (!*s)
+            free(into);
+        return settle(w, status);
+    }
+    into->magic = STATE_MAGIC;
+    into->machine = w->state;
+    into->time = w->time;
+    *s = into;
+    return status;
+}
+
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
-{ GUARDED(api.SetFMUstate(w->inner, s)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2SetFMUstate", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    SavedState *from = saved_state(w, "fmi2SetFMUstate", s);
+    if (!from || without_fast_path(w, "fmi2SetFMUstate"))
+        return fmi2Error;
+    w->error_logged = 0;
+    fmi2Status status = give_state(w, from);
+    if (status <= fmi2Warning && !w->error_logged)
+        w->time = from->time;
+    return transition(w, status, from->machine);
+}
+
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s)
-{ GUARDED(api.FreeFMUstate(w->inner, s)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2FreeFMUstate", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    if (!s || !*s)
+        return fmi2OK;
+    SavedState *state = saved_state(w, "fmi2FreeFMUstate", *s);
+    if (!state)
+        return fmi2Error;
+    state->magic = 0;
+    free(state->bytes);
+    free(state);
+    *s = NULL;
+    return fmi2OK;
+}
+
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size)
-{ GUARDED(api.SerializedFMUstateSize(w->inner, s, size)) }
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size)
-{ GUARDED(api.SerializeFMUstate(w->inner, s, b, size)) }
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s)
-{ GUARDED(api.DeSerializeFMUstate(w->inner, b, size, s)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2SerializedFMUstateSize", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    SavedState *state = saved_state(w, "fmi2SerializedFMUstateSize", s);
+    if (!state || !size)
+        return fmi2Error;
+    *size = state_frame_size(FMU_GUID, state->size);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte bytes[], size_t size)
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2SerializeFMUstate", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    SavedState *state = saved_state(w, "fmi2SerializeFMUstate", s);
+    if (!state)
+        return fmi2Error;
+    size_t needed = state_frame_size(FMU_GUID, state->size);
+    if (!bytes || size < needed) {
+        say(w, fmi2Error, "fmi2SerializeFMUstate: the buffer holds %zu bytes, the state needs %zu", size, needed);
+        return fmi2Error;
+    }
+    state_frame((unsigned char *)bytes, FMU_GUID, (unsigned)state->machine, state->time, state->bytes, state->size);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *s)
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2DeSerializeFMUstate", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    unsigned machine;
+    double time;
+    const unsigned char *payload;
+    size_t n;
+    char why[256];
+    if (!s || !state_unframe((const unsigned char *)bytes, size, FMU_GUID, &machine, &time, &payload, &n, why,
+                             sizeof why)) {
+        say(w, fmi2Error, "fmi2DeSerializeFMUstate: %s", s ? why : "FMUstate is NULL");
+        return fmi2Error;
+    }
+    if (!(machine & LIVE_STATES) || (machine & (machine - 1)) || !isfinite(time)) {
+        say(w, fmi2Error, "fmi2DeSerializeFMUstate: the state's machine state or time is malformed");
+        return fmi2Error;
+    }
+    SavedState *into = *s ? saved_state(w, "fmi2DeSerializeFMUstate", *s) : calloc(1, sizeof *into);
+    unsigned char *copy = into ? malloc(n ? n : 1) : NULL;
+    if (!copy) {
+        if (into && !*s)
+            free(into);
+        return fmi2Error;
+    }
+    memcpy(copy, payload, n);
+    free(into->bytes);
+    *into = (SavedState){STATE_MAGIC, (int)machine, time, n, copy};
+    *s = into;
+    return fmi2OK;
+}
+
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz,
                                         const fmi2Real dv[], fmi2Real dz[])
-{ GUARDED(api.GetDirectionalDerivative(w->inner, u, nu, z, nz, dv, dz)) }
+{ GUARDED("fmi2GetDirectionalDerivative", MASK_fmi2GetDirectionalDerivative,
+          api.GetDirectionalDerivative(w->inner, u, nu, z, nz, dv, dz)) }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real v[])
-{ GUARDED(api.SetRealInputDerivatives(w->inner, vr, n, order, v)) }
+{ GUARDED("fmi2SetRealInputDerivatives", MASK_fmi2SetRealInputDerivatives,
+          api.SetRealInputDerivatives(w->inner, vr, n, order, v)) }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real v[])
-{ GUARDED(api.GetRealOutputDerivatives(w->inner, vr, n, order, v)) }
+{ GUARDED("fmi2GetRealOutputDerivatives", MASK_fmi2GetRealOutputDerivatives,
+          api.GetRealOutputDerivatives(w->inner, vr, n, order, v)) }
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior)
-{ GUARDED(w->slave ? fast_do_step(w, t, h) : api.DoStep(w->inner, t, h, no_prior)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2DoStep", MASK_fmi2DoStep))
+        return fmi2Error;
+    if (!(h > 0.0) || !isfinite(h)) {
+        say(w, fmi2Error, "fmi2DoStep: the communication step size %g s must be positive and finite", h);
+        return fmi2Error;
+    }
+    if (!fmi_same_time(t, w->time, h)) {
+        say(w, fmi2Error, "fmi2DoStep: the communication point %.17g s is not this FMU's time %.17g s", t,
+            w->time);
+        return fmi2Error;
+    }
+    w->error_logged = 0;
+    fmi2Status status = w->slave ? fast_do_step(w, t, h) : api.DoStep(w->inner, t, h, no_prior);
+    if (w->error_logged && status < fmi2Error)
+        status = fmi2Error;
+    if (status <= fmi2Warning)
+        w->time = t + h;
+    else if (status == fmi2Discard)
+        w->state = STEP_FAILED;
+    return settle(w, status);
+}
+
 fmi2Status fmi2CancelStep(fmi2Component c)
-{ GUARDED(api.CancelStep(w->inner)) }
+{ GUARDED("fmi2CancelStep", MASK_fmi2CancelStep, fmi2Error) }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
-{ GUARDED(api.GetStatus(w->inner, k, v)) }
+{ GUARDED("fmi2GetStatus", MASK_fmi2GetStatus, api.GetStatus(w->inner, k, v)) }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
-{ GUARDED(api.GetRealStatus(w->inner, k, v)) }
+{
+    Wrapper *w = (Wrapper *)c;
+    if (!allowed(w, "fmi2GetRealStatus", MASK_fmi2GetStatus))
+        return fmi2Error;
+    if (k == fmi2LastSuccessfulTime && v) {
+        *v = w->time;
+        return fmi2OK;
+    }
+    say(w, fmi2Error, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is provided");
+    return fmi2Error;
+}
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
-{ GUARDED(api.GetIntegerStatus(w->inner, k, v)) }
+{ GUARDED("fmi2GetIntegerStatus", MASK_fmi2GetStatus, api.GetIntegerStatus(w->inner, k, v)) }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
-{ GUARDED(api.GetBooleanStatus(w->inner, k, v)) }
+{ GUARDED("fmi2GetBooleanStatus", MASK_fmi2GetStatus, api.GetBooleanStatus(w->inner, k, v)) }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
-{ GUARDED(api.GetStringStatus(w->inner, k, v)) }
+{ GUARDED("fmi2GetStringStatus", MASK_fmi2GetStatus, api.GetStringStatus(w->inner, k, v)) }

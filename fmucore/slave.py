@@ -32,6 +32,8 @@ from math import inf, isfinite, pi
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
+from fmucore import state
+
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 
 
@@ -94,6 +96,8 @@ class Slave(Fmi2Slave):
         self._real_outputs = []
         self._real_getters = {}        # value reference -> getter, every Real
         self._input_names = {Real: {}, Integer: {}, Boolean: {}}   # type -> {vr: attribute}
+        # what every instance of the class shares or pythonfmu owns: never part of its state
+        self._plumbing = frozenset(self.__dict__) | {"_plumbing"}
         self._initialized = False
         self._dirty = True
         self._failure = None
@@ -276,3 +280,32 @@ class Slave(Fmi2Slave):
         self._refresh()
         self.update_outputs()
         return super().get_boolean(vrs)
+
+    # -- FMU state (fmi2GetFMUstate / fmi2SetFMUstate, through the status shim) -----------
+    def _state_packages(self):
+        """Packages whose classes a state may hold: the FMU's bundle (docs/README.md, code
+        isolation), or the project's packages when the class runs from its sources."""
+        top = type(self).__module__.split(".")[0]
+        return (top,) if top.startswith("_fmurig_") else (top, "fmucore", "plants", "controllers")
+
+    def fmu_state(self):
+        """Every attribute that is not plumbing, as bytes (fmucore.state)."""
+        fields = {name: value for name, value in self.__dict__.items() if name not in self._plumbing}
+        return state.capture(fields, self._state_packages())
+
+    def restore_fmu_state(self, data):
+        """Replace this instance's state by one `fmu_state` made; False (an error logged)
+        if `data` is not such a state, the instance then unchanged."""
+        try:
+            fields = state.restore(data, self._state_packages())
+        except state.StateError as exc:
+            self.error(f"fmi2SetFMUstate: {exc}")
+            return False
+        for name in fields:
+            if name in self._plumbing or callable(getattr(type(self), name, None)):
+                self.error(f"fmi2SetFMUstate: '{name}' is not part of this FMU's state")
+                return False
+        for name in [n for n in self.__dict__ if n not in self._plumbing and n not in fields]:
+            del self.__dict__[name]
+        self.__dict__.update(fields)
+        return True

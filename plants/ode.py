@@ -171,6 +171,11 @@ class ExponentialRK4:
     call's interval.
     """
 
+    # the compiled products are derived from A and from the steps met so far (`_steps`,
+    # each cache key's first step): an FMU state leaves them out and restore makes them
+    # again (fmucore/state.py)
+    transient_state = ("_linear", "_coefficients")
+
     def __init__(self, f, linear, max_step):
         if max_step <= 0.0:
             raise ValueError("max_step must be positive")
@@ -178,31 +183,38 @@ class ExponentialRK4:
         self.A = [[float(x) for x in row] for row in linear]
         self._n = len(self.A)
         self._block_indices = _blocks(self.A)
+        self._steps = {}
+        self.restore_transient()
+
+    def restore_transient(self):
         self._linear = _block_diagonal(self._n, self._block_indices,
                                        [[[self.A[i][j] for j in b] for i in b] for b in self._block_indices])
-        self._coefficients = {}
+        self._coefficients = {key: self._products(h) for key, h in self._steps.items()}
 
     def _for(self, h):
         key = round(h, 15)
         if key not in self._coefficients:
-            halves, propagators, updates = [], [], []
-            for b in self._block_indices:
-                sub = [[self.A[i][j] for j in b] for i in b]
-                e, p1, p2, p3 = phi_functions(sub, h)
-                e2, q1, _, _ = phi_functions(sub, h / 2.0)
-                halves.append(e2)
-                propagators.append([[(h / 2.0) * x for x in row] for row in q1])
-                # the update as one product with the stacked (y, Ny, Na + Nb, Nc)
-                updates.append([
-                    list(re) + [h * (x1 - 3 * x2 + 4 * x3) for x1, x2, x3 in zip(r1, r2, r3)]
-                    + [2.0 * h * (x2 - 2 * x3) for x2, x3 in zip(r2, r3)]
-                    + [h * (4 * x3 - x2) for x2, x3 in zip(r2, r3)]
-                    for re, r1, r2, r3 in zip(e, p1, p2, p3)])
-            n, blocks = self._n, self._block_indices
-            self._coefficients[key] = (_block_diagonal(n, blocks, halves),
-                                       _block_diagonal(n, blocks, propagators),
-                                       _block_diagonal(n, blocks, updates, width=4))
+            self._steps[key] = h
+            self._coefficients[key] = self._products(h)
         return self._coefficients[key]
+
+    def _products(self, h):
+        halves, propagators, updates = [], [], []
+        for b in self._block_indices:
+            sub = [[self.A[i][j] for j in b] for i in b]
+            e, p1, p2, p3 = phi_functions(sub, h)
+            e2, q1, _, _ = phi_functions(sub, h / 2.0)
+            halves.append(e2)
+            propagators.append([[(h / 2.0) * x for x in row] for row in q1])
+            # the update as one product with the stacked (y, Ny, Na + Nb, Nc)
+            updates.append([
+                list(re) + [h * (x1 - 3 * x2 + 4 * x3) for x1, x2, x3 in zip(r1, r2, r3)]
+                + [2.0 * h * (x2 - 2 * x3) for x2, x3 in zip(r2, r3)]
+                + [h * (4 * x3 - x2) for x2, x3 in zip(r2, r3)]
+                for re, r1, r2, r3 in zip(e, p1, p2, p3)])
+        n, blocks = self._n, self._block_indices
+        return (_block_diagonal(n, blocks, halves), _block_diagonal(n, blocks, propagators),
+                _block_diagonal(n, blocks, updates, width=4))
 
     def _remainder(self, t, y):
         derivative = self.f(t, y)

@@ -41,7 +41,8 @@ from orchestrator.units import BASE_UNITS
 ROOT = Path(__file__).resolve().parent.parent
 PROJECT_PACKAGES = ("fmucore", "plants", "controllers")
 SHIM_SOURCE = ROOT / "fmucore" / "fmi_status_shim.c"
-SHIM_SOURCES = (SHIM_SOURCE, ROOT / "fmucore" / "file_uri.h", ROOT / "fmucore" / "fmi_message.h")
+SHIM_SOURCES = (SHIM_SOURCE, *(ROOT / "fmucore" / name for name in
+                              ("file_uri.h", "fmi_message.h", "fmi_states.h", "fmu_state.h")))
 INNER_LIBRARY = "pythonfmu-export.so"
 
 # pythonfmu 0.7.0's loader (findClass) re-runs the entry file at every instantiation
@@ -192,8 +193,11 @@ def complete_model_description(xml_bytes, slave):
                     value.set(attribute, repr(float(bound)) if real is not None else str(int(bound)))
         if not sv.get("description"):
             raise BuildError(f"{cls.__name__}.{name} has no description")
+    cosimulation = root.find("CoSimulation")
+    cosimulation.set("canGetAndSetFMUstate", "true")   # fmucore/state.py, through the shim
+    cosimulation.set("canSerializeFMUstate", "true")
     children = list(root)
-    root.insert(children.index(root.find("CoSimulation")) + 1,
+    root.insert(children.index(cosimulation) + 1,
                 _unit_definitions(set(slave.units.values())))
     if root.find("DefaultExperiment") is None:
         raise BuildError(f"{cls.__name__} declares no default_experiment")
@@ -243,7 +247,7 @@ def compile_shim(directory, guid, entry_module):
     try:
         return compile_library([SHIM_SOURCE], Path(directory) / "shim.so",
                                [f"-D{name}={_c_string(value)}" for name, value in defines.items()]
-                               + [f"-I{_fmi_headers()}", "-ldl", "-lpthread"])
+                               + [f"-I{_fmi_headers()}", "-ldl", "-lpthread", "-lm"])
     except CompileError as exc:
         raise BuildError(str(exc)) from None
 
