@@ -1,6 +1,6 @@
 /*
  * The folder a resource location names: a file URI (file:///p, file://localhost/p,
- * file:/p; percent-encoded) or a plain absolute path. Shared by the FMUs' status shim and
+ * file:/p; percent-encoded) or a plain absolute path, and the URI of a path. Shared by the FMUs' status shim and
  * the loader of exported systems.
  */
 #ifndef FMURIG_FILE_URI_H
@@ -39,6 +39,32 @@ static int resource_folder(const char *location, char *folder, size_t size)
     while (n > 1 && folder[n - 1] == '/')
         folder[--n] = '\0';
     return *p == '\0';
+}
+
+/* The file URI of an absolute `path`, every byte but unreserved ones and '/' as %XX, so
+   that decoding it once gives the path back whatever its characters ('%', ' ', UTF-8). */
+static int file_uri(const char *path, char *uri, size_t size)
+{
+    static const char hex[] = "0123456789ABCDEF";
+    size_t n = 0;
+    if (size < 8 || path[0] != '/')
+        return 0;
+    memcpy(uri, "file://", 7);
+    n = 7;
+    for (const unsigned char *p = (const unsigned char *)path; *p; p++) {
+        if (n + 4 > size)
+            return 0;
+        if ((*p >= 'a' && *p <= 'z') || (*p >= 'A' && *p <= 'Z') || (*p >= '0' && *p <= '9')
+            || strchr("/-._~", *p)) {
+            uri[n++] = (char)*p;
+        } else {
+            uri[n++] = '%';
+            uri[n++] = hex[*p >> 4];
+            uri[n++] = hex[*p & 15];
+        }
+    }
+    uri[n] = '\0';
+    return 1;
 }
 
 #endif

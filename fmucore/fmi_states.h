@@ -41,7 +41,7 @@ enum {
 #define MASK_fmi2CancelStep 0
 #define MASK_fmi2GetStatus (STEP_COMPLETE | STEP_FAILED | TERMINATED)
 
-static const char *fmi_state_name(int state)
+static inline const char *fmi_state_name(int state)
 {
     switch (state) {
     case INSTANTIATED: return "instantiated";
@@ -56,13 +56,13 @@ static const char *fmi_state_name(int state)
 }
 
 /* The state after a call that answered `status`. */
-static int fmi_state_after(int state, int status)
+static inline int fmi_state_after(int state, int status)
 {
     return status == 3 /* fmi2Error */ ? ERROR_STATE : status == 4 /* fmi2Fatal */ ? FATAL_STATE : state;
 }
 
 /* |t − own| within a relative 1e-12 of the larger of the FMU's time and the step. */
-static int fmi_same_time(double t, double own, double h)
+static inline int fmi_same_time(double t, double own, double h)
 {
     double scale = (own < 0 ? -own : own) > h ? (own < 0 ? -own : own) : h;
     double d = t - own;

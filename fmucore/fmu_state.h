@@ -25,7 +25,7 @@
 #define STATE_FORMAT 1u
 #define STATE_HEADER_SIZE (8 + 4 + 4)
 
-static uint32_t state_crc32(const unsigned char *bytes, size_t n)
+static inline uint32_t state_crc32(const unsigned char *bytes, size_t n)
 {
     uint32_t crc = 0xFFFFFFFFu;
     for (size_t i = 0; i < n; i++) {
@@ -36,13 +36,13 @@ static uint32_t state_crc32(const unsigned char *bytes, size_t n)
     return ~crc;
 }
 
-static void put_le(unsigned char *at, uint64_t value, int n)
+static inline void put_le(unsigned char *at, uint64_t value, int n)
 {
     for (int i = 0; i < n; i++)
         at[i] = (unsigned char)(value >> (8 * i));
 }
 
-static uint64_t get_le(const unsigned char *at, int n)
+static inline uint64_t get_le(const unsigned char *at, int n)
 {
     uint64_t value = 0;
     for (int i = 0; i < n; i++)
@@ -51,13 +51,13 @@ static uint64_t get_le(const unsigned char *at, int n)
 }
 
 /* Bytes needed for a payload of `n` bytes of the FMU with `guid`. */
-static size_t state_frame_size(const char *guid, size_t n)
+static inline size_t state_frame_size(const char *guid, size_t n)
 {
     return STATE_HEADER_SIZE + strlen(guid) + 4 + 8 + 8 + n + 4;
 }
 
 /* Write the frame into `out` (state_frame_size bytes). */
-static void state_frame(unsigned char *out, const char *guid, unsigned machine, double time,
+static inline void state_frame(unsigned char *out, const char *guid, unsigned machine, double time,
                         const unsigned char *payload, size_t n)
 {
     size_t g = strlen(guid), at = 0;
@@ -80,7 +80,7 @@ static void state_frame(unsigned char *out, const char *guid, unsigned machine, 
 
 /* Check a frame for the FMU with `guid`; on success the payload's place and length,
    the machine state and time. Otherwise 0 and why, in `why`. */
-static int state_unframe(const unsigned char *in, size_t size, const char *guid, unsigned *machine,
+static inline int state_unframe(const unsigned char *in, size_t size, const char *guid, unsigned *machine,
                          double *time, const unsigned char **payload, size_t *n, char *why, size_t why_size)
 {
     if (!in || size < STATE_HEADER_SIZE || memcmp(in, "fmurigST", 8) != 0) {

@@ -76,6 +76,7 @@ typedef struct {
     int n_slots;
     Slot *slots;
     double *values;   /* every component's visible outputs */
+    int n_values;
     int n_passes;
     int *passes;
     long total, k;
@@ -91,6 +92,7 @@ Loop *loop_new(int n_slots, int n_values, long total, double start, double h)
     loop->n_slots = n_slots;
     loop->slots = calloc(n_slots, sizeof(Slot));
     loop->values = calloc(n_values > 0 ? n_values : 1, sizeof(double));
+    loop->n_values = n_values;
     loop->total = total;
     loop->settled = -1;
     loop->start = start;
@@ -377,6 +379,59 @@ const double *loop_rows(const Loop *loop, int index, int *n_rows)
 void loop_clear_rows(Loop *loop, int index)
 {
     loop->slots[index].n_rows = 0;
+}
+
+/* The loop's own state between two ticks, as doubles (integers below 2^53 exactly): the
+   tick, the settled tick, the warning flag, the visible values and each component's
+   outputs in flight with the tick they become visible. Recorded rows are not part of it. */
+size_t loop_state_length(const Loop *loop)
+{
+    size_t n = 3 + (size_t)loop->n_values;
+    for (int i = 0; i < loop->n_slots; i++)
+        n += 1 + (size_t)loop->slots[i].n_outputs;
+    return n;
+}
+
+void loop_save(const Loop *loop, double *out)
+{
+    *out++ = (double)loop->k;
+    *out++ = (double)loop->settled;
+    *out++ = (double)loop->warned;
+    memcpy(out, loop->values, (size_t)loop->n_values * sizeof(double));
+    out += loop->n_values;
+    for (int i = 0; i < loop->n_slots; i++) {
+        const Slot *s = &loop->slots[i];
+        *out++ = (double)s->pending_tick;
+        memcpy(out, s->pending, (size_t)s->n_outputs * sizeof(double));
+        out += s->n_outputs;
+    }
+}
+
+/* Restore what loop_save wrote for a loop of the same plan; -1 if `n` or a tick does not fit. */
+int loop_load(Loop *loop, const double *in, size_t n)
+{
+    if (n != loop_state_length(loop) || !(in[0] >= 0 && in[0] <= (double)loop->total && in[0] == floor(in[0]))
+        || !(in[1] >= -1 && in[1] <= in[0] && in[1] == floor(in[1])))
+        return -1;
+    for (size_t i = 0, at = 3 + (size_t)loop->n_values; i < (size_t)loop->n_slots; i++) {
+        double tick = in[at];
+        if (!(tick >= -1 && tick <= (double)loop->total + (double)loop->slots[i].m && tick == floor(tick)))
+            return -1;
+        at += 1 + (size_t)loop->slots[i].n_outputs;
+    }
+    loop->k = (long)*in++;
+    loop->settled = (long)*in++;
+    loop->warned = *in++ != 0.0;
+    memcpy(loop->values, in, (size_t)loop->n_values * sizeof(double));
+    in += loop->n_values;
+    for (int i = 0; i < loop->n_slots; i++) {
+        Slot *s = &loop->slots[i];
+        s->pending_tick = (long)*in++;
+        memcpy(s->pending, in, (size_t)s->n_outputs * sizeof(double));
+        in += s->n_outputs;
+        s->n_rows = 0;
+    }
+    return 0;
 }
 
 static void free_groups(Group *groups, int n)

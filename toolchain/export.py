@@ -219,10 +219,13 @@ def _model_description(system_name, guid, plan, exposed):
                       description=f"The system {system_name} as one FMU (fmurig export: every component at its "
                       f"own step, {plan.algorithm} semantics)", author="fmurig", version=_version(),
                       generationTool="fmurig export", variableNamingConvention="structured")
+    # the system's state is its inner FMUs' serialized states and the master's own
+    stateful = "true" if all(c.model.coSimulation.canGetAndSetFMUstate and c.model.coSimulation.canSerializeFMUstate
+                             for c in plan.components) else "false"
     ET.SubElement(root, "CoSimulation", modelIdentifier=system_name, needsExecutionTool="true",
                   canHandleVariableCommunicationStepSize="true", canBeInstantiatedOnlyOncePerProcess="false",
-                  canNotUseMemoryManagementFunctions="true", canGetAndSetFMUstate="false",
-                  canSerializeFMUstate="false")
+                  canNotUseMemoryManagementFunctions="true", canGetAndSetFMUstate=stateful,
+                  canSerializeFMUstate=stateful)
     units = {e.variable.unit for e in exposed if e.variable.type == "Real" and e.variable.unit}
     root.append(_unit_definitions(units))
     ET.SubElement(root, "DefaultExperiment", startTime=repr(plan.start_time), stopTime=repr(plan.stop_time),

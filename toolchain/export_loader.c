@@ -37,6 +37,8 @@
 #include "fmi2Functions.h"
 #include "file_uri.h"      /* fmucore/ */
 #include "fmi_message.h"   /* fmucore/ */
+#include "fmi_states.h"    /* fmucore/ */
+#include "fmu_state.h"     /* fmucore/ */
 
 #ifndef EXPORT_GUID
 #error "EXPORT_GUID must be defined"
@@ -64,10 +66,12 @@ int loop_warned(Loop *loop);
 double *loop_values(Loop *loop);
 const Failure *loop_failure(const Loop *loop);
 void loop_clear_rows(Loop *loop, int index);
+size_t loop_state_length(const Loop *loop);
+void loop_save(const Loop *loop, double *out);
+int loop_load(Loop *loop, const double *in, size_t n);
 void loop_free(Loop *loop);
 
 #define CHUNK 4096          /* ticks per loop_run call: the rows kept per component */
-#define MAX_ENTRIES 4096
 
 enum { REAL = 0, INTEGER = 1, BOOLEAN = 2 };
 static const char *const set_names[] = {"fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean"};
@@ -83,36 +87,44 @@ typedef struct {
     void *library;
     fmi2Component instance;
     fmi2CallbackFunctions callbacks;
+    char uri[3 * PATH_MAX + 32];   /* its resources, percent-encoded */
+    fmi2InstantiateTYPE *Instantiate;
     fmi2SetupExperimentTYPE *SetupExperiment;
     fmi2EnterInitializationModeTYPE *EnterInitializationMode;
     fmi2ExitInitializationModeTYPE *ExitInitializationMode;
     fmi2TerminateTYPE *Terminate;
     fmi2FreeInstanceTYPE *FreeInstance;
+    fmi2GetFMUstateTYPE *GetFMUstate;       /* the FMU state functions: NULL when missing */
+    fmi2SetFMUstateTYPE *SetFMUstate;
+    fmi2FreeFMUstateTYPE *FreeFMUstate;
+    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
+    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
+    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
     void *set[3], *get[3], *do_step;
 } Component;
 
 typedef struct { int component, type; unsigned vr; int place; char name[64]; } Link;   /* output or input */
 typedef struct { int component, type; unsigned vr; double value; } Start;
-typedef struct { unsigned vr; int type, place; double value; int component; unsigned inner; } Exposed;
+/* kind: 'i' input (place in the values), 'o' output, 'p' parameter; initial: the plan's value */
+typedef struct { unsigned vr; int type, place; double value, initial; int component; unsigned inner; char kind; } Exposed;
 
 struct Outer {
     char name[256];
     fmi2CallbackFunctions host;
     int debug;
-    double h, start, stop;
+    double h, start, stop, plan_start;
     int stop_defined;
     int n_components, n_values;
     Component *components;
-    Link outputs[MAX_ENTRIES], inputs[MAX_ENTRIES];
-    int n_out, n_in;
-    Start starts[MAX_ENTRIES];
-    int n_starts;
-    int passes[MAX_ENTRIES], n_passes;
-    Exposed exposed[MAX_ENTRIES];   /* inputs (place ≥ 0 in values), outputs, parameters */
-    char kinds[MAX_ENTRIES];        /* 'i' input, 'o' output, 'p' parameter */
-    int n_exposed;
-    Loop *loop;
-    int initialized, terminated;
+    Link *outputs, *inputs;         /* the plan's tables, as long as the plan makes them */
+    int n_out, n_in, room_out, room_in;
+    Start *starts;
+    int n_starts, room_starts;
+    int *passes, n_passes, room_passes;
+    Exposed *exposed;
+    int n_exposed, room_exposed;
+    Loop *loop;                     /* from fmi2ExitInitializationMode on */
+    int state;                      /* fmi_states.h */
     int inputs_changed;             /* an exposed input was set since the last settle */
     char private_folder[PATH_MAX];  /* this instance's copy of the inner FMUs, or "" */
     Outer *next_live;               /* instances not freed yet: their copies go at exit */
@@ -186,7 +198,7 @@ static int consistent(const Outer *o)
             return 0;
     for (int e = 0; e < o->n_exposed; e++) {
         const Exposed *x = &o->exposed[e];
-        char kind = o->kinds[e];
+        char kind = x->kind;
         if ((kind != 'i' && kind != 'o' && kind != 'p') || x->type < REAL || x->type > BOOLEAN
             || x->component < 0 || x->component >= o->n_components
             || (kind != 'p' && (x->place < 0 || x->place >= o->n_values)))
@@ -195,9 +207,24 @@ static int consistent(const Outer *o)
     return 1;
 }
 
+/* Room for one more entry in a table that grows as the plan is read. */
+static int room(void **table, int *room_for, int n, size_t size)
+{
+    if (n < *room_for)
+        return 1;
+    int more = *room_for ? 2 * *room_for : 64;
+    void *grown = more > n ? realloc(*table, (size_t)more * size) : NULL;
+    if (!grown)
+        return 0;
+    *table = grown;
+    *room_for = more;
+    return 1;
+}
+#define ROOM(table, n, room_for) room((void **)&(table), &(room_for), (n), sizeof *(table))
+
 static int read_plan(Outer *o, const char *resources)
 {
-    char path[PATH_MAX + 16], line[PATH_MAX + 512];
+    char path[PATH_MAX + 16];
     snprintf(path, sizeof path, "%s/plan.txt", resources);
     FILE *file = fopen(path, "r");
     if (!file) {
@@ -205,7 +232,9 @@ static int read_plan(Outer *o, const char *resources)
         return 0;
     }
     int ok = 1;
-    while (ok && fgets(line, sizeof line, file)) {
+    char *line = NULL;
+    size_t line_size = 0;
+    while (ok && getline(&line, &line_size, file) >= 0) {
         char word[32], a[PATH_MAX], b[128], c[128], d[64], e[64];
         int i, j, t;
         unsigned vr, inner;
@@ -214,17 +243,17 @@ static int read_plan(Outer *o, const char *resources)
         if (!strcmp(word, "base_step") && sscanf(line, "%*s %127s", b) == 1)
             o->h = number(b);
         else if (!strcmp(word, "start_time") && sscanf(line, "%*s %127s", b) == 1)
-            o->start = number(b);
+            o->start = o->plan_start = number(b);
         else if (!strcmp(word, "components") && !o->components
                  && sscanf(line, "%*s %d %d", &o->n_components, &o->n_values) == 2
-                 && o->n_components > 0 && o->n_components <= MAX_ENTRIES && o->n_values > 0
-                 && o->n_values <= MAX_ENTRIES * 4)
+                 && o->n_components > 0 && o->n_values > 0)
             o->components = calloc((size_t)o->n_components, sizeof(Component));
         else if (!strcmp(word, "component")) {
             long m;
             int n_outputs, feed, once;
-            if (sscanf(line, "%*s %d %127s %127s %63s %ld %d %d %d %4095s", &i, b, c, d, &m, &n_outputs, &feed,
-                       &once, a) != 9
+            if (strlen(line) >= sizeof a
+                || sscanf(line, "%*s %d %127s %127s %63s %ld %d %d %d %4095s", &i, b, c, d, &m, &n_outputs,
+                          &feed, &once, a) != 9
                 || !o->components || i < 0 || i >= o->n_components) {
                 ok = 0;
                 break;
@@ -243,35 +272,41 @@ static int read_plan(Outer *o, const char *resources)
             k->n_outputs = n_outputs;
             k->feedthrough = feed;
             k->once = once;
-        } else if (!strcmp(word, "output") && sscanf(line, "%*s %d %d %u %d %63s", &i, &t, &vr, &j, d) == 5
-                   && o->n_out < MAX_ENTRIES) {
+        } else if (!strcmp(word, "output") && sscanf(line, "%*s %d %d %u %d %63s", &i, &t, &vr, &j, d) == 5) {
+            if (!(ok = ROOM(o->outputs, o->n_out, o->room_out)))
+                break;
             o->outputs[o->n_out] = (Link){i, t, vr, j, ""};
             snprintf(o->outputs[o->n_out++].name, sizeof o->outputs[0].name, "%s", d);
-        } else if (!strcmp(word, "input") && sscanf(line, "%*s %d %d %u %d", &i, &t, &vr, &j) == 4
-                   && o->n_in < MAX_ENTRIES)
+        } else if (!strcmp(word, "input") && sscanf(line, "%*s %d %d %u %d", &i, &t, &vr, &j) == 4) {
+            if (!(ok = ROOM(o->inputs, o->n_in, o->room_in)))
+                break;
             o->inputs[o->n_in++] = (Link){i, t, vr, j, ""};
-        else if (!strcmp(word, "start") && sscanf(line, "%*s %d %d %u %63s", &i, &t, &vr, e) == 4
-                 && o->n_starts < MAX_ENTRIES)
+        } else if (!strcmp(word, "start") && sscanf(line, "%*s %d %d %u %63s", &i, &t, &vr, e) == 4) {
+            if (!(ok = ROOM(o->starts, o->n_starts, o->room_starts)))
+                break;
             o->starts[o->n_starts++] = (Start){i, t, vr, number(e)};
-        else if (!strcmp(word, "passes")) {
+        } else if (!strcmp(word, "passes")) {
             char *p = line + strlen("passes");
-            int n = (int)strtol(p, &p, 10);
-            for (int q = 0; q < n && o->n_passes < MAX_ENTRIES; q++)
-                o->passes[o->n_passes++] = (int)strtol(p, &p, 10);
-        } else if (!strcmp(word, "exposed") && o->n_exposed < MAX_ENTRIES) {
+            long n = strtol(p, &p, 10);
+            for (long q = 0; ok && q < n; q++)
+                if ((ok = ROOM(o->passes, o->n_passes, o->room_passes)))
+                    o->passes[o->n_passes++] = (int)strtol(p, &p, 10);
+        } else if (!strcmp(word, "exposed")) {
             char kind;
-            if (sscanf(line, "%*s %c %u %d %d %63s %d %u", &kind, &vr, &t, &j, e, &i, &inner) != 7) {
+            if (sscanf(line, "%*s %c %u %d %d %63s %d %u", &kind, &vr, &t, &j, e, &i, &inner) != 7
+                || !ROOM(o->exposed, o->n_exposed, o->room_exposed)) {
                 ok = 0;
                 break;
             }
-            o->kinds[o->n_exposed] = kind;
-            o->exposed[o->n_exposed++] = (Exposed){vr, t, j, number(e), i, inner};
+            double value = number(e);
+            o->exposed[o->n_exposed++] = (Exposed){vr, t, j, value, value, i, inner, kind};
         }
     }
+    free(line);
     fclose(file);
     ok = ok && consistent(o);
     if (!ok)
-        say(o, fmi2Error, "fmi2Instantiate: %s is malformed", path);
+        say(o, fmi2Error, "fmi2Instantiate: %s is malformed (or memory ran out reading it)", path);
     return ok;
 }
 
@@ -368,10 +403,24 @@ static void set_live(Outer *o, int is_live)
 static char binaries_folder[PATH_MAX];   /* under live_lock */
 static pid_t owner;                      /* the process that made the folders: only it removes them */
 
+/* The folder for temporary copies: $TMPDIR made absolute (a relative one is taken from the
+   working folder), or /tmp when it is unset or not a folder. */
+static void temporary_base(char *base, size_t size)
+{
+    const char *chosen = getenv("TMPDIR");
+    char resolved[PATH_MAX];
+    struct stat st;
+    if (chosen && *chosen && realpath(chosen, resolved) && stat(resolved, &st) == 0 && S_ISDIR(st.st_mode)
+        && strlen(resolved) < size)
+        strcpy(base, resolved);
+    else
+        snprintf(base, size, "/tmp");
+}
+
 static int process_folder(Outer *o)
 {
-    const char *base = getenv("TMPDIR");
-    base = base && *base ? base : "/tmp";
+    char base[PATH_MAX - 64];
+    temporary_base(base, sizeof base);
     snprintf(binaries_folder, sizeof binaries_folder, "%s/fmurig_binaries_%u_%ld", base, (unsigned)getuid(),
              (long)getpid());
     struct stat st;
@@ -443,9 +492,8 @@ __attribute__((destructor)) static void remove_live_copies(void)
 /* Each instance gets its own copy of the inner FMUs under $TMPDIR (or /tmp). */
 static int private_copy(Outer *o, const char *resources)
 {
-    const char *base = getenv("TMPDIR");
-    if (!base || !*base)
-        base = "/tmp";
+    char base[PATH_MAX - 64];
+    temporary_base(base, sizeof base);
     if (snprintf(o->private_folder, sizeof o->private_folder, "%s/fmurig_system_XXXXXX", base)
             >= (int)sizeof o->private_folder || !mkdtemp(o->private_folder)) {
         say(o, fmi2Error, "fmi2Instantiate: cannot create a private folder in %s: %s", base, strerror(errno));
@@ -491,36 +539,45 @@ static int private_copy(Outer *o, const char *resources)
         return 0;                                                                      \
     }
 
+static int instantiate_component(Outer *o, Component *k)
+{
+    k->instance = k->Instantiate(k->name, fmi2CoSimulation, k->guid, k->uri, &k->callbacks, fmi2False,
+                                 o->debug ? fmi2True : fmi2False);
+    if (!k->instance) {
+        say(o, fmi2Error, "fmi2Instantiate: component '%s' could not be instantiated", k->name);
+        return 0;
+    }
+    return 1;
+}
+
 static int load_component(Outer *o, Component *k)
 {
-    char path[PATH_MAX + 512], uri[PATH_MAX + 64];
+    char path[PATH_MAX + 512], resources[sizeof k->folder + 16];
     snprintf(path, sizeof path, "%s/%s.so", k->binaries, k->identifier);
     k->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!k->library) {
         say(o, fmi2Error, "fmi2Instantiate: component '%s': %s", k->name, dlerror());
         return 0;
     }
-    fmi2InstantiateTYPE *instantiate;
-    *(void **)&instantiate = dlsym(k->library, "fmi2Instantiate");
-    if (!instantiate) {
-        say(o, fmi2Error, "fmi2Instantiate: component '%s': %s has no fmi2Instantiate", k->name, path);
-        return 0;
-    }
-    BIND(SetupExperiment, "fmi2SetupExperiment") BIND(EnterInitializationMode, "fmi2EnterInitializationMode")
+    BIND(Instantiate, "fmi2Instantiate") BIND(SetupExperiment, "fmi2SetupExperiment") BIND(EnterInitializationMode, "fmi2EnterInitializationMode")
     BIND(ExitInitializationMode, "fmi2ExitInitializationMode") BIND(Terminate, "fmi2Terminate")
     BIND(FreeInstance, "fmi2FreeInstance") BIND(do_step, "fmi2DoStep")
     for (int t = REAL; t <= BOOLEAN; t++) {
         BIND(set[t], set_names[t]) BIND(get[t], get_names[t])
     }
+    *(void **)&k->GetFMUstate = dlsym(k->library, "fmi2GetFMUstate");
+    *(void **)&k->SetFMUstate = dlsym(k->library, "fmi2SetFMUstate");
+    *(void **)&k->FreeFMUstate = dlsym(k->library, "fmi2FreeFMUstate");
+    *(void **)&k->SerializedFMUstateSize = dlsym(k->library, "fmi2SerializedFMUstateSize");
+    *(void **)&k->SerializeFMUstate = dlsym(k->library, "fmi2SerializeFMUstate");
+    *(void **)&k->DeSerializeFMUstate = dlsym(k->library, "fmi2DeSerializeFMUstate");
     k->callbacks = (fmi2CallbackFunctions){relay, calloc, free, NULL, k};
-    snprintf(uri, sizeof uri, "file://%s/resources", k->folder);
-    k->instance = instantiate(k->name, fmi2CoSimulation, k->guid, uri, &k->callbacks, fmi2False,
-                              o->debug ? fmi2True : fmi2False);
-    if (!k->instance) {
-        say(o, fmi2Error, "fmi2Instantiate: component '%s' could not be instantiated", k->name);
+    snprintf(resources, sizeof resources, "%s/resources", k->folder);
+    if (!file_uri(resources, k->uri, sizeof k->uri)) {
+        say(o, fmi2Error, "fmi2Instantiate: component '%s': path too long", k->name);
         return 0;
     }
-    return 1;
+    return instantiate_component(o, k);
 }
 
 /* -- the FMI functions ---------------------------------------------------------------- */
@@ -541,7 +598,30 @@ static void release(Outer *o)
     set_live(o, 0);
     remove_private_copy(o);
     free(o->components);
+    free(o->outputs);
+    free(o->inputs);
+    free(o->starts);
+    free(o->passes);
+    free(o->exposed);
     free(o);
+}
+
+/* The call `function` is allowed in the instance's state (fmi_states.h); logged if not. */
+static int allowed(Outer *o, const char *function, int mask)
+{
+    if (!o)
+        return 0;
+    if (o->state & mask)
+        return 1;
+    say(o, fmi2Error, "%s: not allowed in the state '%s' (FMI 2.0 co-simulation state machine)", function,
+        fmi_state_name(o->state));
+    return 0;
+}
+
+static fmi2Status settle_state(Outer *o, fmi2Status status)
+{
+    o->state = fmi_state_after(o->state, status);
+    return status;
 }
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String location,
@@ -555,6 +635,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         return NULL;
     o->host = *functions;
     o->debug = logging == fmi2True;
+    o->state = INSTANTIATED;
     snprintf(o->name, sizeof o->name, "%s", name ? name : "");
     char resources[PATH_MAX];
     if (type != fmi2CoSimulation)
@@ -584,6 +665,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
 {
     (void)n;
     (void)categories;
+    if (!allowed(c, "fmi2SetDebugLogging", MASK_fmi2SetDebugLogging))
+        return fmi2Error;
     ((Outer *)c)->debug = on == fmi2True;
     return fmi2OK;
 }
@@ -594,6 +677,13 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolerance_defined, f
     Outer *o = c;
     (void)tolerance_defined;
     (void)tolerance;
+    if (!allowed(o, "fmi2SetupExperiment", MASK_fmi2SetupExperiment))
+        return fmi2Error;
+    if (!isfinite(start) || (stop_defined == fmi2True && !(stop >= start))) {
+        say(o, fmi2Error, "fmi2SetupExperiment: the start time %g s must be finite and the stop time %g s "
+            "not before it", start, stop);
+        return fmi2Error;
+    }
     o->start = start;
     o->stop = stop;
     o->stop_defined = stop_defined == fmi2True;
@@ -624,6 +714,8 @@ static fmi2Status failed(Outer *o, const char *what)
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     Outer *o = c;
+    if (!allowed(o, "fmi2EnterInitializationMode", MASK_fmi2EnterInitializationMode))
+        return fmi2Error;
     fmi2Status worst = fmi2OK;
     for (int i = 0; i < o->n_components; i++) {
         Component *k = &o->components[i];
@@ -631,10 +723,11 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
         fmi2Status enter = setup > fmi2Warning ? setup : k->EnterInitializationMode(k->instance);
         if (enter > fmi2Warning) {
             say(o, fmi2Error, "fmi2EnterInitializationMode: component '%s' refused it", k->name);
-            return fmi2Error;
+            return settle_state(o, fmi2Error);
         }
         worst = setup > worst ? setup : enter > worst ? enter : worst;
     }
+    o->state = INITIALIZATION_MODE;
     return worst;
 }
 
@@ -648,12 +741,15 @@ static fmi2Status set_start(Component *k, int type, unsigned vr, double value)
         k->instance, &vr, 1, v);
 }
 
-static fmi2Status build_loop(Outer *o)
+static int build_loop(Outer *o)
 {
     long total = o->stop_defined ? lround((o->stop - o->start) / o->h) : LONG_MAX / 4;
-    o->loop = loop_new(o->n_components, o->n_values, total, o->start, o->h);
+    int most = o->n_out > o->n_in ? o->n_out : o->n_in;
+    unsigned *vrs = malloc((size_t)(most > 0 ? most : 1) * sizeof *vrs);
+    int *places = malloc((size_t)(most > 0 ? most : 1) * sizeof *places);
+    o->loop = vrs && places ? loop_new(o->n_components, o->n_values, total, o->start, o->h) : NULL;
     int offset = 0;
-    for (int i = 0; i < o->n_components; i++) {
+    for (int i = 0; o->loop && i < o->n_components; i++) {
         Component *k = &o->components[i];
         loop_slot(o->loop, i, k->instance, k->do_step, k->m, k->n_outputs, offset, 0, NULL, CHUNK);
         offset += k->n_outputs;
@@ -661,8 +757,7 @@ static fmi2Status build_loop(Outer *o)
             const Link *links = which == 0 ? o->outputs : o->inputs;
             int n_links = which == 0 ? o->n_out : o->n_in;
             for (int t = REAL; t <= BOOLEAN; t++) {
-                unsigned vrs[MAX_ENTRIES];
-                int places[MAX_ENTRIES], n = 0;
+                int n = 0;
                 for (int l = 0; l < n_links; l++)
                     if (links[l].component == i && links[l].type == t) {
                         vrs[n] = links[l].vr;
@@ -673,27 +768,28 @@ static fmi2Status build_loop(Outer *o)
             }
         }
     }
+    free(vrs);
+    free(places);
+    if (!o->loop) {
+        say(o, fmi2Error, "fmi2ExitInitializationMode: out of memory");
+        return 0;
+    }
     loop_passes(o->loop, o->n_passes, o->passes);
     double *values = loop_values(o->loop);
     for (int e = 0; e < o->n_exposed; e++)
-        if (o->kinds[e] == 'i')
+        if (o->exposed[e].kind == 'i')
             values[o->exposed[e].place] = o->exposed[e].value;
-    return fmi2OK;
+    return 1;
 }
 
-fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+static fmi2Status initialize(Outer *o)
 {
-    Outer *o = c;
-    if (o->loop) {
-        say(o, fmi2Error, "fmi2ExitInitializationMode: the FMU is initialized already");
-        return fmi2Error;
-    }
     int warned = 0;
     for (int s = 0; s < o->n_starts; s++) {
         const Start *st = &o->starts[s];
         double value = st->value;
         for (int e = 0; e < o->n_exposed; e++)   /* a parameter set on this FMU wins */
-            if (o->kinds[e] == 'p' && o->exposed[e].component == st->component && o->exposed[e].inner == st->vr)
+            if (o->exposed[e].kind == 'p' && o->exposed[e].component == st->component && o->exposed[e].inner == st->vr)
                 value = o->exposed[e].value;
         fmi2Status status = set_start(&o->components[st->component], st->type, st->vr, value);
         warned |= status == fmi2Warning;
@@ -703,22 +799,33 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
             return fmi2Error;
         }
     }
-    build_loop(o);
+    if (!build_loop(o))
+        return fmi2Error;
     for (int i = 0; i < o->n_components; i++)
         if (!o->components[i].feedthrough && loop_read_outputs(o->loop, i))
             return failed(o, "fmi2ExitInitializationMode");
-    int order[MAX_ENTRIES], n = 0;
+    /* the feedthrough components in pass order, or (no pass order) swept once per component */
+    int n = 0;
+    size_t most = o->n_passes ? (size_t)o->n_passes : (size_t)o->n_components * (size_t)o->n_components;
+    int *order = malloc((most ? most : 1) * sizeof *order);
+    if (!order) {
+        say(o, fmi2Error, "fmi2ExitInitializationMode: out of memory");
+        return fmi2Error;
+    }
     if (o->n_passes)
         for (int p = 0; p < o->n_passes; p++)
             order[n++] = o->passes[p];
     else
         for (int r = 0; r < o->n_components; r++)
             for (int i = 0; i < o->n_components; i++)
-                if (o->components[i].feedthrough && n < MAX_ENTRIES)
+                if (o->components[i].feedthrough)
                     order[n++] = i;
     for (int p = 0; p < n; p++)
-        if (loop_write_inputs(o->loop, order[p]) || loop_read_outputs(o->loop, order[p]))
+        if (loop_write_inputs(o->loop, order[p]) || loop_read_outputs(o->loop, order[p])) {
+            free(order);
             return failed(o, "fmi2ExitInitializationMode");
+        }
+    free(order);
     for (int i = 0; i < o->n_components; i++) {
         Component *k = &o->components[i];
         if (loop_write_inputs(o->loop, i))
@@ -733,8 +840,18 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     for (int i = 0; i < o->n_components; i++)
         if (loop_read_outputs(o->loop, i))
             return failed(o, "fmi2ExitInitializationMode");
-    o->initialized = 1;
     return loop_warned(o->loop) || warned ? fmi2Warning : fmi2OK;   /* the worst inner status */
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2ExitInitializationMode", MASK_fmi2ExitInitializationMode))
+        return fmi2Error;
+    fmi2Status status = initialize(o);
+    if (status <= fmi2Warning)
+        o->state = STEP_COMPLETE;
+    return settle_state(o, status);
 }
 
 /* The inner FMUs are Python: each of their calls takes the GIL with PyGILState_Ensure.
@@ -780,27 +897,27 @@ static int settle(Outer *o)
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real step, fmi2Boolean no_prior)
 {
     (void)no_prior;
+    Outer *o = c;
+    if (!allowed(o, "fmi2DoStep", MASK_fmi2DoStep))
+        return fmi2Error;
     int state = hold_python();
     fmi2Status status = run_step(c, t, step);
     release_python(state);
     return status;
 }
 
+/* Refusals of the arguments change nothing; a failing inner call moves to `error`. */
 static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
 {
-    if (!o->initialized || o->terminated) {
-        say(o, fmi2Error, "fmi2DoStep: the FMU is %s", o->terminated ? "terminated" : "not initialized");
-        return fmi2Error;
-    }
     double ratio = step / o->h;
     long n = lround(ratio);
-    if (!isfinite(ratio) || n < 1 || fabs(ratio - n) > 1e-9 * fmax(1.0, ratio)) {
-        say(o, fmi2Error, "fmi2DoStep: the step %g s is not a whole number of the system's base step %g s",
+    if (!(step > 0.0) || !isfinite(ratio) || n < 1 || fabs(ratio - n) > 1e-9 * fmax(1.0, ratio)) {
+        say(o, fmi2Error, "fmi2DoStep: the step %g s is not a positive whole number of the system's base step %g s",
             step, o->h);
         return fmi2Error;
     }
     long k = loop_tick(o->loop);
-    if (fabs(t - (o->start + k * o->h)) > 1e-9 * fmax(1.0, fabs(t))) {
+    if (!isfinite(t) || fabs(t - (o->start + k * o->h)) > 1e-9 * fmax(1.0, fabs(t))) {
         say(o, fmi2Error, "fmi2DoStep: t = %.9g s is not the system's time %.9g s", t, o->start + k * o->h);
         return fmi2Error;
     }
@@ -810,44 +927,43 @@ static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
         return fmi2Error;
     }
     if (o->inputs_changed && settle(o))
-        return failed(o, "fmi2DoStep");
+        return settle_state(o, failed(o, "fmi2DoStep"));
     for (long until = k + n - 1; loop_tick(o->loop) <= until;) {
         long chunk = loop_tick(o->loop) + CHUNK - 1;
         if (loop_run(o->loop, chunk < until ? chunk : until) < 0)
-            return failed(o, "fmi2DoStep");
+            return settle_state(o, failed(o, "fmi2DoStep"));
         for (int i = 0; i < o->n_components; i++)
             loop_clear_rows(o->loop, i);
     }
     if (settle(o))
-        return failed(o, "fmi2DoStep");
+        return settle_state(o, failed(o, "fmi2DoStep"));
     return loop_warned(o->loop) ? fmi2Warning : fmi2OK;   /* the worst inner status */
 }
 
 /* Exposed variables: inputs and outputs live in the loop's values, parameters are kept. */
-static Exposed *exposed(Outer *o, fmi2ValueReference vr, int type, char *kind)
+static Exposed *exposed(Outer *o, fmi2ValueReference vr, int type)
 {
     for (int e = 0; e < o->n_exposed; e++)
-        if (o->exposed[e].vr == vr && o->exposed[e].type == type) {
-            *kind = o->kinds[e];
+        if (o->exposed[e].vr == vr && o->exposed[e].type == type)
             return &o->exposed[e];
-        }
     return NULL;
 }
 
 static fmi2Status set_values(Outer *o, int type, const fmi2ValueReference vr[], size_t n, const void *v)
 {
+    if (!allowed(o, set_names[type], MASK_fmi2SetValues))
+        return fmi2Error;
     for (size_t i = 0; i < n; i++) {
-        char kind;
-        Exposed *x = exposed(o, vr[i], type, &kind);
+        Exposed *x = exposed(o, vr[i], type);
         double value = type == REAL ? ((const fmi2Real *)v)[i] : type == INTEGER ? ((const fmi2Integer *)v)[i]
                                                                                  : ((const fmi2Boolean *)v)[i] != 0;
-        if (!x || kind == 'o' || (kind == 'p' && o->initialized)) {
+        if (!x || x->kind == 'o' || (x->kind == 'p' && o->loop)) {
             say(o, fmi2Error, "%s: value reference %u cannot be set%s", set_names[type], vr[i],
-                x && kind == 'p' ? " after initialization (a fixed parameter)" : "");
+                x && x->kind == 'p' ? " after initialization (a fixed parameter)" : "");
             return fmi2Error;
         }
         x->value = value;
-        if (kind == 'i' && o->loop) {
+        if (x->kind == 'i' && o->loop) {
             loop_values(o->loop)[x->place] = value;
             o->inputs_changed = o->n_passes > 0;   /* only the feedthrough pass reads it now */
         }
@@ -857,21 +973,22 @@ static fmi2Status set_values(Outer *o, int type, const fmi2ValueReference vr[], 
 
 static fmi2Status get_values(Outer *o, int type, const fmi2ValueReference vr[], size_t n, void *v)
 {
-    if (o->inputs_changed && o->initialized) {
+    if (!allowed(o, get_names[type], MASK_fmi2GetValues))
+        return fmi2Error;
+    if (o->inputs_changed && o->loop && o->state == STEP_COMPLETE) {
         int held = hold_python();
         int failure = settle(o);
         release_python(held);
         if (failure)
-            return failed(o, get_names[type]);
+            return settle_state(o, failed(o, get_names[type]));
     }
     for (size_t i = 0; i < n; i++) {
-        char kind;
-        Exposed *x = exposed(o, vr[i], type, &kind);
+        Exposed *x = exposed(o, vr[i], type);
         if (!x) {
             say(o, fmi2Error, "%s: no variable with value reference %u", get_names[type], vr[i]);
             return fmi2Error;
         }
-        double value = (kind == 'p' || !o->loop) ? x->value : loop_values(o->loop)[x->place];
+        double value = (x->kind == 'p' || !o->loop) ? x->value : loop_values(o->loop)[x->place];
         if (type == REAL)
             ((fmi2Real *)v)[i] = value;
         else if (type == INTEGER)
@@ -898,13 +1015,380 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2Terminate(fmi2Component c)
 {
     Outer *o = c;
+    if (!allowed(o, "fmi2Terminate", MASK_fmi2Terminate))
+        return fmi2Error;
     fmi2Status worst = fmi2OK;
-    o->terminated = 1;
     for (int i = 0; i < o->n_components; i++) {
         fmi2Status s = o->components[i].Terminate(o->components[i].instance);
         worst = s > worst ? s : worst;
     }
-    return worst;
+    if (worst <= fmi2Warning)
+        o->state = TERMINATED;
+    return settle_state(o, worst);
+}
+
+/* Back to the state right after fmi2Instantiate: every inner FMU freed and instantiated
+   anew (whatever its own fmi2Reset does), the plan's values and times, no loop. */
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2Reset", MASK_fmi2Reset))
+        return fmi2Error;
+    int held = hold_python();
+    if (o->loop)
+        loop_free(o->loop);
+    o->loop = NULL;
+    int ok = 1;
+    for (int i = 0; i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        if (k->instance)
+            k->FreeInstance(k->instance);
+        k->instance = NULL;
+    }
+    for (int i = 0; ok && i < o->n_components; i++)
+        ok = instantiate_component(o, &o->components[i]);
+    release_python(held);
+    for (int e = 0; e < o->n_exposed; e++)
+        o->exposed[e].value = o->exposed[e].initial;
+    o->start = o->plan_start;
+    o->stop = 0.0;
+    o->stop_defined = 0;
+    o->inputs_changed = 0;
+    if (!ok) {
+        o->state = FATAL_STATE;   /* some inner FMU is gone: only fmi2FreeInstance is left */
+        return fmi2Fatal;
+    }
+    o->state = INSTANTIATED;
+    return fmi2OK;
+}
+
+/* -- FMU state: each inner FMU's serialized state and the master's own ------------------ */
+#define STATE_MAGIC 0x53584d46u
+
+typedef struct {
+    unsigned magic;
+    int machine;
+    double time;
+    size_t size;
+    unsigned char *bytes;   /* the payload: see take_state */
+} SavedState;
+
+static SavedState *saved_state(Outer *o, const char *function, fmi2FMUstate s)
+{
+    SavedState *state = (SavedState *)s;
+    if (!state || state->magic != STATE_MAGIC) {
+        say(o, fmi2Error, "%s: the FMU state is not one this FMU made", function);
+        return NULL;
+    }
+    return state;
+}
+
+typedef struct { unsigned char *bytes; size_t n, room; int ok; } Buffer;
+
+static void put(Buffer *b, const void *data, size_t n)
+{
+    if (!b->ok)
+        return;
+    if (b->n + n > b->room) {
+        size_t room = b->room ? b->room : 4096;
+        while (room < b->n + n)
+            room *= 2;
+        unsigned char *grown = realloc(b->bytes, room);
+        if (!grown) {
+            b->ok = 0;
+            return;
+        }
+        b->bytes = grown;
+        b->room = room;
+    }
+    memcpy(b->bytes + b->n, data, n);
+    b->n += n;
+}
+
+static void put_u64(Buffer *b, uint64_t value)
+{
+    unsigned char at[8];
+    put_le(at, value, 8);
+    put(b, at, 8);
+}
+
+static void put_double(Buffer *b, double value)
+{
+    uint64_t bits;
+    memcpy(&bits, &value, sizeof bits);
+    put_u64(b, bits);
+}
+
+static int has_state_functions(const Component *k)
+{
+    return k->GetFMUstate && k->SetFMUstate && k->FreeFMUstate && k->SerializedFMUstateSize
+           && k->SerializeFMUstate && k->DeSerializeFMUstate;
+}
+
+/* Payload: n_components, then each inner FMU's serialized state (length, bytes); the
+   exposed values; start, stop, whether a stop is set, whether inputs changed since the
+   last settle; whether the loop exists and, if so, its state (loop_save). */
+static int take_state(Outer *o, Buffer *b)
+{
+    put_u64(b, (uint64_t)o->n_components);
+    for (int i = 0; i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        fmi2FMUstate inner = NULL;
+        size_t n = 0;
+        if (!has_state_functions(k)) {
+            say(o, fmi2Error, "fmi2GetFMUstate: component '%s' has no FMU state functions", k->name);
+            return 0;
+        }
+        int ok = k->GetFMUstate(k->instance, &inner) <= fmi2Warning
+                 && k->SerializedFMUstateSize(k->instance, inner, &n) <= fmi2Warning;
+        unsigned char *bytes = ok ? malloc(n ? n : 1) : NULL;
+        ok = bytes && k->SerializeFMUstate(k->instance, inner, (fmi2Byte *)bytes, n) <= fmi2Warning;
+        if (inner)
+            k->FreeFMUstate(k->instance, &inner);
+        if (ok) {
+            put_u64(b, n);
+            put(b, bytes, n);
+        }
+        free(bytes);
+        if (!ok) {
+            say(o, fmi2Error, "fmi2GetFMUstate: component '%s' could not save its state", k->name);
+            return 0;
+        }
+    }
+    put_u64(b, (uint64_t)o->n_exposed);
+    for (int e = 0; e < o->n_exposed; e++)
+        put_double(b, o->exposed[e].value);
+    put_double(b, o->start);
+    put_double(b, o->stop);
+    put_u64(b, (uint64_t)o->stop_defined);
+    put_u64(b, (uint64_t)o->inputs_changed);
+    put_u64(b, o->loop ? 1 : 0);
+    if (o->loop) {
+        size_t n = loop_state_length(o->loop);
+        double *values = malloc(n * sizeof *values);
+        if (!values)
+            return 0;
+        loop_save(o->loop, values);
+        put_u64(b, n);
+        for (size_t i = 0; i < n; i++)
+            put_double(b, values[i]);
+        free(values);
+    }
+    return b->ok;
+}
+
+typedef struct { const unsigned char *at; size_t left; int ok; } Reader;
+
+static uint64_t get_u64(Reader *r)
+{
+    if (!r->ok || r->left < 8) {
+        r->ok = 0;
+        return 0;
+    }
+    uint64_t value = get_le(r->at, 8);
+    r->at += 8;
+    r->left -= 8;
+    return value;
+}
+
+static double get_double(Reader *r)
+{
+    uint64_t bits = get_u64(r);
+    double value;
+    memcpy(&value, &bits, sizeof value);
+    return value;
+}
+
+static fmi2Status give_state(Outer *o, const SavedState *from)
+{
+    Reader r = {from->bytes, from->size, 1};
+    if (get_u64(&r) != (uint64_t)o->n_components || !r.ok) {
+        say(o, fmi2Error, "fmi2SetFMUstate: the state is not one of this system");
+        return fmi2Error;
+    }
+    fmi2FMUstate *inner = calloc((size_t)o->n_components, sizeof *inner);
+    int ok = inner != NULL;
+    /* every inner state is read first: a state refused changes nothing */
+    for (int i = 0; ok && i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        uint64_t n = get_u64(&r);
+        ok = r.ok && n <= r.left && has_state_functions(k)
+             && k->DeSerializeFMUstate(k->instance, (const fmi2Byte *)r.at, (size_t)n, &inner[i]) <= fmi2Warning;
+        if (!ok)
+            say(o, fmi2Error, "fmi2SetFMUstate: component '%s' refused its part of the state", k->name);
+        if (r.ok && n <= r.left) {
+            r.at += n;
+            r.left -= n;
+        }
+    }
+    uint64_t n_exposed = ok ? get_u64(&r) : 0;
+    double *values = ok && n_exposed == (uint64_t)o->n_exposed
+                         ? malloc((size_t)(n_exposed ? n_exposed : 1) * sizeof *values) : NULL;
+    for (uint64_t e = 0; values && e < n_exposed; e++)
+        values[e] = get_double(&r);
+    double start = get_double(&r), stop = get_double(&r);
+    uint64_t stop_defined = get_u64(&r), inputs_changed = get_u64(&r), has_loop = get_u64(&r);
+    uint64_t n_loop = has_loop ? get_u64(&r) : 0;
+    double *loop_state = r.ok && n_loop <= r.left / 8 ? malloc((size_t)(n_loop ? n_loop : 1) * sizeof *loop_state) : NULL;
+    for (uint64_t i = 0; loop_state && i < n_loop; i++)
+        loop_state[i] = get_double(&r);
+    if (ok && (!values || !loop_state || !r.ok || r.left || !isfinite(start) || has_loop > 1)) {
+        say(o, fmi2Error, "fmi2SetFMUstate: the system's part of the state is malformed");
+        ok = 0;
+    }
+    for (int i = 0; ok && i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        if (k->SetFMUstate(k->instance, inner[i]) > fmi2Warning) {
+            say(o, fmi2Error, "fmi2SetFMUstate: component '%s' could not restore its state", k->name);
+            ok = -1;
+        }
+    }
+    if (ok == 1) {
+        for (int e = 0; e < o->n_exposed; e++)
+            o->exposed[e].value = values[e];
+        o->start = start;
+        o->stop = stop;
+        o->stop_defined = stop_defined != 0;
+        o->inputs_changed = inputs_changed != 0;
+        if (o->loop)
+            loop_free(o->loop);
+        o->loop = NULL;
+        if (has_loop && (!build_loop(o) || loop_load(o->loop, loop_state, (size_t)n_loop))) {
+            say(o, fmi2Error, "fmi2SetFMUstate: the master's part of the state does not fit this system");
+            ok = -1;
+        }
+    }
+    for (int i = 0; inner && i < o->n_components; i++)
+        if (inner[i])
+            o->components[i].FreeFMUstate(o->components[i].instance, &inner[i]);
+    free(inner);
+    free(values);
+    free(loop_state);
+    return ok == 1 ? fmi2OK : ok == 0 ? fmi2Error : settle_state(o, fmi2Error);
+}
+
+static double system_time(const Outer *o)
+{
+    return o->loop ? o->start + (double)loop_tick(o->loop) * o->h : o->start;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2GetFMUstate", MASK_fmi2GetFMUstate))
+        return fmi2Error;
+    SavedState *into = !s ? NULL : *s ? saved_state(o, "fmi2GetFMUstate", *s) : calloc(1, sizeof *into);
+    if (!into)
+        return fmi2Error;
+    Buffer b = {NULL, 0, 0, 1};
+    int held = hold_python();
+    int ok = take_state(o, &b);
+    release_python(held);
+    if (!ok) {
+        free(b.bytes);
+        if (!*s)
+            free(into);
+        return settle_state(o, fmi2Error);
+    }
+    free(into->bytes);
+    *into = (SavedState){STATE_MAGIC, o->state, system_time(o), b.n, b.bytes};
+    *s = into;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2SetFMUstate", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    SavedState *from = saved_state(o, "fmi2SetFMUstate", s);
+    if (!from)
+        return fmi2Error;
+    int held = hold_python();
+    fmi2Status status = give_state(o, from);
+    release_python(held);
+    if (status <= fmi2Warning)
+        o->state = from->machine;
+    return status;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s)
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2FreeFMUstate", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    if (!s || !*s)
+        return fmi2OK;
+    SavedState *state = saved_state(o, "fmi2FreeFMUstate", *s);
+    if (!state)
+        return fmi2Error;
+    state->magic = 0;
+    free(state->bytes);
+    free(state);
+    *s = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n)
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2SerializedFMUstateSize", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    SavedState *state = saved_state(o, "fmi2SerializedFMUstateSize", s);
+    if (!state || !n)
+        return fmi2Error;
+    *n = state_frame_size(EXPORT_GUID, state->size);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2SerializeFMUstate", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    SavedState *state = saved_state(o, "fmi2SerializeFMUstate", s);
+    if (!state)
+        return fmi2Error;
+    size_t needed = state_frame_size(EXPORT_GUID, state->size);
+    if (!b || n < needed) {
+        say(o, fmi2Error, "fmi2SerializeFMUstate: the buffer holds %zu bytes, the state needs %zu", n, needed);
+        return fmi2Error;
+    }
+    state_frame((unsigned char *)b, EXPORT_GUID, (unsigned)state->machine, state->time, state->bytes, state->size);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2DeSerializeFMUstate", MASK_fmi2UseFMUstate))
+        return fmi2Error;
+    unsigned machine;
+    double time;
+    const unsigned char *payload;
+    size_t length;
+    char why[256];
+    if (!s || !state_unframe((const unsigned char *)b, n, EXPORT_GUID, &machine, &time, &payload, &length, why,
+                             sizeof why)) {
+        say(o, fmi2Error, "fmi2DeSerializeFMUstate: %s", s ? why : "FMUstate is NULL");
+        return fmi2Error;
+    }
+    if (!(machine & LIVE_STATES) || (machine & (machine - 1)) || !isfinite(time)) {
+        say(o, fmi2Error, "fmi2DeSerializeFMUstate: the state's machine state or time is malformed");
+        return fmi2Error;
+    }
+    SavedState *into = *s ? saved_state(o, "fmi2DeSerializeFMUstate", *s) : calloc(1, sizeof *into);
+    unsigned char *copy = into ? malloc(length ? length : 1) : NULL;
+    if (!copy) {
+        if (into && !*s)
+            free(into);
+        return fmi2Error;
+    }
+    memcpy(copy, payload, length);
+    free(into->bytes);
+    *into = (SavedState){STATE_MAGIC, (int)machine, time, length, copy};
+    *s = into;
+    return fmi2OK;
 }
 
 static fmi2Status unsupported(fmi2Component c, const char *what)
@@ -913,20 +1397,22 @@ static fmi2Status unsupported(fmi2Component c, const char *what)
     return fmi2Error;
 }
 
-fmi2Status fmi2Reset(fmi2Component c) { return unsupported(c, "fmi2Reset"); }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
-{ (void)vr; (void)v; return n ? unsupported(c, "fmi2GetString") : fmi2OK; }
+{
+    (void)vr;
+    (void)v;
+    if (!allowed(c, "fmi2GetString", MASK_fmi2GetValues))
+        return fmi2Error;
+    return n ? unsupported(c, "fmi2GetString") : fmi2OK;
+}
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
-{ (void)vr; (void)v; return n ? unsupported(c, "fmi2SetString") : fmi2OK; }
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2GetFMUstate"); }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; return unsupported(c, "fmi2SetFMUstate"); }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2FreeFMUstate"); }
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n)
-{ (void)s; (void)n; return unsupported(c, "fmi2SerializedFMUstateSize"); }
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
-{ (void)s; (void)b; (void)n; return unsupported(c, "fmi2SerializeFMUstate"); }
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
-{ (void)s; (void)b; (void)n; return unsupported(c, "fmi2DeSerializeFMUstate"); }
+{
+    (void)vr;
+    (void)v;
+    if (!allowed(c, "fmi2SetString", MASK_fmi2SetValues))
+        return fmi2Error;
+    return n ? unsupported(c, "fmi2SetString") : fmi2OK;
+}
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
 { (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz; return unsupported(c, "fmi2GetDirectionalDerivative"); }
@@ -936,11 +1422,23 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real v[])
 { (void)vr; (void)n; (void)order; (void)v; return unsupported(c, "fmi2GetRealOutputDerivatives"); }
-fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    allowed(c, "fmi2CancelStep", MASK_fmi2CancelStep);
+    return fmi2Error;
+}
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
 { (void)k; (void)v; return unsupported(c, "fmi2GetStatus"); }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
-{ (void)k; (void)v; return unsupported(c, "fmi2GetRealStatus"); }
+{
+    Outer *o = c;
+    if (!allowed(o, "fmi2GetRealStatus", MASK_fmi2GetStatus))
+        return fmi2Error;
+    if (k != fmi2LastSuccessfulTime || !v)
+        return unsupported(c, "fmi2GetRealStatus other than fmi2LastSuccessfulTime");
+    *v = system_time(o);
+    return fmi2OK;
+}
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
 { (void)k; (void)v; return unsupported(c, "fmi2GetIntegerStatus"); }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
