@@ -10,12 +10,12 @@
 #include <stddef.h>
 #include <string.h>
 
-static int hex_digit(int c)
+static inline int hex_digit(int c)
 {
     return isdigit(c) ? c - '0' : tolower(c) - 'a' + 10;
 }
 
-static int resource_folder(const char *location, char *folder, size_t size)
+static inline int resource_folder(const char *location, char *folder, size_t size)
 {
     const char *p = location;
     if (strncmp(p, "file://localhost/", 17) == 0)
@@ -43,7 +43,7 @@ static int resource_folder(const char *location, char *folder, size_t size)
 
 /* The file URI of an absolute `path`, every byte but unreserved ones and '/' as %XX, so
    that decoding it once gives the path back whatever its characters ('%', ' ', UTF-8). */
-static int file_uri(const char *path, char *uri, size_t size)
+static inline int file_uri(const char *path, char *uri, size_t size)
 {
     static const char hex[] = "0123456789ABCDEF";
     size_t n = 0;

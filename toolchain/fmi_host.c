@@ -18,6 +18,16 @@
  *   step S T H                     one fmi2DoStep
  *   get S r|i|b VR ...             print the values
  *   terminate S | free S | unload S
+ *   call S FUNCTION [ARGUMENTS]    any other fmi2 function with valid arguments: the slot's
+ *                                  saved FMU state and byte buffer, fmi2DoStep T H,
+ *                                  fmi2SetReal VR VALUE, fmi2GetReal VR; answers
+ *                                  "called S FUNCTION CODE" whatever the status
+ *   save S FILE | restore S FILE   fmi2GetFMUstate and fmi2SerializeFMUstate into FILE;
+ *                                  FILE through fmi2DeSerializeFMUstate and fmi2SetFMUstate
+ *   together S NAME GUID URI S2 NAME2 GUID2 URI2   instantiate both slots at the same
+ *                                  moment from two new threads
+ *   time S START STOP STEP main|thread   simulate without rows on this thread or on a
+ *                                  new one; answers "time S SECONDS"
  *
  * Answers: "ok S COMMAND", "null S" (instantiate refused), "row S t v...", "values S v...",
  * "status S FUNCTION CODE" for any call that did not return fmi2OK, "log INSTANCE
@@ -28,10 +38,12 @@
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "fmi2Functions.h"
 
@@ -55,6 +67,20 @@ typedef struct {
     fmi2SetRealTYPE *SetReal;
     fmi2SetIntegerTYPE *SetInteger;
     fmi2SetBooleanTYPE *SetBoolean;
+    /* optional: called through "call", NULL when the binary lacks them */
+    fmi2ResetTYPE *Reset;
+    fmi2SetDebugLoggingTYPE *SetDebugLogging;
+    fmi2GetFMUstateTYPE *GetFMUstate;
+    fmi2SetFMUstateTYPE *SetFMUstate;
+    fmi2FreeFMUstateTYPE *FreeFMUstate;
+    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
+    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
+    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
+    fmi2CancelStepTYPE *CancelStep;
+    fmi2GetRealStatusTYPE *GetRealStatus;
+    fmi2FMUstate state;
+    fmi2Byte *bytes;
+    size_t n_bytes;
     fmi2ValueReference recorded[3][MAX_RECORDED];
     size_t n_recorded[3];
 } Slot;
@@ -143,6 +169,16 @@ static void load(int s, Slot *slot, const char *dir, const char *identifier)
     BIND(Instantiate) BIND(FreeInstance) BIND(SetupExperiment) BIND(EnterInitializationMode)
     BIND(ExitInitializationMode) BIND(Terminate) BIND(DoStep) BIND(GetReal) BIND(GetInteger)
     BIND(GetBoolean) BIND(SetReal) BIND(SetInteger) BIND(SetBoolean)
+    *(void **)&slot->Reset = dlsym(slot->library, "fmi2Reset");
+    *(void **)&slot->SetDebugLogging = dlsym(slot->library, "fmi2SetDebugLogging");
+    *(void **)&slot->GetFMUstate = dlsym(slot->library, "fmi2GetFMUstate");
+    *(void **)&slot->SetFMUstate = dlsym(slot->library, "fmi2SetFMUstate");
+    *(void **)&slot->FreeFMUstate = dlsym(slot->library, "fmi2FreeFMUstate");
+    *(void **)&slot->SerializedFMUstateSize = dlsym(slot->library, "fmi2SerializedFMUstateSize");
+    *(void **)&slot->SerializeFMUstate = dlsym(slot->library, "fmi2SerializeFMUstate");
+    *(void **)&slot->DeSerializeFMUstate = dlsym(slot->library, "fmi2DeSerializeFMUstate");
+    *(void **)&slot->CancelStep = dlsym(slot->library, "fmi2CancelStep");
+    *(void **)&slot->GetRealStatus = dlsym(slot->library, "fmi2GetRealStatus");
     printf("ok %d load\n", s);
 }
 
@@ -218,6 +254,153 @@ static double real_number(const char *word)
     if (*end || !*word)
         fail("'%s' is not a number", word);
     return value;
+}
+
+/* -- calls with valid arguments, for the state machine's table ---------------------- */
+static fmi2Status call(Slot *slot, char **args, size_t n_args, const char *function)
+{
+    fmi2Component c = slot->instance;
+    if (!strcmp(function, "fmi2SetupExperiment"))
+        return slot->SetupExperiment(c, fmi2False, 0.0, n_args ? real_number(args[0]) : 0.0, fmi2False, 0.0);
+    if (!strcmp(function, "fmi2EnterInitializationMode"))
+        return slot->EnterInitializationMode(c);
+    if (!strcmp(function, "fmi2ExitInitializationMode"))
+        return slot->ExitInitializationMode(c);
+    if (!strcmp(function, "fmi2Terminate"))
+        return slot->Terminate(c);
+    if (!strcmp(function, "fmi2DoStep") && n_args == 2)
+        return slot->DoStep(c, real_number(args[0]), real_number(args[1]), fmi2True);
+    if (!strcmp(function, "fmi2GetReal")) {
+        fmi2ValueReference vr = n_args ? reference(args[0]) : 0;
+        fmi2Real value;
+        return slot->GetReal(c, &vr, n_args ? 1 : 0, &value);
+    }
+    if (!strcmp(function, "fmi2SetReal") && n_args == 2) {
+        fmi2ValueReference vr = reference(args[0]);
+        fmi2Real value = real_number(args[1]);
+        return slot->SetReal(c, &vr, 1, &value);
+    }
+    if (!strcmp(function, "fmi2Reset") && slot->Reset)
+        return slot->Reset(c);
+    if (!strcmp(function, "fmi2SetDebugLogging") && slot->SetDebugLogging)
+        return slot->SetDebugLogging(c, fmi2False, 0, NULL);
+    if (!strcmp(function, "fmi2CancelStep") && slot->CancelStep)
+        return slot->CancelStep(c);
+    if (!strcmp(function, "fmi2GetRealStatus") && slot->GetRealStatus) {
+        fmi2Real value;
+        return slot->GetRealStatus(c, fmi2LastSuccessfulTime, &value);
+    }
+    if (!strcmp(function, "fmi2GetFMUstate") && slot->GetFMUstate)
+        return slot->GetFMUstate(c, &slot->state);
+    if (!strcmp(function, "fmi2SetFMUstate") && slot->SetFMUstate)
+        return slot->SetFMUstate(c, slot->state);
+    if (!strcmp(function, "fmi2FreeFMUstate") && slot->FreeFMUstate)
+        return slot->FreeFMUstate(c, &slot->state);
+    if (!strcmp(function, "fmi2SerializedFMUstateSize") && slot->SerializedFMUstateSize)
+        return slot->SerializedFMUstateSize(c, slot->state, &slot->n_bytes);
+    if (!strcmp(function, "fmi2SerializeFMUstate") && slot->SerializeFMUstate) {
+        free(slot->bytes);
+        slot->bytes = malloc(slot->n_bytes ? slot->n_bytes : 1);
+        return slot->SerializeFMUstate(c, slot->state, slot->bytes, slot->n_bytes);
+    }
+    if (!strcmp(function, "fmi2DeSerializeFMUstate") && slot->DeSerializeFMUstate)
+        return slot->DeSerializeFMUstate(c, slot->bytes, slot->n_bytes, &slot->state);
+    fail("cannot call '%s' with %zu arguments", function, n_args);
+    return fmi2Fatal;
+}
+
+static void save_state(Slot *slot, int s, const char *file)
+{
+    fmi2FMUstate state = NULL;
+    size_t size = 0;
+    if (!check(s, "fmi2GetFMUstate", slot->GetFMUstate(slot->instance, &state))
+        || !check(s, "fmi2SerializedFMUstateSize", slot->SerializedFMUstateSize(slot->instance, state, &size)))
+        return;
+    fmi2Byte *bytes = malloc(size ? size : 1);
+    FILE *out = fopen(file, "wb");
+    if (check(s, "fmi2SerializeFMUstate", slot->SerializeFMUstate(slot->instance, state, bytes, size)) && out
+        && fwrite(bytes, 1, size, out) == size)
+        printf("ok %d save\n", s);
+    if (out)
+        fclose(out);
+    free(bytes);
+    check(s, "fmi2FreeFMUstate", slot->FreeFMUstate(slot->instance, &state));
+}
+
+static void restore_state(Slot *slot, int s, const char *file)
+{
+    FILE *in = fopen(file, "rb");
+    if (!in)
+        fail("cannot read %s", file);
+    size_t size = 0, room = 1 << 16;
+    fmi2Byte *bytes = malloc(room);
+    for (size_t got; (got = fread(bytes + size, 1, room - size, in)) > 0;)
+        if ((size += got) == room)
+            bytes = realloc(bytes, room *= 2);
+    fclose(in);
+    fmi2FMUstate state = NULL;
+    if (check(s, "fmi2DeSerializeFMUstate", slot->DeSerializeFMUstate(slot->instance, bytes, size, &state))) {
+        if (check(s, "fmi2SetFMUstate", slot->SetFMUstate(slot->instance, state)))
+            printf("ok %d restore\n", s);
+        check(s, "fmi2FreeFMUstate", slot->FreeFMUstate(slot->instance, &state));
+    }
+    free(bytes);
+}
+
+/* -- threads ---------------------------------------------------------------------- */
+typedef struct {
+    Slot *slot;
+    const char *name, *guid, *uri;
+    pthread_barrier_t *barrier;
+    double start, stop, step, seconds;
+} Job;
+
+static void *instantiate_job(void *argument)
+{
+    Job *job = argument;
+    pthread_barrier_wait(job->barrier);
+    job->slot->instance = job->slot->Instantiate(job->name, fmi2CoSimulation, job->guid, job->uri,
+                                                 &job->slot->callbacks, fmi2False, fmi2False);
+    return NULL;
+}
+
+static double seconds_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* simulate's loop without rows */
+static void *time_job(void *argument)
+{
+    Job *job = argument;
+    Slot *slot = job->slot;
+    double began = seconds_now(), t = job->start;
+    job->seconds = -1.0;
+    if (!initialize(slot, 0, job->start, job->stop))
+        return NULL;
+    for (long n = 1; !(t > job->stop || close_to(t, job->stop)); n++) {
+        double next = job->start + n * job->step;
+        if (next > job->stop && !close_to(next, job->stop))
+            next = job->stop;
+        if (slot->DoStep(slot->instance, t, next - t, fmi2True) > fmi2Warning)
+            return NULL;
+        t = next;
+    }
+    job->seconds = seconds_now() - began;
+    return NULL;
+}
+
+static Slot *loaded_at(const char *word, int *s)
+{
+    Slot *slot = slot_at(word, s);
+    if (!slot->library)
+        fail("slot %d is not loaded", *s);
+    if (slot->instance)
+        fail("slot %d has an instance", *s);
+    slot->callbacks = (fmi2CallbackFunctions){logger, calloc, free, NULL, NULL};
+    return slot;
 }
 
 int main(void)
@@ -298,6 +481,39 @@ int main(void)
             slot->instance = NULL;
             memset(slot->n_recorded, 0, sizeof slot->n_recorded);
             printf("ok %d free\n", s);
+        } else if (!strcmp(command, "call") && n >= 3) {
+            Slot *slot = instance_at(words[1], &s);
+            printf("called %d %s %d\n", s, words[2], (int)call(slot, words + 3, n - 3, words[2]));
+        } else if ((!strcmp(command, "save") || !strcmp(command, "restore")) && n == 3) {
+            Slot *slot = instance_at(words[1], &s);
+            if (!slot->GetFMUstate || !slot->SerializeFMUstate || !slot->DeSerializeFMUstate)
+                fail("slot %d: the FMU has no FMU state functions", s);
+            (command[0] == 's' ? save_state : restore_state)(slot, s, words[2]);
+        } else if (!strcmp(command, "together") && n == 9) {
+            int s2;
+            pthread_barrier_t barrier;
+            pthread_barrier_init(&barrier, NULL, 2);
+            Job jobs[2] = {{loaded_at(words[1], &s), words[2], words[3], words[4], &barrier, 0, 0, 0, 0},
+                           {loaded_at(words[5], &s2), words[6], words[7], words[8], &barrier, 0, 0, 0, 0}};
+            pthread_t threads[2];
+            for (int j = 0; j < 2; j++)
+                pthread_create(&threads[j], NULL, instantiate_job, &jobs[j]);
+            for (int j = 0; j < 2; j++)
+                pthread_join(threads[j], NULL);
+            pthread_barrier_destroy(&barrier);
+            printf(jobs[0].slot->instance ? "ok %d instantiate\n" : "null %d\n", s);
+            printf(jobs[1].slot->instance ? "ok %d instantiate\n" : "null %d\n", s2);
+        } else if (!strcmp(command, "time") && n == 6 && (!strcmp(words[5], "main") || !strcmp(words[5], "thread"))) {
+            Job job = {instance_at(words[1], &s), NULL, NULL, NULL, NULL, real_number(words[2]),
+                       real_number(words[3]), real_number(words[4]), 0};
+            if (!strcmp(words[5], "main")) {
+                time_job(&job);
+            } else {
+                pthread_t thread;
+                pthread_create(&thread, NULL, time_job, &job);
+                pthread_join(thread, NULL);
+            }
+            printf("time %d %.9f\n", s, job.seconds);
         } else if (!strcmp(command, "unload") && n == 2) {
             Slot *slot = slot_at(words[1], &s);
             if (!slot->library || slot->instance)

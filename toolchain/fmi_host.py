@@ -30,7 +30,7 @@ def _fmi_headers():
 
 def host_program():
     """Path of the compiled host (cached per source)."""
-    return cached_program(HOST_SOURCE, (f"-I{_fmi_headers()}", "-ldl", "-lm"))
+    return cached_program(HOST_SOURCE, (f"-I{_fmi_headers()}", "-ldl", "-lm", "-pthread"))
 
 
 def clean_environment(python=None, home=None, **extra):
