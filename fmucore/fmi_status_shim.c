@@ -517,7 +517,7 @@ static fmi2Component refuse(const fmi2CallbackFunctions *functions, fmi2String i
     va_end(args);
     if (functions && functions->logger)
         functions->logger(functions->componentEnvironment, instance ? instance : "", fmi2Error,
-                          "logStatusError", "%s", text);
+                          "logStatusError", text);
     return NULL;
 }
 
@@ -579,7 +579,6 @@ static struct {
     int (*Bytes_AsStringAndSize)(PyObject *, char **, long *);
     void *(*GILState_GetThisThreadState)(void);
     void *(*Eval_SaveThread)(void);
-    void (*Eval_RestoreThread)(void *);
 } py;
 static int py_found;
 static pthread_once_t py_once = PTHREAD_ONCE_INIT;
@@ -607,7 +606,7 @@ static void find_python(void)
     PY(Bytes_FromStringAndSize, "PyBytes_FromStringAndSize")
     PY(Bytes_AsStringAndSize, "PyBytes_AsStringAndSize")
     PY(GILState_GetThisThreadState, "PyGILState_GetThisThreadState")
-    PY(Eval_SaveThread, "PyEval_SaveThread") PY(Eval_RestoreThread, "PyEval_RestoreThread")
+    PY(Eval_SaveThread, "PyEval_SaveThread")
     py_found = 1;
 }
 
@@ -615,29 +614,12 @@ static void find_python(void)
  * The GIL for a call. PyGILState_Ensure on a host thread Python does not know (a C
  * master's worker) creates a thread state and the matching release destroys it: about
  * 0.75 of a small step's cost on every call. Such a thread is therefore given a thread
- * state once, kept (the GIL released) until the thread ends; each call then only takes
- * the GIL. Threads Python knows keep their own.
+ * state once, kept (the GIL released) for the thread's life; each call then only takes
+ * the GIL. Threads Python knows keep their own. A kept thread state is not deleted when
+ * its thread ends: glibc clears Python's own thread-specific key before any destructor
+ * could run, so no code may touch the interpreter then; it stays as a few kB of memory.
  */
-static pthread_key_t kept_key;
-static pthread_once_t kept_once = PTHREAD_ONCE_INIT;
 static __thread int thread_known;
-
-static void drop_kept_state(void *kept)
-{
-    if (py.IsInitialized()) {
-        py.Eval_RestoreThread(kept);
-        py.GILState_Release(1);   /* PyGILState_UNLOCKED: the last release deletes it */
-    }
-}
-
-static void make_kept_key(void)
-{
-    /* the key's destructor is this library's code: it stays loaded from now on */
-    Dl_info self;
-    if (dladdr((void *)&make_kept_key, &self) && self.dli_fname)
-        dlopen(self.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
-    pthread_key_create(&kept_key, drop_kept_state);
-}
 
 static int enter_python(void)
 {
@@ -645,9 +627,7 @@ static int enter_python(void)
         thread_known = 1;
         if (!py.GILState_GetThisThreadState()) {
             py.GILState_Ensure();
-            void *kept = py.Eval_SaveThread();
-            pthread_once(&kept_once, make_kept_key);
-            pthread_setspecific(kept_key, kept);
+            py.Eval_SaveThread();
         }
     }
     return py.GILState_Ensure();
@@ -834,7 +814,7 @@ static void say(Wrapper *w, fmi2Status status, const char *format, ...)
     vsnprintf(text, sizeof text, format, args);
     va_end(args);
     w->host.logger(w->host.componentEnvironment, w->name, status,
-                   status >= fmi2Error ? "logStatusError" : "logAll", "%s", text);
+                   status >= fmi2Error ? "logStatusError" : "logAll", text);
 }
 
 /* The call `function` is allowed in the instance's state (fmi_states.h); logged if not. */

@@ -275,19 +275,21 @@ def test_each_instance_runs_from_its_own_temporary_copy_removed_when_freed(fmu_d
     assert list(temporary.glob("fmurig_system_*")) == []
 
 
-def test_a_damaged_plan_an_unusable_temporary_folder_and_calls_out_of_order_are_refused(fmu_dir, tmp_path):
+def test_a_damaged_plan_is_refused_a_missing_temporary_folder_replaced_and_calls_out_of_order_refused(
+        fmu_dir, tmp_path):
     fmu = export(fmu_dir / "quadrotor_double_integrator_pid.ssp", expose=["Plant.phi"], output=tmp_path / "q.fmu")
     unpacked = fmi_host.unpack(fmu, tmp_path / "q")
     env = fmi_host.clean_environment(home=tmp_path)
-    nowhere = fmi_host.run_script(unpacked.load(0, "q"), env={**env, "TMPDIR": str(tmp_path / "missing")})
-    assert "null 0" in nowhere.lines and any("cannot create a private folder" in m for m in nowhere.logs), \
-        nowhere.describe()
+    nowhere = fmi_host.run_script(unpacked.load(0, "q") + ["simulate 0 0 0.01 0.002"],
+                                  env={**env, "TMPDIR": str(tmp_path / "missing")})
+    assert nowhere.answers(0, "ok")[-1] == "ok 0 simulate", nowhere.describe()   # /tmp instead
     early = fmi_host.run_script(unpacked.load(0, "q") + ["step 0 0 0.002", "initialize 0 0 0.01",
                                                          "step 0 0 0.002", "terminate 0", "step 0 0.002 0.002"],
                                 env=env)
     assert early.failures() == ["status 0 fmi2DoStep 3", "status 0 fmi2DoStep 3"], early.describe()
     assert [m.split(": ", 1)[1] for m in early.logs if "fmi2DoStep" in m] == [
-        "fmi2DoStep: the FMU is not initialized", "fmi2DoStep: the FMU is terminated"], early.logs
+        "fmi2DoStep: not allowed in the state 'instantiated' (FMI 2.0 co-simulation state machine)",
+        "fmi2DoStep: not allowed in the state 'terminated' (FMI 2.0 co-simulation state machine)"], early.logs
     plan = unpacked.folder / "resources" / "plan.txt"
     text = plan.read_text()
     for damage in (lambda t: t.replace("\ninput ", "\ninput 0 0 0 99999 #", 1),
@@ -398,7 +400,7 @@ def instance():
     return slave
 copies = lambda: sorted(glob.glob(os.path.join(os.environ["TMPDIR"], "fmurig_binaries_*")))
 first = instance()
-first.terminate(); first.freeInstance()
+first.freeInstance()
 before = copies()
 child = os.fork()
 if child == 0:

@@ -52,7 +52,13 @@ def test_fixed_parameter_is_refused_after_initialization(fmu_dir):
     assert _status(lambda: enc.set(nf=1024)) == fmi2Error
     assert any("parameter 'nf' is fixed" in m for _, m in enc.messages)
     assert enc.get("nf") == 8 and enc.get("angle_meas") == before
-    enc.step(0.0, 1e-3)  # the instance is still usable
+    # FMI 2.0: after fmi2Error the instance is in the error state, where only getters,
+    # fmi2SetFMUstate, fmi2Reset and fmi2FreeInstance are allowed
+    assert _status(lambda: enc.step(0.0, 1e-3)) == fmi2Error
+    assert any("fmi2DoStep: not allowed in the state 'error'" in m for _, m in enc.messages), enc.messages
+    enc.fmu.reset()
+    enc.initialize(nf=8)
+    enc.step(0.0, 1e-3)
     enc.close()
 
 

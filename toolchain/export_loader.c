@@ -140,7 +140,7 @@ static void say(Outer *o, fmi2Status status, const char *format, ...)
     vsnprintf(text, sizeof text, format, args);
     va_end(args);
     o->host.logger(o->host.componentEnvironment, o->name, status,
-                   status >= fmi2Error ? "logStatusError" : "logAll", "%s", text);
+                   status >= fmi2Error ? "logStatusError" : "logAll", text);
 }
 
 /* Inner messages: to the host with the component's name; debug ones only when asked. */
@@ -912,7 +912,7 @@ static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
     double ratio = step / o->h;
     long n = lround(ratio);
     if (!(step > 0.0) || !isfinite(ratio) || n < 1 || fabs(ratio - n) > 1e-9 * fmax(1.0, ratio)) {
-        say(o, fmi2Error, "fmi2DoStep: the step %g s is not a positive whole number of the system's base step %g s",
+        say(o, fmi2Error, "fmi2DoStep: the step %g s is not positive or not a whole number of the system's base step %g s",
             step, o->h);
         return fmi2Error;
     }
