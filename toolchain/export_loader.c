@@ -960,7 +960,7 @@ static fmi2Status set_values(Outer *o, int type, const fmi2ValueReference vr[], 
         if (!x || x->kind == 'o' || (x->kind == 'p' && o->loop)) {
             say(o, fmi2Error, "%s: value reference %u cannot be set%s", set_names[type], vr[i],
                 x && x->kind == 'p' ? " after initialization (a fixed parameter)" : "");
-            return fmi2Error;
+            return settle_state(o, fmi2Error);
         }
         x->value = value;
         if (x->kind == 'i' && o->loop) {
@@ -986,7 +986,7 @@ static fmi2Status get_values(Outer *o, int type, const fmi2ValueReference vr[], 
         Exposed *x = exposed(o, vr[i], type);
         if (!x) {
             say(o, fmi2Error, "%s: no variable with value reference %u", get_names[type], vr[i]);
-            return fmi2Error;
+            return settle_state(o, fmi2Error);
         }
         double value = (x->kind == 'p' || !o->loop) ? x->value : loop_values(o->loop)[x->place];
         if (type == REAL)

@@ -24,8 +24,8 @@
  *                                  "called S FUNCTION CODE" whatever the status
  *   save S FILE | restore S FILE   fmi2GetFMUstate and fmi2SerializeFMUstate into FILE;
  *                                  FILE through fmi2DeSerializeFMUstate and fmi2SetFMUstate
- *   together S NAME GUID URI S2 NAME2 GUID2 URI2   instantiate both slots at the same
- *                                  moment from two new threads
+ *   together S NAME GUID URI [S NAME GUID URI ...]   instantiate every slot named at the
+ *                                  same moment, each from a new thread of its own
  *   time S START STOP STEP main|thread   simulate without rows on this thread or on a
  *                                  new one; answers "time S SECONDS"
  *
@@ -489,20 +489,25 @@ int main(void)
             if (!slot->GetFMUstate || !slot->SerializeFMUstate || !slot->DeSerializeFMUstate)
                 fail("slot %d: the FMU has no FMU state functions", s);
             (command[0] == 's' ? save_state : restore_state)(slot, s, words[2]);
-        } else if (!strcmp(command, "together") && n == 9) {
-            int s2;
+        } else if (!strcmp(command, "together") && n >= 5 && (n - 1) % 4 == 0) {
+            size_t count = (n - 1) / 4;
             pthread_barrier_t barrier;
-            pthread_barrier_init(&barrier, NULL, 2);
-            Job jobs[2] = {{loaded_at(words[1], &s), words[2], words[3], words[4], &barrier, 0, 0, 0, 0},
-                           {loaded_at(words[5], &s2), words[6], words[7], words[8], &barrier, 0, 0, 0, 0}};
-            pthread_t threads[2];
-            for (int j = 0; j < 2; j++)
+            pthread_barrier_init(&barrier, NULL, (unsigned)count);
+            Job jobs[SLOTS];
+            pthread_t threads[SLOTS];
+            int numbers[SLOTS];
+            if (count > SLOTS)
+                fail("together: at most %d slots", SLOTS);
+            for (size_t j = 0; j < count; j++)
+                jobs[j] = (Job){loaded_at(words[1 + 4 * j], &numbers[j]), words[2 + 4 * j], words[3 + 4 * j],
+                                words[4 + 4 * j], &barrier, 0, 0, 0, 0};
+            for (size_t j = 0; j < count; j++)
                 pthread_create(&threads[j], NULL, instantiate_job, &jobs[j]);
-            for (int j = 0; j < 2; j++)
+            for (size_t j = 0; j < count; j++)
                 pthread_join(threads[j], NULL);
             pthread_barrier_destroy(&barrier);
-            printf(jobs[0].slot->instance ? "ok %d instantiate\n" : "null %d\n", s);
-            printf(jobs[1].slot->instance ? "ok %d instantiate\n" : "null %d\n", s2);
+            for (size_t j = 0; j < count; j++)
+                printf(jobs[j].slot->instance ? "ok %d instantiate\n" : "null %d\n", numbers[j]);
         } else if (!strcmp(command, "time") && n == 6 && (!strcmp(words[5], "main") || !strcmp(words[5], "thread"))) {
             Job job = {instance_at(words[1], &s), NULL, NULL, NULL, NULL, real_number(words[2]),
                        real_number(words[3]), real_number(words[4]), 0};

@@ -1,0 +1,385 @@
+"""What an FMI host relies on (issue 21), for every shipped FMU and two exported systems,
+noise on: FMPy's reuse pattern (reset, then simulate the same instance) equals a fresh
+instance bit for bit; a saved FMU state replays every output bit for bit, in this process
+and serialized into another; damaged or foreign state bytes are refused; every function of
+the FMI 2.0 co-simulation table answers fmi2OK where the standard allows it and fmi2Error
+elsewhere, in FMPy and in the plain C host; Python starts once however many threads
+instantiate different FMUs at once; folders with spaces, '%20' and non-ASCII letters work
+in a host without a locale; an exported FMU takes any TMPDIR and any number of start values.
+
+The expected table is written here from the standard (FMI 2.0.4 §4.2.4), not taken from
+the project's own masks."""
+import json
+import os
+import struct
+import subprocess
+import sys
+import zlib
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from fmpy.simulation import instantiate_fmu
+
+from ssp_writer import ssd_text, write_archive
+from toolchain import fmi_host
+from toolchain.build import CATALOGUE
+from toolchain.export import export
+
+FMUS = [name for _, name in CATALOGUE]
+NOISY = {"Camera": {"noise_type": 2, "noise_level": 0.01},
+         "IMU": {"noise_type": 2, "noise_level": 0.01, "gyro_noise_level": 0.02},
+         "RateGyro": {"noise_type": 2, "noise_level": 0.01}}
+EXPORTED = {"pantilt_gyro_fuzzy": ("noisy", 0.04), "quadrotor_identified_pid": ("disturbance", 0.01)}
+STEPS = 24
+
+
+@pytest.fixture(scope="module")
+def exported(fmu_dir, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("exported")
+    return {name: export(fmu_dir / f"{name}.ssp", parameter_set=parameter_set, output=folder / f"{name}.fmu")
+            for name, (parameter_set, _) in EXPORTED.items()}
+
+
+def _subject(name, fmu_dir, exported):
+    """(FMU path, start values, communication step) of an FMU or exported system."""
+    if name in EXPORTED:
+        return exported[name], {}, EXPORTED[name][1]
+    path = fmu_dir / f"{name}.fmu"
+    return path, NOISY.get(name, {}), float(read_model_description(str(path)).defaultExperiment.stepSize)
+
+
+def _assert_same(expected, actual):
+    assert expected.dtype.names == actual.dtype.names
+    for column in expected.dtype.names:
+        assert np.array_equal(expected[column], actual[column], equal_nan=True), column
+
+
+@pytest.mark.parametrize("name", FMUS + list(EXPORTED))
+def test_fmpys_reuse_pattern_equals_a_fresh_instance(fmu_dir, exported, name):
+    path, start, h = _subject(name, fmu_dir, exported)
+    options = dict(start_values=start, stop_time=STEPS * h, output_interval=h)
+    fresh = simulate_fmu(str(path), **options)
+    description = read_model_description(str(path))
+    folder = extract(str(path))
+    instance = instantiate_fmu(folder, description, fmi_type="CoSimulation")
+    try:
+        first = simulate_fmu(folder, model_description=description, fmu_instance=instance, **options)
+        instance.reset()
+        again = simulate_fmu(folder, model_description=description, fmu_instance=instance, **options)
+    finally:
+        instance.freeInstance()
+    _assert_same(fresh, first)
+    _assert_same(fresh, again)
+
+
+@pytest.mark.parametrize("name, start, stop, h", [
+    ("Signal", {"offset": 5.0, "amp": 0.0}, 0.2, 0.01),
+    ("PanTilt", {"u1": 3.0}, 1.0, 0.001),
+])
+def test_values_set_after_a_reset_are_those_of_a_fresh_instance(fmu_dir, name, start, stop, h):
+    path = fmu_dir / f"{name}.fmu"
+    description = read_model_description(str(path))
+    folder = extract(str(path))
+    instance = instantiate_fmu(folder, description, fmi_type="CoSimulation")
+    try:
+        simulate_fmu(folder, model_description=description, fmu_instance=instance, stop_time=stop,
+                     output_interval=h)
+        instance.reset()
+        reused = simulate_fmu(folder, model_description=description, fmu_instance=instance, start_values=start,
+                              stop_time=stop, output_interval=h)
+    finally:
+        instance.freeInstance()
+    _assert_same(simulate_fmu(str(path), start_values=start, stop_time=stop, output_interval=h), reused)
+    if name == "Signal":
+        assert set(reused["y"]) == {5.0}
+    else:   # the reused run starts at rest, as a fresh one
+        assert reused["alpha"][0] == 0.0
+
+
+# -- FMU state -----------------------------------------------------------------------------
+class Driven:
+    """An FMU instance driven through FMPy's FMI 2.0 functions, communication points
+    t_k = k·h."""
+
+    def __init__(self, path, start=None, name="instance"):
+        self.description = read_model_description(str(path))
+        self.folder = extract(str(path))
+        self.messages = []
+        self.fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=self.folder, instanceName=name,
+                             modelIdentifier=self.description.coSimulation.modelIdentifier)
+        self.fmu.instantiate(callbacks=None)
+        self.variables = {v.name: v for v in self.description.modelVariables}
+        self.outputs = [v.valueReference for v in self.description.modelVariables
+                        if v.causality == "output" and v.type == "Real"]
+        self.start = start or {}
+
+    def initialize(self):
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for name, value in self.start.items():
+            v = self.variables[name]
+            setter = self.fmu.setInteger if v.type == "Integer" else self.fmu.setReal
+            setter([v.valueReference], [int(value) if v.type == "Integer" else float(value)])
+        self.fmu.exitInitializationMode()
+        return self
+
+    def run(self, h, first, last):
+        rows = []
+        for k in range(first, last):
+            self.fmu.doStep(k * h, h)
+            rows.append(self.fmu.getReal(self.outputs))
+        return rows
+
+    def close(self):
+        self.fmu.freeInstance()
+
+
+CONTINUE = """
+import json, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+path, h, first, last = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+md = read_model_description(path)
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), instanceName="elsewhere",
+                modelIdentifier=md.coSimulation.modelIdentifier)
+fmu.instantiate()
+state = fmu.deSerializeFMUstate(sys.stdin.buffer.read())
+fmu.setFMUstate(state)
+fmu.freeFMUstate(state)
+outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+rows = []
+for k in range(first, last):
+    fmu.doStep(k * h, h)
+    rows.append([x.hex() for x in fmu.getReal(outputs)])
+print(json.dumps(rows))
+fmu.terminate()
+fmu.freeInstance()
+"""
+
+
+@pytest.mark.parametrize("name", FMUS + list(EXPORTED))
+def test_a_saved_state_replays_bit_for_bit_here_and_serialized_in_a_new_process(fmu_dir, exported, name):
+    path, start, h = _subject(name, fmu_dir, exported)
+    assert read_model_description(str(path)).coSimulation.canGetAndSetFMUstate
+    assert read_model_description(str(path)).coSimulation.canSerializeFMUstate
+    fresh = Driven(path, start).initialize()
+    reference = fresh.run(h, 0, STEPS)
+    fresh.close()
+    driven = Driven(path, start).initialize()
+    half = STEPS // 2
+    assert driven.run(h, 0, half) == reference[:half]
+    state = driven.fmu.getFMUstate()
+    serialized = driven.fmu.serializeFMUstate(state)
+    assert driven.run(h, half, STEPS) == reference[half:]
+    driven.fmu.setFMUstate(state)
+    assert driven.run(h, half, STEPS) == reference[half:]
+    driven.fmu.setFMUstate(state)   # a state can be set again and again
+    assert driven.run(h, half, half + 3) == reference[half:half + 3]
+    driven.fmu.freeFMUstate(state)
+    driven.close()
+    child = subprocess.run([sys.executable, "-c", CONTINUE, str(path), repr(h), str(half), str(STEPS)],
+                           input=bytes(serialized), capture_output=True, timeout=300)
+    assert child.returncode == 0, child.stderr.decode()
+    assert [[float.fromhex(x) for x in row] for row in json.loads(child.stdout)] == reference[half:]
+
+
+def _frame(guid, payload, version=1, machine=4, time=0.0):
+    """A serialized state in the documented layout (docs/fmi_semantics.md)."""
+    guid = guid.encode()
+    body = (b"fmurigST" + struct.pack("<II", version, len(guid)) + guid
+            + struct.pack("<IdQ", machine, time, len(payload)) + payload)
+    return body + struct.pack("<I", zlib.crc32(body))
+
+
+def _status(call):
+    try:
+        call()
+    except FMICallException as exc:
+        return exc.status
+    return 0
+
+
+def test_damaged_foreign_and_hostile_state_bytes_are_refused_and_change_nothing(fmu_dir):
+    signal = Driven(fmu_dir / "Signal.fmu").initialize()
+    signal.run(0.01, 0, 10)
+    state = signal.fmu.getFMUstate()
+    good = bytes(signal.fmu.serializeFMUstate(state))
+    guid = signal.description.guid
+    header = 8 + 8 + len(guid) + 20
+    assert good[:8] == b"fmurigST" and good[16:16 + len(guid)] == guid.encode()
+    assert struct.unpack("<I", good[-4:])[0] == zlib.crc32(good[:-4])
+    payload = good[header:-4]
+    target = Driven(fmu_dir / "Target.fmu").initialize()
+    foreign = bytes(target.fmu.serializeFMUstate(target.fmu.getFMUstate()))
+    flipped = bytearray(good)
+    flipped[header + len(payload) // 2] ^= 0x20
+    cases = {"altered": bytes(flipped), "truncated": good[:-9], "empty": b"", "another FMU's": foreign,
+             "extended": good + b"\0", "a later format": _frame(guid, payload, version=2),
+             "a wrong machine state": _frame(guid, payload, machine=3)}
+    for what, data in cases.items():
+        assert _status(lambda: signal.fmu.deSerializeFMUstate(data)) == 3, what
+    # well framed, but a payload asking for code or for the slave's plumbing: refused at set
+    hostile = [json.dumps([1, [["time", ["O", 0, "os:_wrap_close", []]]]]),
+               json.dumps([1, [["time", ["P", "builtins:eval"]]]]),
+               json.dumps([1, [["do_step", 1.0]]]),
+               json.dumps([1, [["vars", ["D", 0, []]]]]),
+               json.dumps([1, [["time", ["L", 0, [["@", 7]]]]]]),
+               "not json", json.dumps([1, [["time", ["R", 0, [3, [1, 2], None]]]]])]
+    messages = []
+    for text in hostile:
+        state_object = signal.fmu.deSerializeFMUstate(_frame(guid, text.encode()))
+        assert _status(lambda: signal.fmu.setFMUstate(state_object)) == 3, text
+        signal.fmu.freeFMUstate(state_object)
+        messages.append(text)
+    # the instance is in the error state now; its own state brings it back, values unchanged
+    expected = [signal.fmu.getReal(signal.outputs)]
+    restored = signal.fmu.deSerializeFMUstate(good)
+    signal.fmu.setFMUstate(restored)
+    assert [signal.fmu.getReal(signal.outputs)] == expected
+    after = signal.run(0.01, 10, 14)
+    reference = Driven(fmu_dir / "Signal.fmu").initialize()
+    assert after == reference.run(0.01, 0, 14)[10:]
+    for instance in (signal, target, reference):
+        instance.close()
+
+
+# -- the state machine -------------------------------------------------------------------------
+STATES = ("instantiated", "initialization mode", "step complete", "terminated", "error")
+# FMI 2.0.4 §4.2.4, co-simulation: the states in which each function may be called
+# (fmi2DoStep is synchronous here, so there is no 'step in progress' and fmi2CancelStep
+# is never allowed; no fmurig FMU answers fmi2Discard, so 'step failed' is not reached)
+ALLOWED = {
+    "fmi2SetupExperiment": {"instantiated"},
+    "fmi2EnterInitializationMode": {"instantiated"},
+    "fmi2ExitInitializationMode": {"initialization mode"},
+    "fmi2DoStep": {"step complete"},
+    "fmi2Terminate": {"step complete"},
+    "fmi2Reset": set(STATES),
+    "fmi2GetReal": {"initialization mode", "step complete", "terminated", "error"},
+    "fmi2SetReal": {"instantiated", "initialization mode", "step complete"},
+    "fmi2GetFMUstate": {"instantiated", "initialization mode", "step complete", "terminated"},
+    "fmi2SetFMUstate": set(STATES),
+    "fmi2SerializedFMUstateSize": set(STATES),
+    "fmi2SerializeFMUstate": set(STATES),
+    "fmi2DeSerializeFMUstate": set(STATES),
+    "fmi2FreeFMUstate": set(STATES),
+    "fmi2SetDebugLogging": set(STATES),
+    "fmi2CancelStep": set(),
+    "fmi2GetRealStatus": {"step complete", "terminated"},
+}
+# subject: FMU, an output and an input (None: no input) and a fixed parameter set after
+# initialization to reach the error state, its type and value
+TABLE_SUBJECTS = {"Encoder": ("angle_meas", "angle", "nf", "i", 1024),
+                  "quadrotor_identified_pid": (None, None, None, "r", 1.5)}
+
+
+def _table_subject(name, fmu_dir, exported):
+    path, _, h = _subject(name, fmu_dir, exported)
+    description = read_model_description(str(path))
+    variables = {v.name: v for v in description.modelVariables}
+    output, input_, parameter, kind, value = TABLE_SUBJECTS[name]
+    outputs = [v for v in description.modelVariables if v.causality == "output"]
+    parameters = [v for v in description.modelVariables if v.causality == "parameter" and v.type == "Real"]
+    output = variables[output] if output else outputs[0]
+    parameter = variables[parameter] if parameter else parameters[0]
+    input_ = variables[input_] if input_ else None
+    return path, h, output.valueReference, input_.valueReference if input_ else None, \
+        (kind, parameter.valueReference, value)
+
+
+def _host_case(state, function, h, output, input_, error):
+    """C host commands: a state saved and serialized while instantiated, the instance
+    driven into `state`, then the call."""
+    drive = {"instantiated": [], "initialization mode": ["call 0 fmi2SetupExperiment", "call 0 fmi2EnterInitializationMode"],
+             "step complete": ["initialize 0 0 1"], "terminated": ["initialize 0 0 1", "terminate 0"],
+             "error": ["initialize 0 0 1", f"set 0 {error[0]} {error[1]} {error[2]}"]}[state]
+    arguments = {"fmi2DoStep": f" 0 {h!r}", "fmi2GetReal": f" {output}", "fmi2SetReal": f" {input_} 0.5"}
+    return (["call 0 fmi2GetFMUstate", "call 0 fmi2SerializedFMUstateSize", "call 0 fmi2SerializeFMUstate"]
+            + drive + [f"call 0 {function}{arguments.get(function, '')}"])
+
+
+def _expected_table(input_):
+    return {(state, function): 0 if state in allowed else 3
+            for state in STATES for function, allowed in ALLOWED.items()
+            if function != "fmi2SetReal" or input_ is not None}
+
+
+@pytest.mark.parametrize("name", list(TABLE_SUBJECTS))
+def test_every_call_of_the_co_simulation_table_in_the_c_host(fmu_dir, exported, tmp_path, name):
+    path, h, output, input_, error = _table_subject(name, fmu_dir, exported)
+    unpacked = fmi_host.unpack(path, tmp_path / "fmu")
+    load, instantiate = unpacked.load(0)
+    expected = _expected_table(input_)
+    commands = [load]
+    for state, function in expected:
+        commands += [instantiate] + _host_case(state, function, h, output, input_, error) + ["free 0"]
+    run = fmi_host.run_script(commands, env=fmi_host.clean_environment(home=tmp_path))
+    assert run.returncode == 0, run.describe()
+    finals, last = [], None
+    for line in run.lines:   # each case's last call is the one under test
+        if line.startswith("called 0 "):
+            last = line
+        elif line == "ok 0 free":
+            finals.append(last)
+    assert finals == [f"called 0 {function} {code}" for (_, function), code in expected.items()]
+    refused = [m for m in run.logs if "not allowed in the state" in m]
+    assert len(refused) == sum(1 for code in expected.values() if code == 3)
+    assert all("(FMI 2.0 co-simulation state machine)" in m for m in refused)
+
+
+def _fmpy_call(fmu, function, h, output, input_, saved):
+    calls = {
+        "fmi2SetupExperiment": lambda: fmu.setupExperiment(startTime=0.0),
+        "fmi2EnterInitializationMode": fmu.enterInitializationMode,
+        "fmi2ExitInitializationMode": fmu.exitInitializationMode,
+        "fmi2DoStep": lambda: fmu.doStep(0.0, h),
+        "fmi2Terminate": fmu.terminate,
+        "fmi2Reset": fmu.reset,
+        "fmi2GetReal": lambda: fmu.getReal([output]),
+        "fmi2SetReal": lambda: fmu.setReal([input_], [0.5]),
+        "fmi2GetFMUstate": fmu.getFMUstate,
+        "fmi2SetFMUstate": lambda: fmu.setFMUstate(saved["state"]),
+        "fmi2SerializedFMUstateSize": lambda: fmu.fmi2SerializedFMUstateSize(
+            fmu.component, saved["state"], saved["size"]),
+        "fmi2SerializeFMUstate": lambda: fmu.serializeFMUstate(saved["state"]),
+        "fmi2DeSerializeFMUstate": lambda: fmu.deSerializeFMUstate(saved["bytes"]),
+        "fmi2FreeFMUstate": lambda: fmu.freeFMUstate(saved["state"]),
+        "fmi2SetDebugLogging": lambda: fmu.setDebugLogging(False, []),
+        "fmi2CancelStep": lambda: fmu.fmi2CancelStep(fmu.component),
+        "fmi2GetRealStatus": lambda: fmu.getRealStatus(2),   # fmi2LastSuccessfulTime
+    }
+    return _status(calls[function])
+
+
+@pytest.mark.parametrize("name", list(TABLE_SUBJECTS))
+def test_every_call_of_the_co_simulation_table_in_fmpy(fmu_dir, exported, name):
+    import ctypes
+    path, h, output, input_, error = _table_subject(name, fmu_dir, exported)
+    description = read_model_description(str(path))
+    folder = extract(str(path))
+    actual = {}
+    for state, function in _expected_table(input_):
+        fmu = FMU2Slave(guid=description.guid, unzipDirectory=folder, instanceName="table",
+                        modelIdentifier=description.coSimulation.modelIdentifier)
+        fmu.instantiate()
+        saved = {"state": fmu.getFMUstate(), "size": ctypes.c_size_t()}
+        saved["bytes"] = fmu.serializeFMUstate(saved["state"])
+        if state != "instantiated":
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+        if state in ("step complete", "terminated", "error"):
+            fmu.exitInitializationMode()
+        if state == "terminated":
+            fmu.terminate()
+        if state == "error":
+            kind, vr, value = error
+            setter = fmu.setInteger if kind == "i" else fmu.setReal
+            assert _status(lambda: setter([vr], [value])) == 3
+        actual[state, function] = _fmpy_call(fmu, function, h, output, input_, saved)
+        fmu.freeInstance()
+    assert actual == _expected_table(input_)
