@@ -52,8 +52,9 @@ def _cache():
 _LOADED = {}
 
 
-def _cached(source, flags, suffix, shared):
-    digest = hashlib.sha256(source.read_bytes() + repr(flags).encode()).hexdigest()[:16]
+def _cached(source, flags, suffix, shared, headers=()):
+    digest = hashlib.sha256(b"".join(Path(p).read_bytes() for p in (source, *headers))
+                            + repr(flags).encode()).hexdigest()[:16]
     target = _cache() / f"{source.stem}-{digest}{suffix}"
     if not target.exists():
         compile_library([source], target, flags, shared=shared)
@@ -69,6 +70,7 @@ def cached_library(source, flags=()):
     return _LOADED[target]
 
 
-def cached_program(source, flags=()):
-    """The path of `source` compiled into a program in the user's cache (once per content)."""
-    return _cached(Path(source), flags, "", shared=False)
+def cached_program(source, flags=(), headers=()):
+    """The path of `source` compiled into a program in the user's cache (once per content
+    of the source and the `headers` it includes)."""
+    return _cached(Path(source), flags, "", shared=False, headers=headers)

@@ -383,3 +383,92 @@ def test_every_call_of_the_co_simulation_table_in_fmpy(fmu_dir, exported, name):
         actual[state, function] = _fmpy_call(fmu, function, h, output, input_, saved)
         fmu.freeInstance()
     assert actual == _expected_table(input_)
+
+
+# -- safe starts ---------------------------------------------------------------------------
+def _together(unpacked, slots):
+    return [f"together {' '.join(f'{slot} i{slot} {u.guid} {u.resource_uri}' for slot, u in zip(slots, unpacked))}"]
+
+
+def test_different_fmus_instantiated_at_once_from_many_threads_start_python_once(fmu_dir, tmp_path):
+    names = ("Signal", "Target", "Encoder", "RateGyro", "Camera", "JointPID", "Mixer", "Pointing")
+    unpacked = [fmi_host.unpack(fmu_dir / f"{name}.fmu", tmp_path / name) for name in names]
+    env = fmi_host.clean_environment(home=tmp_path)
+
+    def two(_):
+        commands = [f"load {slot} {u.folder} {u.identifier}" for slot, u in enumerate(unpacked[:2])]
+        commands += _together(unpacked[:2], (0, 1)) + ["initialize 0 0 1", "step 0 0 0.01",
+                                                       "initialize 1 0 1", "step 1 0 0.01"]
+        return fmi_host.run_script(commands, env=env, timeout=120)
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        runs = list(pool.map(two, range(100)))
+    for run in runs:
+        assert run.returncode == 0 and not run.failures(), run.describe()
+        assert run.answers(0, "ok")[-1] == "ok 0 step" and run.answers(1, "ok")[-1] == "ok 1 step"
+    commands = [f"load {slot} {u.folder} {u.identifier}" for slot, u in enumerate(unpacked)]
+    for _ in range(10):
+        commands += _together(unpacked, range(8)) + [f"free {slot}" for slot in range(8)]
+    eight = fmi_host.run_script(commands, env=env)
+    assert eight.returncode == 0 and not eight.failures(), eight.describe()
+    assert len([line for line in eight.lines if line.endswith(" instantiate")]) == 80
+
+
+FOLDERS = ("with space", "literal%20percent", "Área de Trabalho", "100%", "%41%2F")
+
+
+@pytest.mark.parametrize("folder", FOLDERS)
+def test_an_fmu_under_any_folder_name_runs_in_a_host_without_a_locale(fmu_dir, tmp_path, folder):
+    expected = simulate_fmu(str(fmu_dir / "Camera.fmu"), stop_time=0.4, output_interval=0.04,
+                            start_values=NOISY["Camera"])
+    env = fmi_host.clean_environment(home=tmp_path)   # no LANG, no LC_*: the C locale
+    assert not any(key.startswith(("LANG", "LC_")) for key in env)
+    columns, run = fmi_host.simulate(fmu_dir / "Camera.fmu", tmp_path / folder, start_values=NOISY["Camera"],
+                                     env=env, stop_time=0.4, step_size=0.04)
+    assert run.returncode == 0 and not run.failures(), run.describe()
+    for name in expected.dtype.names[1:]:
+        assert np.array_equal(np.asarray(columns[name], float), expected[name].astype(float)), name
+    script = ("import json, sys; from fmpy import simulate_fmu\n"
+              "r = simulate_fmu(sys.argv[1], stop_time=0.4, output_interval=0.04, start_values="
+              f"{NOISY['Camera']!r})\nprint(json.dumps({{n: r[n].astype(float).tolist() for n in r.dtype.names}}))")
+    copied = tmp_path / folder / "copy" / "Camera.fmu"
+    copied.parent.mkdir(parents=True)
+    copied.write_bytes((fmu_dir / "Camera.fmu").read_bytes())
+    python_env = {k: v for k, v in os.environ.items() if not k.startswith(("LANG", "LC_"))}
+    child = subprocess.run([sys.executable, "-c", script, str(copied)], capture_output=True, text=True,
+                           env={**python_env, "TMPDIR": str(tmp_path / folder)}, timeout=300)
+    assert child.returncode == 0, child.stderr
+    assert json.loads(child.stdout) == {n: expected[n].astype(float).tolist() for n in expected.dtype.names}
+
+
+@pytest.mark.parametrize("tmpdir", ["with%20percent", "relative", "Área"])
+def test_an_exported_fmu_takes_any_tmpdir(exported, tmp_path, tmpdir):
+    fmu = exported["quadrotor_identified_pid"]
+    expected = simulate_fmu(str(fmu), stop_time=0.1, output_interval=0.01)
+    (tmp_path / tmpdir).mkdir()
+    unpacked = fmi_host.unpack(fmu, tmp_path / "unpacked")
+    outputs = unpacked.outputs()
+    commands = (unpacked.load(0) + unpacked.record_commands(0, outputs) + ["simulate 0 0 0.1 0.01"])
+    script = "\n".join(commands) + "\n"
+    run = subprocess.run([str(fmi_host.host_program())], input=script, capture_output=True, text=True,
+                         cwd=tmp_path, timeout=300,
+                         env=fmi_host.clean_environment(home=tmp_path, TMPDIR=tmpdir if tmpdir == "relative"
+                                                        else tmp_path / tmpdir))
+    lines = run.stdout.splitlines()
+    assert run.returncode == 0 and "ok 0 simulate" in lines, run.stdout[-2000:]
+    columns = fmi_host.parse_rows(fmi_host.HostRun(0, lines), 0, unpacked, outputs)
+    for v in outputs:
+        assert np.array_equal(np.asarray(columns[v.name], float), expected[v.name].astype(float)), v.name
+    assert list((tmp_path / tmpdir).iterdir()) == []   # the private copies are gone
+
+
+def test_an_exported_system_of_600_components_keeps_every_start_value(fmu_dir, tmp_path):
+    count = 600
+    components = [(f"C{i}", "Signal.fmu", None, []) for i in range(count)]
+    values = {f"C{i}": [("offset", "Real", float(i + 1)), ("amp", "Real", 0.0)] for i in range(count)}
+    ssd = ssd_text("many", components, [], base_step=0.01, stop_time=0.02, parameter_sets=[("nominal", values)])
+    archive = write_archive(tmp_path / "many.ssp", ssd, [fmu_dir / "Signal.fmu"])
+    fmu = export(archive or tmp_path / "many.ssp", parameter_set="nominal", output=tmp_path / "many.fmu")
+    result = simulate_fmu(str(fmu), stop_time=0.02, output_interval=0.01)
+    for i in (0, 299, count - 1):
+        assert list(result[f"C{i}.y"]) == [float(i + 1)] * 3

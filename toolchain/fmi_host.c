@@ -6,7 +6,8 @@
  * commands from standard input, one per line, and answers on standard output; slots
  * 0..15 each hold one loaded binary and at most one instance of it:
  *
- *   load S DIR IDENTIFIER          dlopen DIR/binaries/linux64/IDENTIFIER.so
+ *   load S DIR IDENTIFIER          dlopen DIR/binaries/linux64/IDENTIFIER.so (DIR: a path
+ *                                  or a file URI, for folders with spaces)
  *   instantiate S NAME GUID URI [log]   fmi2Instantiate (co-simulation; debug logging
  *                                  on with "log")
  *   set S r|i|b VR VALUE           fmi2SetReal/Integer/Boolean (reals as C99 hex or decimal)
@@ -46,6 +47,7 @@
 #include <time.h>
 
 #include "fmi2Functions.h"
+#include "file_uri.h"   /* fmucore/ */
 
 #define SLOTS 16
 #define MAX_RECORDED 256
@@ -159,7 +161,12 @@ static void load(int s, Slot *slot, const char *dir, const char *identifier)
 {
     if (slot->library)
         fail("slot %d is loaded", s);
-    char path[8192];
+    char path[8192], folder[4096];
+    if (!strncmp(dir, "file:", 5)) {
+        if (!resource_folder(dir, folder, sizeof folder))
+            fail("'%s' is not a file URI", dir);
+        dir = folder;
+    }
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, identifier);
     slot->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!slot->library) {

@@ -20,6 +20,7 @@ from orchestrator.archive import extract_zip
 from orchestrator.native import cached_program
 
 HOST_SOURCE = Path(__file__).with_name("fmi_host.c")
+URI_HEADER = Path(__file__).resolve().parent.parent / "fmucore" / "file_uri.h"
 KINDS = {"Real": "r", "Integer": "i", "Enumeration": "i", "Boolean": "b"}
 
 
@@ -30,7 +31,8 @@ def _fmi_headers():
 
 def host_program():
     """Path of the compiled host (cached per source)."""
-    return cached_program(HOST_SOURCE, (f"-I{_fmi_headers()}", "-ldl", "-lm", "-pthread"))
+    return cached_program(HOST_SOURCE, (f"-I{_fmi_headers()}", f"-I{URI_HEADER.parent}", "-ldl", "-lm", "-pthread"),
+                          headers=(URI_HEADER,))
 
 
 def clean_environment(python=None, home=None, **extra):
@@ -109,7 +111,7 @@ class UnpackedFMU:
 
     def load(self, slot, instance="instance", guid=None, debug_logging=False):
         """Commands loading and instantiating this FMU in `slot`."""
-        return [f"load {slot} {self.folder} {self.identifier}",
+        return [f"load {slot} {self.folder.resolve().as_uri()} {self.identifier}",
                 f"instantiate {slot} {instance} {guid or self.guid} {self.resource_uri}"
                 + (" log" if debug_logging else "")]
 
