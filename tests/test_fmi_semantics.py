@@ -472,3 +472,17 @@ def test_an_exported_system_of_600_components_keeps_every_start_value(fmu_dir, t
     result = simulate_fmu(str(fmu), stop_time=0.02, output_interval=0.01)
     for i in (0, 299, count - 1):
         assert list(result[f"C{i}.y"]) == [float(i + 1)] * 3
+
+
+def test_the_worked_examples_of_the_docs_run(fmu_dir, tmp_path):
+    page = (Path(__file__).resolve().parent.parent / "docs" / "fmi_semantics.md").read_text()
+    blocks = [block.split("```", 1)[0].replace('"fmus/', f'"{fmu_dir}/') for block in page.split("```python\n")[1:]]
+    assert len(blocks) == 2
+    outputs = []
+    for code in blocks:
+        done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                              timeout=300)
+        assert done.returncode == 0, done.stderr
+        outputs.append(done.stdout.split())
+    assert outputs[0][-2:] == ["3.0", "1.1877268461838848"], outputs[0]   # the comment's 1.188 rad
+    assert (tmp_path / "camera_at_1s.state").read_bytes()[:8] == b"fmurigST"
