@@ -829,6 +829,15 @@ static int allowed(Wrapper *w, const char *function, int mask)
     return 0;
 }
 
+/* A host passing n values with a NULL array gets fmi2Error, not a crash. */
+static int arguments_given(Wrapper *w, const char *function, size_t n, const void *vr, const void *v)
+{
+    if (n == 0 || (vr && v))
+        return 1;
+    say(w, fmi2Error, "%s: %zu values asked with a NULL array", function, n);
+    return 0;
+}
+
 static fmi2Status settle(Wrapper *w, fmi2Status status)
 {
     w->state = fmi_state_after(w->state, status);
@@ -840,6 +849,8 @@ static fmi2Status settle(Wrapper *w, fmi2Status status)
 #define GUARDED(function, mask, call)                                         \
     Wrapper *w = (Wrapper *)c;                                                \
     if (!allowed(w, function, mask))                                          \
+        return fmi2Error;                                                     \
+    if (!arguments_given(w, function, n, vr, v))                              \
         return fmi2Error;                                                     \
     w->error_logged = 0;                                                      \
     fmi2Status status = (call);                                               \
@@ -1256,15 +1267,21 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz,
                                         const fmi2Real dv[], fmi2Real dz[])
-{ GUARDED("fmi2GetDirectionalDerivative", MASK_fmi2GetDirectionalDerivative,
-          api.GetDirectionalDerivative(w->inner, u, nu, z, nz, dv, dz)) }
+{
+    size_t n = 0;
+    const void *vr = NULL, *v = NULL;
+    GUARDED("fmi2GetDirectionalDerivative", MASK_fmi2GetDirectionalDerivative,
+            api.GetDirectionalDerivative(w->inner, u, nu, z, nz, dv, dz))
+}
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real v[])
-{ GUARDED("fmi2SetRealInputDerivatives", MASK_fmi2SetRealInputDerivatives,
+{ if (n && !order) v = NULL;
+  GUARDED("fmi2SetRealInputDerivatives", MASK_fmi2SetRealInputDerivatives,
           api.SetRealInputDerivatives(w->inner, vr, n, order, v)) }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real v[])
-{ GUARDED("fmi2GetRealOutputDerivatives", MASK_fmi2GetRealOutputDerivatives,
+{ if (n && !order) v = NULL;
+  GUARDED("fmi2GetRealOutputDerivatives", MASK_fmi2GetRealOutputDerivatives,
           api.GetRealOutputDerivatives(w->inner, vr, n, order, v)) }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior)
@@ -1293,9 +1310,14 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_pr
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)
-{ GUARDED("fmi2CancelStep", MASK_fmi2CancelStep, fmi2Error) }
+{
+    allowed((Wrapper *)c, "fmi2CancelStep", MASK_fmi2CancelStep);
+    return fmi2Error;
+}
+/* the status functions take one value: n = 1 for the NULL check */
+#define STATUS_GUARDED(function, call) { size_t n = 1; const void *vr = &k; GUARDED(function, MASK_fmi2GetStatus, call) }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v)
-{ GUARDED("fmi2GetStatus", MASK_fmi2GetStatus, api.GetStatus(w->inner, k, v)) }
+STATUS_GUARDED("fmi2GetStatus", api.GetStatus(w->inner, k, v))
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v)
 {
     Wrapper *w = (Wrapper *)c;
@@ -1309,8 +1331,8 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *
     return fmi2Error;
 }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v)
-{ GUARDED("fmi2GetIntegerStatus", MASK_fmi2GetStatus, api.GetIntegerStatus(w->inner, k, v)) }
+STATUS_GUARDED("fmi2GetIntegerStatus", api.GetIntegerStatus(w->inner, k, v))
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v)
-{ GUARDED("fmi2GetBooleanStatus", MASK_fmi2GetStatus, api.GetBooleanStatus(w->inner, k, v)) }
+STATUS_GUARDED("fmi2GetBooleanStatus", api.GetBooleanStatus(w->inner, k, v))
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v)
-{ GUARDED("fmi2GetStringStatus", MASK_fmi2GetStatus, api.GetStringStatus(w->inner, k, v)) }
+STATUS_GUARDED("fmi2GetStringStatus", api.GetStringStatus(w->inner, k, v))

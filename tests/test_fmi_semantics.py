@@ -486,3 +486,19 @@ def test_the_worked_examples_of_the_docs_run(fmu_dir, tmp_path):
         outputs.append(done.stdout.split())
     assert outputs[0][-2:] == ["3.0", "1.1877268461838848"], outputs[0]   # the comment's 1.188 rad
     assert (tmp_path / "camera_at_1s.state").read_bytes()[:8] == b"fmurigST"
+
+
+@pytest.mark.parametrize("name", ["Signal", "quadrotor_identified_pid"])
+def test_null_arrays_and_foreign_state_pointers_answer_fmi2error_without_a_crash(fmu_dir, exported, name):
+    import ctypes
+    path, _, _ = _subject(name, fmu_dir, exported)
+    driven = Driven(path).initialize()
+    f, c, n = driven.fmu.dll, driven.fmu.component, ctypes.c_size_t(3)
+    stranger = ctypes.create_string_buffer(64)   # not a state this FMU made
+    statuses = [f.fmi2GetReal(c, None, n, None), f.fmi2SetReal(c, None, n, None),
+                f.fmi2GetFMUstate(c, None), f.fmi2SetFMUstate(c, None), f.fmi2SetFMUstate(c, stranger),
+                f.fmi2SerializeFMUstate(c, stranger, None, ctypes.c_size_t(0)),
+                f.fmi2DeSerializeFMUstate(c, None, ctypes.c_size_t(10), None),
+                f.fmi2GetRealStatus(c, 2, None)]
+    assert statuses == [3] * len(statuses)
+    driven.close()

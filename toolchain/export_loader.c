@@ -949,9 +949,17 @@ static Exposed *exposed(Outer *o, fmi2ValueReference vr, int type)
     return NULL;
 }
 
+static int arguments_given(Outer *o, const char *function, size_t n, const void *vr, const void *v)
+{
+    if (n == 0 || (vr && v))
+        return 1;
+    say(o, fmi2Error, "%s: %zu values asked with a NULL array", function, n);
+    return 0;
+}
+
 static fmi2Status set_values(Outer *o, int type, const fmi2ValueReference vr[], size_t n, const void *v)
 {
-    if (!allowed(o, set_names[type], MASK_fmi2SetValues))
+    if (!allowed(o, set_names[type], MASK_fmi2SetValues) || !arguments_given(o, set_names[type], n, vr, v))
         return fmi2Error;
     for (size_t i = 0; i < n; i++) {
         Exposed *x = exposed(o, vr[i], type);
@@ -973,7 +981,7 @@ static fmi2Status set_values(Outer *o, int type, const fmi2ValueReference vr[], 
 
 static fmi2Status get_values(Outer *o, int type, const fmi2ValueReference vr[], size_t n, void *v)
 {
-    if (!allowed(o, get_names[type], MASK_fmi2GetValues))
+    if (!allowed(o, get_names[type], MASK_fmi2GetValues) || !arguments_given(o, get_names[type], n, vr, v))
         return fmi2Error;
     if (o->inputs_changed && o->loop && o->state == STEP_COMPLETE) {
         int held = hold_python();
