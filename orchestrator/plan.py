@@ -278,15 +278,19 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
 
     boundary = _system_connections(system, by_name, driven)
 
+    # without a name, SystemStructure.ssd's bindings all apply in order (SSP 1.0); a name
+    # picks a variant NAME.ssd or, in archives binding several named sets, that binding alone
     chosen = parameter_set if parameter_set is not None else system.default_parameter_set
-    if chosen is not None:
-        if chosen not in system.parameter_sets:
-            available = ", ".join(sorted(system.parameter_sets)) or "none"
-            raise InputError(f"parameter set '{chosen}' does not exist (available: {available})")
-        for (component, name), (_, text) in system.parameter_sets[chosen].items():
-            what = f"parameter set '{chosen}'"
-            variable = settable(by_name[component], name, what)
-            by_name[component].start_values[name] = parse_value(variable, text, f"{what}: {component}.{name}")
+    if parameter_set is not None and chosen not in system.parameter_sets:
+        available = ", ".join(sorted(system.parameter_sets)) or "none"
+        raise InputError(f"parameter set '{chosen}' does not exist (available: {available})")
+    bound = system.parameter_sets[parameter_set] if parameter_set is not None else system.default_values
+    for (component, name), (_, text) in bound.items():
+        what = f"parameter set '{chosen}'" if chosen is not None else "the parameter bindings"
+        if component not in by_name:
+            raise InputError(f"{what}: unknown component '{component}'")
+        variable = settable(by_name[component], name, what)
+        by_name[component].start_values[name] = parse_value(variable, text, f"{what}: {component}.{name}")
     parsed_overrides = {}
     for text in overrides:
         component, name, value = parse_override(text)

@@ -70,7 +70,8 @@ class SystemDescription:
     components: dict
     connections: list
     parameter_sets: dict       # set name -> {(component, variable): (type, text value)}
-    default_parameter_set: str
+    default_parameter_set: str  # the one set SystemStructure.ssd binds, or None
+    default_values: dict = field(default_factory=dict)   # every binding of SystemStructure.ssd, in order
     connectors: dict = field(default_factory=dict)   # the system's own: name -> (kind, type, unit)
     boundary: list = field(default_factory=list)     # connections with the system as one end
 
@@ -138,6 +139,52 @@ def _connector_types(root):
     """{component: {connector: (kind, type, unit)}} from the raw SSD."""
     return {element.get("name"): _connectors(element)
             for element in root.findall("ssd:System/ssd:Elements/ssd:Component", NS)}
+
+
+def _without_bindings(root):
+    """The SSD as canonical XML, its parameter bindings left out: what variants share."""
+    copy = etree.fromstring(etree.tostring(root))
+    for bindings in list(copy.iter(f"{{{NS['ssd']}}}ParameterBindings")):
+        bindings.getparent().remove(bindings)
+    return etree.tostring(copy, method="c14n")
+
+
+def _binding_values(folder, root, what):
+    """{(component, variable): (type, text)} of every binding of every component, applied in
+    document order (SSP 1.0: all bindings apply, later ones taking priority)."""
+    values = {}
+    for component in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
+        for binding in component.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            source = binding.get("source")
+            if source:
+                sets = [_xml(contained(folder, source, "ParameterBinding").read_bytes(), f"{what}:{source}")]
+            else:
+                sets = binding.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
+            for parameter_set in sets:
+                for parameter in parameter_set.findall("ssv:Parameters/ssv:Parameter", NS):
+                    typed = next((child for child in parameter if isinstance(child.tag, str)), None)
+                    if typed is None or typed.get("value") is None:
+                        raise InputError(f"{what}: parameter '{parameter.get('name')}' of component "
+                                         f"'{component.get('name')}' has no value")
+                    values[(component.get("name"), parameter.get("name"))] = (etree.QName(typed).localname,
+                                                                               typed.get("value"))
+    return values
+
+
+def _variants(folder, root, path):
+    """{name: values} of the variant SSDs beside SystemStructure.ssd: NAME.ssd, the same
+    system with other parameter bindings (how fmurig archives carry their other sets)."""
+    variants = {}
+    main = _without_bindings(root)
+    for item in sorted(folder.glob("*.ssd")):
+        if item.name == SSD_NAME:
+            continue
+        variant = _xml(item.read_bytes(), f"{path}:{item.name}")
+        if _without_bindings(variant) != main:
+            raise InputError(f"{path}: {item.name} describes another system than {SSD_NAME}: a variant "
+                             "may differ from it only in its parameter bindings")
+        variants[item.stem] = _binding_values(folder, variant, f"{path}:{item.name}")
+    return variants
 
 
 def _zip_of_folder(folder):
@@ -225,6 +272,7 @@ def load(path, workdir):
                     values[(element.name, p.name)] = (p.type, p.value)
     if not components:
         raise InputError(f"{path}: the system has no components")
+    parameter_sets.update(_variants(folder, root, path))
     connections = [Connection(c.startElement, c.startConnector, c.endElement, c.endConnector)
                    for c in ssd.system.connections]
     # a connection end without an element is a connector of the system itself
@@ -240,5 +288,6 @@ def load(path, workdir):
                              base_step=base_step, start_time=start, stop_time=stop,
                              components=components, connections=connections,
                              parameter_sets=parameter_sets,
-                             default_parameter_set=order[0] if order else None,
+                             default_parameter_set=order[0] if len(order) == 1 else None,
+                             default_values=_binding_values(folder, root, f"{path}:{SSD_NAME}"),
                              connectors=_connectors(system_element), boundary=boundary)

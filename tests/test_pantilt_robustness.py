@@ -6,11 +6,9 @@ import zipfile
 
 import numpy as np
 import pytest
-from lxml import etree
 
 import orchestrator
 from controllers.fuzzy_pursuit.mamdani import flc
-from orchestrator.ssp import NS
 
 STOP = 20.0
 M1, DELTA = 1.0 / 0.3, 0.04
@@ -65,22 +63,12 @@ def test_the_thesis_first_estimate_oscillates_where_the_shipped_gains_do_not(fmu
     assert _rms(t, e, 1.0) > 10 * 2e-3
 
 
-def _first_binding(archive, parameter_set, target):
-    """A copy of `archive` whose components bind `parameter_set` first (libcosim applies
-    each component's first binding)."""
-    with zipfile.ZipFile(archive) as src, zipfile.ZipFile(target, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "SystemStructure.ssd":
-                root = etree.fromstring(data)
-                for bindings in root.iter(f"{{{NS['ssd']}}}ParameterBindings"):
-                    chosen = [b for b in bindings if b.find(f".//{{{NS['ssv']}}}ParameterSet").get("name") == parameter_set]
-                    for binding in chosen:
-                        bindings.remove(binding)
-                        bindings.insert(0, binding)
-                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-            dst.writestr(item, data)
-    return target
+def _variant(archive, parameter_set, folder):
+    """The SSD of `parameter_set` in the unpacked `archive`: SystemStructure.ssd binds
+    `nominal`, NAME.ssd the set NAME (libcosim loads either file)."""
+    with zipfile.ZipFile(archive) as src:
+        src.extractall(folder)
+    return folder / ("SystemStructure.ssd" if parameter_set == "nominal" else f"{parameter_set}.ssd")
 
 
 @pytest.mark.parametrize("parameter_set", ("nominal", "ship", "noisy"))
@@ -91,8 +79,8 @@ def test_libcosim_keeps_the_target_in_view_with_the_shipped_archive(fmu_dir, tmp
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.ERROR)
-    archive = _first_binding(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set, tmp_path / "system.ssp")
-    execution = CosimExecution.from_ssp_file(ssp_path=str(archive))
+    ssd = _variant(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set, tmp_path / "system")
+    execution = CosimExecution.from_ssp_file(ssp_path=str(ssd))
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     slaves = {info.name.decode(): info.index for info in execution.slave_infos()}

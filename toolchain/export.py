@@ -159,7 +159,7 @@ def _parameters(plan, description):
     """Everything the system's parameter sets set, as parameters `COMP.VAR` of the export."""
     by_name = {c.name: c for c in plan.components}
     names = []
-    for values in description.parameter_sets.values():
+    for values in (description.default_values, *description.parameter_sets.values()):
         for key in values:
             if key not in names:
                 names.append(key)

@@ -3,10 +3,12 @@
 A source is `ssp/<system>/SystemStructure.ssd` (components with `source=
 "resources/<FMU>.fmu"`, connectors, connections, OSP annotations) plus parameter sets
 `ssp/<system>/<set>.ssv`, each one `ssv:ParameterSet` whose parameters are named
-`<component>.<variable>`. The archive holds the FMUs under `resources/` and the SSD
-with every set bound inline to each component it concerns, `nominal` first: libcosim
-applies each component's first binding by default, and fmpy reads inline sets.
+`<component>.<variable>`. The archive holds the FMUs under `resources/`, the SSD binding
+the `nominal` set inline to each component it concerns, and for every other set a variant
+SSD `<set>.ssd` binding that set alone: SSP 1.0 applies all bindings of an SSD, so each
+file means exactly one set, in any tool. Every component gets its `type`.
 """
+import copy
 from pathlib import Path
 
 from lxml import etree
@@ -43,41 +45,52 @@ def parameter_sets(folder):
     return sets
 
 
-def pack_system(folder, fmu_dir, target):
-    """Write the archive of the system source `folder` to `target`."""
-    folder = Path(folder)
-    root = _parse(folder / SSD_NAME)
-    sets = parameter_sets(folder)
-    sources = set()
+def _bound(root, set_name, by_component):
+    """A copy of the SSD `root` binding the one set `by_component` inline."""
+    root = copy.deepcopy(root)
     for component in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
-        name = component.get("name")
-        sources.add(component.get("source"))
+        component.set("type", "application/x-fmu-sharedlibrary")
         for existing in component.findall("ssd:ParameterBindings", NS):
             component.remove(existing)
-        if not sets:
-            continue   # SSP 1.0 wants at least one binding inside ParameterBindings
+        parameters_of = by_component.get(component.get("name"), [])
+        if not parameters_of:
+            continue   # SSP 1.0 wants at least one parameter inside a binding
         bindings = etree.Element(SSD + "ParameterBindings")
-        for set_name, by_component in sets:
-            binding = etree.SubElement(bindings, SSD + "ParameterBinding")
-            values = etree.SubElement(binding, SSD + "ParameterValues")
-            parameter_set = etree.SubElement(values, SSV + "ParameterSet", version="1.0", name=set_name)
-            parameters = etree.SubElement(parameter_set, SSV + "Parameters")
-            for parameter in by_component.get(name, []):
-                parameters.append(parameter)
+        binding = etree.SubElement(bindings, SSD + "ParameterBinding")
+        values = etree.SubElement(binding, SSD + "ParameterValues")
+        parameter_set = etree.SubElement(values, SSV + "ParameterSet", version="1.0", name=set_name)
+        parameters = etree.SubElement(parameter_set, SSV + "Parameters")
+        for parameter in parameters_of:
+            parameters.append(copy.deepcopy(parameter))
         annotations = component.find("ssd:Annotations", NS)
         if annotations is not None:
             annotations.addprevious(bindings)
         else:
             component.append(bindings)
-    known = {c.get("name") for c in root.findall("ssd:System/ssd:Elements/ssd:Component", NS)}
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def pack_system(folder, fmu_dir, target):
+    """Write the archive of the system source `folder` to `target`."""
+    folder = Path(folder)
+    root = _parse(folder / SSD_NAME)
+    sets = parameter_sets(folder)
+    components = root.findall("ssd:System/ssd:Elements/ssd:Component", NS)
+    known = {c.get("name") for c in components}
     for set_name, by_component in sets:
         for component in by_component:
             if component not in known:
                 raise InputError(f"{folder}: parameter set '{set_name}' names unknown component '{component}'")
+    if sets and sets[0][0] != DEFAULT_SET:
+        raise InputError(f"{folder}: no {DEFAULT_SET}.ssv: the set SystemStructure.ssd binds")
+    entries = {SSD_NAME: _bound(root, DEFAULT_SET, sets[0][1] if sets else {})}
+    for set_name, by_component in sets[1:]:
+        if set_name == SSD_NAME[:-4]:
+            raise InputError(f"{folder}: a parameter set may not be named '{set_name}'")
+        entries[f"{set_name}.ssd"] = _bound(root, set_name, by_component)
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    entries = {SSD_NAME: etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)}
-    for source in sorted(sources):
+    for source in sorted({c.get("source") for c in components}):
         fmu = Path(fmu_dir) / Path(source).name
         if not source.startswith("resources/") or not fmu.is_file():
             raise InputError(f"{folder}: component source '{source}' is not a built FMU "

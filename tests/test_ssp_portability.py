@@ -1,0 +1,109 @@
+"""Archives every SSP tool reads as fmurig means them (issue 22, parameter sets): SSP 1.0
+applies *all* bindings of an SSD, later ones taking priority, so each shipped SSD binds
+exactly one set — SystemStructure.ssd `nominal`, the variant NAME.ssd the set NAME — and a
+strict reader of the standard's rule, written here, gives exactly the values `fmurig run
+--parameter-set NAME` uses. Archives that are not fmurig's get the standard's rule too."""
+import zipfile
+
+import pytest
+from lxml import etree
+
+from orchestrator import ssp
+from orchestrator.errors import InputError
+from orchestrator.plan import build_plan
+from ssp_writer import ssd_text, write_archive
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+
+
+def strict_values(ssd_bytes):
+    """{(component, variable): value} by SSP 1.0's rule: every ParameterBinding of every
+    component applies, in document order, a later value replacing an earlier one."""
+    root = etree.fromstring(ssd_bytes)
+    values = {}
+    for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
+        for binding in component.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            for parameter in binding.iterfind("ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS):
+                typed = parameter[0]
+                text = typed.get("value")
+                kind = etree.QName(typed).localname
+                value = {"Real": float, "Integer": int, "Boolean": lambda t: t in ("true", "1")}[kind](text)
+                values[(component.get("name"), parameter.get("name"))] = value
+    return values
+
+
+def _archives(fmu_dir):
+    return sorted(fmu_dir.glob("*.ssp"))
+
+
+def test_each_shipped_ssd_means_exactly_the_set_fmurig_runs(fmu_dir, tmp_path):
+    checked = 0
+    for archive in _archives(fmu_dir):
+        system = ssp.load(archive, tmp_path / archive.stem)
+        with zipfile.ZipFile(archive) as zipped:
+            files = {name: zipped.read(name) for name in zipped.namelist() if name.endswith(".ssd")}
+        assert set(files) == {"SystemStructure.ssd"} | {f"{name}.ssd" for name in system.parameter_sets
+                                                        if name != "nominal"}, archive.name
+        for name in system.parameter_sets:
+            ssd_bytes = files["SystemStructure.ssd" if name == "nominal" else f"{name}.ssd"]
+            expected = strict_values(ssd_bytes)
+            plan = build_plan(system, name)
+            used = {(c.name, variable): value for c in plan.components for variable, value in c.start_values.items()}
+            assert used == expected, f"{archive.name} {name}"
+            checked += 1
+        plain = build_plan(system)   # no set named: SystemStructure.ssd's bindings, i.e. nominal
+        assert {(c.name, v): x for c in plain.components for v, x in c.start_values.items()} == \
+            strict_values(files["SystemStructure.ssd"])
+        for ssd_bytes in files.values():
+            components = etree.fromstring(ssd_bytes).findall("ssd:System/ssd:Elements/ssd:Component", NS)
+            assert components and all(c.get("type") == FMU_TYPE for c in components), archive.name
+    assert checked >= 30
+
+
+def test_libcosim_applies_the_variant_it_is_given(fmu_dir, tmp_path):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    with zipfile.ZipFile(fmu_dir / "quadrotor_rig_pid.ssp") as zipped:
+        zipped.extractall(tmp_path)
+    seen = {}
+    for ssd_name in ("SystemStructure.ssd", "disturbance.ssd"):
+        execution = CosimExecution.from_ssp_file(ssp_path=str(tmp_path / ssd_name))
+        observer = CosimObserver.create_last_value()
+        execution.add_observer(observer)
+        index = next(i.index for i in execution.slave_infos() if i.name == b"disturbance")
+        reference = next(v.reference for v in execution.slave_variables(index) if v.name == b"step_amp")
+        assert execution.step(1)
+        seen[ssd_name] = observer.last_real_values(index, [reference])[0]
+    expected = strict_values((tmp_path / "disturbance.ssd").read_bytes())[("disturbance", "step_amp")]
+    assert seen["disturbance.ssd"] == expected == 0.0348
+    assert seen["SystemStructure.ssd"] != expected
+
+
+def _foreign(tmp_path, fmu_dir, sets, variant=None):
+    components = [("src", "Signal.fmu", None, [("y", "output", "Real")])]
+    ssd = ssd_text("foreign", components, [], base_step=0.01, stop_time=0.1, parameter_sets=sets)
+    extra = [(f"{variant[0]}.ssd", variant[1])] if variant else []
+    return write_archive(tmp_path / "foreign.ssp", ssd, [fmu_dir / "Signal.fmu"], extra=extra)
+
+
+def test_an_archive_binding_several_named_sets_gets_the_standards_rule(fmu_dir, tmp_path):
+    archive = _foreign(tmp_path, fmu_dir, [("A", {"src": [("offset", "Real", 1.0), ("amp", "Real", 0.5)]}),
+                                           ("B", {"src": [("offset", "Real", 2.0)]})])
+    system = ssp.load(archive, tmp_path / "work")
+    merged = build_plan(system).components[0].start_values
+    assert merged == {"offset": 2.0, "amp": 0.5}   # both bindings, B's later value wins
+    assert build_plan(system, "A").components[0].start_values == {"offset": 1.0, "amp": 0.5}
+    assert build_plan(system, "B").components[0].start_values == {"offset": 2.0}   # the OSP convention
+
+
+def test_a_variant_that_describes_another_system_is_refused(fmu_dir, tmp_path):
+    other = ssd_text("foreign", [("elsewhere", "Signal.fmu", None, [("y", "output", "Real")])], [],
+                     base_step=0.01, stop_time=0.1).encode()
+    archive = _foreign(tmp_path, fmu_dir, [("nominal", {"src": [("offset", "Real", 1.0)]})], ("odd", other))
+    with pytest.raises(InputError, match="odd.ssd describes another system"):
+        ssp.load(archive, tmp_path / "work")
