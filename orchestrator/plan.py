@@ -266,8 +266,8 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
             raise InputError(f"{what}: type mismatch, {out.type} output to {inp.type} input")
         if out.type == "String":
             raise InputError(f"{what}: String connections are not supported")
-        # a dimensionless ("1") source, such as a Signal, may drive an input of any unit
-        if out.type == "Real" and out.unit not in (None, "1") and inp.unit and out.unit != inp.unit:
+        # units must agree where both ends declare one (a Signal FMU exists per unit)
+        if out.type == "Real" and out.unit and inp.unit and out.unit != inp.unit:
             raise InputError(f"{what}: unit mismatch, '{out.unit}' output to '{inp.unit}' input")
         key = (sink.name, inp.name)
         if key in driven:

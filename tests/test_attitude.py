@@ -46,7 +46,7 @@ def test_identified_plant_matches_its_closed_form(fmu_dir):
 
 
 def _loop(tmp_path, fmu_dir, law, gains, plant, stop, disturbance=None, name="loop"):
-    components = [("ref", "Signal.fmu", TS, [("y", "output", "Real")]),
+    components = [("ref", "AngleSignal.fmu", TS, [("y", "output", "Real")]),
                   ("ctrl", f"{law}.fmu", TS, [("ref", "input", "Real"), ("angle", "input", "Real"),
                                                ("rate", "input", "Real"), ("u", "output", "Real")]),
                   ("rig", "QuadrotorRigIdentified.fmu", TS, [("u_roll", "input", "Real"), ("dist_roll", "input", "Real"),
@@ -59,7 +59,7 @@ def _loop(tmp_path, fmu_dir, law, gains, plant, stop, disturbance=None, name="lo
         connections.append(("dist", "y", "rig", "dist_roll"))
         values["dist"] = [("amp", "Real", 0.0), ("step_amp", "Real", disturbance), ("step_time", "Real", 0.0)]
     ssd = ssd_text(name, components, connections, base_step=TS, stop_time=stop, parameter_sets=[("nominal", values)])
-    fmus = [fmu_dir / f for f in ("Signal.fmu", f"{law}.fmu", "QuadrotorRigIdentified.fmu")]
+    fmus = [fmu_dir / f for f in ("AngleSignal.fmu", "Signal.fmu", f"{law}.fmu", "QuadrotorRigIdentified.fmu")]
     archive = write_archive(tmp_path / f"{name}.ssp", ssd, fmus)
     return orchestrator.run(archive, output=tmp_path / name)["rig"]
 

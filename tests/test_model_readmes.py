@@ -8,7 +8,9 @@ from toolchain.build import CATALOGUE, ROOT
 @pytest.mark.parametrize("module, name", CATALOGUE)
 def test_readme_lists_every_variable_with_its_unit(fmu_dir, module, name):
     readme = (ROOT.joinpath(*module.split(".")[:-1]) / "README.md").read_text()
-    assert readme.startswith(f"# {name}\n")
+    if not readme.startswith(f"# {name}\n"):   # a variant of the folder's model: its own section
+        assert f"\n## {name}\n" in readme, name
+        readme = readme.split(f"\n## {name}\n", 1)[1].split("\n## ", 1)[0]
     for v in read_model_description(str(fmu_dir / f"{name}.fmu")).modelVariables:
         row = next((line for line in readme.splitlines() if line.startswith(f"| `{v.name}` |")), None)
         assert row is not None, f"{name}: {v.name} missing from the readme"

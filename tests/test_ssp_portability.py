@@ -2,9 +2,12 @@
 applies *all* bindings of an SSD, later ones taking priority, so each shipped SSD binds
 exactly one set — SystemStructure.ssd `nominal`, the variant NAME.ssd the set NAME — and a
 strict reader of the standard's rule, written here, gives exactly the values `fmurig run
---parameter-set NAME` uses. Archives that are not fmurig's get the standard's rule too."""
+--parameter-set NAME` uses. Archives that are not fmurig's get the standard's rule too.
+Units: every Real connector carries its FMU variable's unit, every connection joins equal
+units (a Signal FMU exists per unit), and a mismatch is refused."""
 import zipfile
 
+import numpy as np
 import pytest
 from lxml import etree
 
@@ -107,3 +110,64 @@ def test_a_variant_that_describes_another_system_is_refused(fmu_dir, tmp_path):
     archive = _foreign(tmp_path, fmu_dir, [("nominal", {"src": [("offset", "Real", 1.0)]})], ("odd", other))
     with pytest.raises(InputError, match="odd.ssd describes another system"):
         ssp.load(archive, tmp_path / "work")
+
+
+# -- units ---------------------------------------------------------------------------------
+def test_every_connection_of_every_archive_joins_equal_declared_units(fmu_dir, tmp_path):
+    from fmpy import read_model_description
+
+    from orchestrator.units import BASE_UNITS
+
+    SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
+    joined = 0
+    for archive in _archives(fmu_dir):
+        with zipfile.ZipFile(archive) as zipped:
+            root = etree.fromstring(zipped.read("SystemStructure.ssd"))
+            units = {}
+            for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
+                with zipped.open(component.get("source")) as fmu_file:
+                    (tmp_path / "c.fmu").write_bytes(fmu_file.read())
+                variables = {v.name: v for v in read_model_description(str(tmp_path / "c.fmu")).modelVariables}
+                for connector in component.iterfind("ssd:Connectors/ssd:Connector", NS):
+                    real = connector.find(SSC + "Real")
+                    if real is not None:
+                        key = (component.get("name"), connector.get("name"))
+                        units[key] = real.get("unit")
+                        assert units[key] == variables[key[1]].unit, (archive.name, key)
+        defined = {u.get("name"): {k: float(v) for k, v in u[0].attrib.items()}
+                   for u in root.iterfind("ssd:Units/" + SSC + "Unit", NS)}
+        assert set(defined) == {u for u in units.values() if u}, archive.name
+        for name, base in defined.items():
+            assert base == {k: float(v) for k, v in BASE_UNITS[name].items()}, name
+        for connection in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", NS):
+            start = (connection.get("startElement"), connection.get("startConnector"))
+            end = (connection.get("endElement"), connection.get("endConnector"))
+            if start in units and end in units:
+                assert units[start] and units[start] == units[end], (archive.name, start, end)
+                joined += 1
+    assert joined > 100
+
+
+def test_a_dimensionless_signal_into_an_angle_input_is_refused(fmu_dir, tmp_path):
+    components = [("ref", "Signal.fmu", 0.002, [("y", "output", "Real")]),
+                  ("ctrl", "AttitudePID.fmu", 0.002, [("ref", "input", "Real")])]
+    archive = write_archive(tmp_path / "mismatch.ssp",
+                            ssd_text("mismatch", components, [("ref", "y", "ctrl", "ref")], base_step=0.002),
+                            [fmu_dir / "Signal.fmu", fmu_dir / "AttitudePID.fmu"])
+    with pytest.raises(InputError, match="unit mismatch, '1' output to 'rad' input"):
+        build_plan(ssp.load(archive, tmp_path / "work"))
+
+
+@pytest.mark.parametrize("name, unit, rate", [("AngleSignal", "rad", "rad/s"), ("VoltageSignal", "V", "V/s"),
+                                              ("TorqueSignal", "N.m", "N.m/s")])
+def test_each_signal_variant_is_the_signal_in_its_unit(fmu_dir, name, unit, rate):
+    from fmpy import read_model_description, simulate_fmu
+
+    variables = {v.name: v for v in read_model_description(str(fmu_dir / f"{name}.fmu")).modelVariables}
+    assert (variables["y"].unit, variables["y_dot"].unit, variables["amp"].unit, variables["rate"].unit) == \
+        (unit, rate, unit, rate)
+    start = {"offset": 0.3, "rate": 0.1, "amp": 0.5, "step_amp": 0.2, "step_time": 0.5}
+    ours = simulate_fmu(str(fmu_dir / f"{name}.fmu"), start_values=start, stop_time=1.0, output_interval=0.01)
+    plain = simulate_fmu(str(fmu_dir / "Signal.fmu"), start_values=start, stop_time=1.0, output_interval=0.01)
+    assert ours.dtype.names == plain.dtype.names
+    assert all(np.array_equal(ours[n], plain[n]) for n in ours.dtype.names)

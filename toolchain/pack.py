@@ -6,19 +6,24 @@ A source is `ssp/<system>/SystemStructure.ssd` (components with `source=
 `<component>.<variable>`. The archive holds the FMUs under `resources/`, the SSD binding
 the `nominal` set inline to each component it concerns, and for every other set a variant
 SSD `<set>.ssd` binding that set alone: SSP 1.0 applies all bindings of an SSD, so each
-file means exactly one set, in any tool. Every component gets its `type`.
+file means exactly one set, in any tool. Every component gets its `type`, every Real
+connector the unit of its FMU variable (defined in the SSD's `ssd:Units`).
 """
 import copy
 from pathlib import Path
 
 from lxml import etree
 
+from fmpy import read_model_description
+
 from orchestrator.archive import check_xml, write_reproducible_zip
 from orchestrator.errors import InputError
 from orchestrator.ssp import NS, SSD_NAME
+from orchestrator.units import BASE_UNITS
 
 SSD = "{%s}" % NS["ssd"]
 SSV = "{%s}" % NS["ssv"]
+SSC = "{%s}" % NS["ssc"]
 DEFAULT_SET = "nominal"
 
 
@@ -70,10 +75,44 @@ def _bound(root, set_name, by_component):
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
+def _with_units(root, fmu_dir):
+    """Every Real connector of a component gets its FMU variable's unit, and the SSD the
+    definitions of the units it uses (SSP 1.0: a connector's unit names one of `ssd:Units`)."""
+    used = set()
+    for component in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
+        description = read_model_description(str(Path(fmu_dir) / Path(component.get("source")).name), validate=False)
+        units = {v.name: v.unit or (v.declaredType.unit if v.declaredType else None)
+                 for v in description.modelVariables if v.type == "Real"}
+        for connector in component.findall("ssd:Connectors/ssd:Connector", NS):
+            real = connector.find("ssc:Real", NS)
+            unit = units.get(connector.get("name"))
+            if real is not None and unit:
+                if real.get("unit") not in (None, unit):
+                    raise InputError(f"connector {component.get('name')}.{connector.get('name')}: unit "
+                                     f"'{real.get('unit')}' but the FMU variable is in '{unit}'")
+                real.set("unit", unit)
+    for real in root.iter(SSC + "Real"):
+        if real.get("unit"):
+            used.add(real.get("unit"))
+    for existing in root.findall("ssd:Units", NS):
+        root.remove(existing)
+    if used:
+        definitions = etree.Element(SSD + "Units")
+        for name in sorted(used):
+            if name not in BASE_UNITS:
+                raise InputError(f"unit '{name}' has no entry in orchestrator/units.py")
+            unit = etree.SubElement(definitions, SSC + "Unit", name=name)
+            etree.SubElement(unit, SSC + "BaseUnit", {k: repr(v) if isinstance(v, float) else str(v)
+                                                      for k, v in BASE_UNITS[name].items()})
+        anchor = root.find("ssd:Enumerations", NS)
+        (anchor if anchor is not None else root.find("ssd:System", NS)).addnext(definitions)
+    return root
+
+
 def pack_system(folder, fmu_dir, target):
     """Write the archive of the system source `folder` to `target`."""
     folder = Path(folder)
-    root = _parse(folder / SSD_NAME)
+    root = _with_units(_parse(folder / SSD_NAME), fmu_dir)
     sets = parameter_sets(folder)
     components = root.findall("ssd:System/ssd:Elements/ssd:Component", NS)
     known = {c.get("name") for c in components}

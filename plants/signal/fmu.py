@@ -1,4 +1,8 @@
-"""`Signal` FMU: y = offset + rate·t + amp·sin(2π·freq·t + phase) + step_amp·H(t − step_time)."""
+"""`Signal` FMUs: y = offset + rate·t + amp·sin(2π·freq·t + phase) + step_amp·H(t − step_time).
+
+One class per unit, so that a connection joins equal units in any tool: `Signal` is
+dimensionless, `AngleSignal` in rad (attitude references), `VoltageSignal` in V (armature
+voltages), `TorqueSignal` in N·m (disturbance torques)."""
 from pythonfmu import DefaultExperiment
 
 from fmucore import Slave
@@ -6,19 +10,22 @@ from plants import prescribed
 
 
 class Signal(Slave):
-    """A prescribed scalar signal and its analytic derivative, in SI units of the
-    quantity it drives (the unit is `1`: connect it to any Real input)."""
+    """A prescribed scalar signal and its analytic derivative, in the unit `unit` of the
+    quantity it drives."""
 
+    unit = "1"
     description = "Prescribed scalar signal: offset, ramp, sine and step"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        prescribed.declare(self, "", "1", "signal", amp=1.0, freq=0.2)
+        unit = type(self).unit
+        prescribed.declare(self, "", unit, "signal", amp=1.0, freq=0.2)
         self.time = 0.0
-        self.output("y", "1", "signal value at the communication point",
+        self.output("y", unit, "signal value at the communication point",
                     getter=lambda: self._signal.evaluate(self.time)[0])
-        self.output("y_dot", "1", "time derivative of the signal (the step excluded)",
+        self.output("y_dot", prescribed.parameter_unit("rate", unit),
+                    "time derivative of the signal (the step excluded)",
                     getter=lambda: self._signal.evaluate(self.time)[1])
 
     def build(self):
@@ -29,3 +36,24 @@ class Signal(Slave):
 
     def advance(self, current_time, step_size):
         self.time = current_time + step_size
+
+
+class AngleSignal(Signal):
+    """A prescribed angle, in rad (attitude and pointing references)."""
+
+    unit = "rad"
+    description = "Prescribed angle signal in rad: offset, ramp, sine and step"
+
+
+class VoltageSignal(Signal):
+    """A prescribed voltage, in V (armature voltages)."""
+
+    unit = "V"
+    description = "Prescribed voltage signal in V: offset, ramp, sine and step"
+
+
+class TorqueSignal(Signal):
+    """A prescribed torque, in N·m (disturbance torques)."""
+
+    unit = "N.m"
+    description = "Prescribed torque signal in N·m: offset, ramp, sine and step"
