@@ -143,27 +143,50 @@ CONTINUE = """
 import json, sys
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
-path, h, first, last = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
-md = read_model_description(path)
-fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), instanceName="elsewhere",
-                modelIdentifier=md.coSimulation.modelIdentifier)
-fmu.instantiate()
-state = fmu.deSerializeFMUstate(sys.stdin.buffer.read())
-fmu.setFMUstate(state)
-fmu.freeFMUstate(state)
-outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-rows = []
-for k in range(first, last):
-    fmu.doStep(k * h, h)
-    rows.append([x.hex() for x in fmu.getReal(outputs)])
-print(json.dumps(rows))
-fmu.terminate()
-fmu.freeInstance()
+results = {}
+for name, path, h, first, last, state in json.load(sys.stdin):
+    md = read_model_description(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), instanceName="elsewhere",
+                    modelIdentifier=md.coSimulation.modelIdentifier)
+    fmu.instantiate()
+    restored = fmu.deSerializeFMUstate(bytes.fromhex(state))
+    fmu.setFMUstate(restored)
+    fmu.freeFMUstate(restored)
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    rows = []
+    for k in range(first, last):
+        fmu.doStep(k * h, h)
+        rows.append([x.hex() for x in fmu.getReal(outputs)])
+    results[name] = rows
+    fmu.terminate()
+    fmu.freeInstance()
+print(json.dumps(results))
 """
+HALF = STEPS // 2
+
+
+@pytest.fixture(scope="module")
+def continued_elsewhere(fmu_dir, exported):
+    """{subject: rows} of every subject's state at HALF, serialized, deserialized into a
+    fresh instance in one new process and run on to STEPS there."""
+    jobs = []
+    for name in FMUS + list(EXPORTED):
+        path, start, h = _subject(name, fmu_dir, exported)
+        driven = Driven(path, start).initialize()
+        driven.run(h, 0, HALF)
+        state = driven.fmu.getFMUstate()
+        jobs.append([name, str(path), h, HALF, STEPS, bytes(driven.fmu.serializeFMUstate(state)).hex()])
+        driven.fmu.freeFMUstate(state)
+        driven.close()
+    child = subprocess.run([sys.executable, "-c", CONTINUE], input=json.dumps(jobs), capture_output=True,
+                           text=True, timeout=600)
+    assert child.returncode == 0, child.stderr
+    return {name: [[float.fromhex(x) for x in row] for row in rows] for name, rows in json.loads(child.stdout).items()}
 
 
 @pytest.mark.parametrize("name", FMUS + list(EXPORTED))
-def test_a_saved_state_replays_bit_for_bit_here_and_serialized_in_a_new_process(fmu_dir, exported, name):
+def test_a_saved_state_replays_bit_for_bit_here_and_serialized_in_a_new_process(fmu_dir, exported,
+                                                                              continued_elsewhere, name):
     path, start, h = _subject(name, fmu_dir, exported)
     assert read_model_description(str(path)).coSimulation.canGetAndSetFMUstate
     assert read_model_description(str(path)).coSimulation.canSerializeFMUstate
@@ -171,21 +194,16 @@ def test_a_saved_state_replays_bit_for_bit_here_and_serialized_in_a_new_process(
     reference = fresh.run(h, 0, STEPS)
     fresh.close()
     driven = Driven(path, start).initialize()
-    half = STEPS // 2
-    assert driven.run(h, 0, half) == reference[:half]
+    assert driven.run(h, 0, HALF) == reference[:HALF]
     state = driven.fmu.getFMUstate()
-    serialized = driven.fmu.serializeFMUstate(state)
-    assert driven.run(h, half, STEPS) == reference[half:]
+    assert driven.run(h, HALF, STEPS) == reference[HALF:]
     driven.fmu.setFMUstate(state)
-    assert driven.run(h, half, STEPS) == reference[half:]
+    assert driven.run(h, HALF, STEPS) == reference[HALF:]
     driven.fmu.setFMUstate(state)   # a state can be set again and again
-    assert driven.run(h, half, half + 3) == reference[half:half + 3]
+    assert driven.run(h, HALF, HALF + 3) == reference[HALF:HALF + 3]
     driven.fmu.freeFMUstate(state)
     driven.close()
-    child = subprocess.run([sys.executable, "-c", CONTINUE, str(path), repr(h), str(half), str(STEPS)],
-                           input=bytes(serialized), capture_output=True, timeout=300)
-    assert child.returncode == 0, child.stderr.decode()
-    assert [[float.fromhex(x) for x in row] for row in json.loads(child.stdout)] == reference[half:]
+    assert continued_elsewhere[name] == reference[HALF:]
 
 
 def _frame(guid, payload, version=1, machine=4, time=0.0):
