@@ -3,6 +3,7 @@ Integers beyond 32 bits, step sizes that are not finite or longer than the run, 
 declarations in any encoding, damaged archives and results, and malformed sweeps each
 give one message naming the culprit and exit 2 (or fmi2Error from the FMU, exit 1)."""
 import json
+import re
 import struct
 import zipfile
 
@@ -179,10 +180,9 @@ def test_a_bound_parameter_source_of_any_name_is_checked(fmu_dir, tmp_path, caps
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "SystemStructure.ssd":
-                data = data.replace(b'<ssd:Component name="Camera" source="resources/Camera.fmu">',
-                                    b'<ssd:Component name="Camera" source="resources/Camera.fmu">'
-                                    b'<ssd:ParameterBindings><ssd:ParameterBinding source="resources/evil.xml"/>'
-                                    b'</ssd:ParameterBindings>', 1)
+                data = re.sub(rb'(<ssd:Component name="Camera"[^>]*>)',
+                              rb'\1<ssd:ParameterBindings><ssd:ParameterBinding source="resources/evil.xml"/>'
+                              rb'</ssd:ParameterBindings>', data, count=1)
                 assert b"evil.xml" in data
             dst.writestr(item, data)
         dst.writestr("resources/evil.xml", ssv)
