@@ -45,6 +45,7 @@ def test_each_shipped_ssd_means_exactly_the_set_fmurig_runs(fmu_dir, tmp_path):
     checked = 0
     for archive in _archives(fmu_dir):
         system = ssp.load(archive, tmp_path / archive.stem)
+        assert system.default_parameter_set == "nominal" and "nominal" in system.parameter_sets, archive.name
         with zipfile.ZipFile(archive) as zipped:
             files = {name: zipped.read(name) for name in zipped.namelist() if name.endswith(".ssd")}
         assert set(files) == {"SystemStructure.ssd"} | {f"{name}.ssd" for name in system.parameter_sets

@@ -51,15 +51,17 @@ def parameter_sets(folder):
 
 
 def _bound(root, set_name, by_component):
-    """A copy of the SSD `root` binding the one set `by_component` inline."""
+    """A copy of the SSD `root` binding the one set `by_component` inline to every component
+    (an empty binding where the set has nothing for it, so the set's name is always there;
+    `set_name` None: no binding at all)."""
     root = copy.deepcopy(root)
     for component in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
         component.set("type", "application/x-fmu-sharedlibrary")
         for existing in component.findall("ssd:ParameterBindings", NS):
             component.remove(existing)
+        if set_name is None:
+            continue
         parameters_of = by_component.get(component.get("name"), [])
-        if not parameters_of:
-            continue   # SSP 1.0 wants at least one parameter inside a binding
         bindings = etree.Element(SSD + "ParameterBindings")
         binding = etree.SubElement(bindings, SSD + "ParameterBinding")
         values = etree.SubElement(binding, SSD + "ParameterValues")
@@ -122,7 +124,7 @@ def pack_system(folder, fmu_dir, target):
                 raise InputError(f"{folder}: parameter set '{set_name}' names unknown component '{component}'")
     if sets and sets[0][0] != DEFAULT_SET:
         raise InputError(f"{folder}: no {DEFAULT_SET}.ssv: the set SystemStructure.ssd binds")
-    entries = {SSD_NAME: _bound(root, DEFAULT_SET, sets[0][1] if sets else {})}
+    entries = {SSD_NAME: _bound(root, DEFAULT_SET if sets else None, sets[0][1] if sets else {})}
     for set_name, by_component in sets[1:]:
         if set_name == SSD_NAME[:-4]:
             raise InputError(f"{folder}: a parameter set may not be named '{set_name}'")
