@@ -806,15 +806,10 @@ static fmi2Status fast_do_step(Wrapper *w, fmi2Real t, fmi2Real h)
 /* -- the state machine ------------------------------------------------------------ */
 static void say(Wrapper *w, fmi2Status status, const char *format, ...)
 {
-    if (!w->host.logger)
-        return;
-    char text[4096];
     va_list args;
     va_start(args, format);
-    vsnprintf(text, sizeof text, format, args);
+    send_message(&w->host, w->name, status, format, args);
     va_end(args);
-    w->host.logger(w->host.componentEnvironment, w->name, status,
-                   status >= fmi2Error ? "logStatusError" : "logAll", text);
 }
 
 /* The call `function` is allowed in the instance's state (fmi_states.h); logged if not. */
@@ -869,23 +864,11 @@ static fmi2Status transition(Wrapper *w, fmi2Status status, int next)
 }
 
 /* -- FMU state ---------------------------------------------------------------------- */
-#define STATE_MAGIC 0x53524d46u   /* a state of this shim, as fmi2FMUstate */
-
-typedef struct {
-    unsigned magic;
-    int machine;          /* the state-machine state it was taken in */
-    double time;
-    size_t size;
-    unsigned char *bytes; /* the slave's fmu_state() */
-} SavedState;
-
 static SavedState *saved_state(Wrapper *w, const char *function, fmi2FMUstate s)
 {
-    SavedState *state = (SavedState *)s;
-    if (!state || state->magic != STATE_MAGIC) {
+    SavedState *state = saved_state_of(s);
+    if (!state)
         say(w, fmi2Error, "%s: the FMU state is not one this FMU made", function);
-        return NULL;
-    }
     return state;
 }
 
@@ -1163,7 +1146,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
             free(into);
         return settle(w, status);
     }
-    into->magic = STATE_MAGIC;
+    into->magic = SAVED_STATE_MAGIC;
     into->machine = w->state;
     into->time = w->time;
     *s = into;
@@ -1185,84 +1168,19 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
     return transition(w, status, from->machine);
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s)
+/* fmi2FreeFMUstate, fmi2SerializedFMUstateSize, fmi2SerializeFMUstate, fmi2DeSerializeFMUstate */
+#define STATE_GUID FMU_GUID
+static int state_allowed(fmi2Component c, const char *function)
 {
-    Wrapper *w = (Wrapper *)c;
-    if (!allowed(w, "fmi2FreeFMUstate", MASK_fmi2UseFMUstate))
-        return fmi2Error;
-    if (!s || !*s)
-        return fmi2OK;
-    SavedState *state = saved_state(w, "fmi2FreeFMUstate", *s);
-    if (!state)
-        return fmi2Error;
-    state->magic = 0;
-    free(state->bytes);
-    free(state);
-    *s = NULL;
-    return fmi2OK;
+    return allowed((Wrapper *)c, function, MASK_fmi2UseFMUstate);
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size)
+static void state_refused(fmi2Component c, const char *function, const char *why)
 {
-    Wrapper *w = (Wrapper *)c;
-    if (!allowed(w, "fmi2SerializedFMUstateSize", MASK_fmi2UseFMUstate))
-        return fmi2Error;
-    SavedState *state = saved_state(w, "fmi2SerializedFMUstateSize", s);
-    if (!state || !size)
-        return fmi2Error;
-    *size = state_frame_size(FMU_GUID, state->size);
-    return fmi2OK;
+    say((Wrapper *)c, fmi2Error, "%s: %s", function, why);
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte bytes[], size_t size)
-{
-    Wrapper *w = (Wrapper *)c;
-    if (!allowed(w, "fmi2SerializeFMUstate", MASK_fmi2UseFMUstate))
-        return fmi2Error;
-    SavedState *state = saved_state(w, "fmi2SerializeFMUstate", s);
-    if (!state)
-        return fmi2Error;
-    size_t needed = state_frame_size(FMU_GUID, state->size);
-    if (!bytes || size < needed) {
-        say(w, fmi2Error, "fmi2SerializeFMUstate: the buffer holds %zu bytes, the state needs %zu", size, needed);
-        return fmi2Error;
-    }
-    state_frame((unsigned char *)bytes, FMU_GUID, (unsigned)state->machine, state->time, state->bytes, state->size);
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *s)
-{
-    Wrapper *w = (Wrapper *)c;
-    if (!allowed(w, "fmi2DeSerializeFMUstate", MASK_fmi2UseFMUstate))
-        return fmi2Error;
-    unsigned machine;
-    double time;
-    const unsigned char *payload;
-    size_t n;
-    char why[256];
-    if (!s || !state_unframe((const unsigned char *)bytes, size, FMU_GUID, &machine, &time, &payload, &n, why,
-                             sizeof why)) {
-        say(w, fmi2Error, "fmi2DeSerializeFMUstate: %s", s ? why : "FMUstate is NULL");
-        return fmi2Error;
-    }
-    if (!(machine & LIVE_STATES) || (machine & (machine - 1)) || !isfinite(time)) {
-        say(w, fmi2Error, "fmi2DeSerializeFMUstate: the state's machine state or time is malformed");
-        return fmi2Error;
-    }
-    SavedState *into = *s ? saved_state(w, "fmi2DeSerializeFMUstate", *s) : calloc(1, sizeof *into);
-    unsigned char *copy = into ? malloc(n ? n : 1) : NULL;
-    if (!copy) {
-        if (into && !*s)
-            free(into);
-        return fmi2Error;
-    }
-    memcpy(copy, payload, n);
-    free(into->bytes);
-    *into = (SavedState){STATE_MAGIC, (int)machine, time, n, copy};
-    *s = into;
-    return fmi2OK;
-}
+#include "fmu_state_functions.h"
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz,

@@ -17,9 +17,11 @@
 #ifndef FMURIG_FMU_STATE_H
 #define FMURIG_FMU_STATE_H
 
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #define STATE_FORMAT 1u
@@ -119,6 +121,38 @@ static inline int state_unframe(const unsigned char *in, size_t size, const char
     *payload = in + at + 20;
     *n = (size_t)length;
     return 1;
+}
+
+/* An FMU state in memory: the fmi2FMUstate an fmurig binary hands out. */
+#define SAVED_STATE_MAGIC 0x53524d46u
+
+typedef struct {
+    unsigned magic;
+    int machine;            /* the state-machine state it was taken in */
+    double time;
+    size_t size;
+    unsigned char *bytes;   /* what the FMU itself saved */
+} SavedState;
+
+static inline SavedState *saved_state_of(void *s)
+{
+    SavedState *state = (SavedState *)s;
+    return state && state->magic == SAVED_STATE_MAGIC ? state : NULL;
+}
+
+/* *s (a saved state, or NULL for a new one) now holds `bytes` (taken over); NULL when
+   *s is not a saved state or memory runs out (then `bytes` is freed). */
+static inline SavedState *saved_state_store(void **s, int machine, double time, unsigned char *bytes, size_t n)
+{
+    SavedState *state = *s ? saved_state_of(*s) : (SavedState *)calloc(1, sizeof(SavedState));
+    if (!state) {
+        free(bytes);
+        return NULL;
+    }
+    free(state->bytes);
+    *state = (SavedState){SAVED_STATE_MAGIC, machine, time, n, bytes};
+    *s = state;
+    return state;
 }
 
 #endif

@@ -42,7 +42,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PROJECT_PACKAGES = ("fmucore", "plants", "controllers")
 SHIM_SOURCE = ROOT / "fmucore" / "fmi_status_shim.c"
 SHIM_SOURCES = (SHIM_SOURCE, *(ROOT / "fmucore" / name for name in
-                              ("file_uri.h", "fmi_message.h", "fmi_states.h", "fmu_state.h")))
+                              ("file_uri.h", "fmi_message.h", "fmi_states.h", "fmu_state.h",
+                               "fmu_state_functions.h")))
 INNER_LIBRARY = "pythonfmu-export.so"
 
 # pythonfmu 0.7.0's loader (findClass) re-runs the entry file at every instantiation

@@ -132,15 +132,10 @@ struct Outer {
 
 static void say(Outer *o, fmi2Status status, const char *format, ...)
 {
-    if (!o->host.logger)
-        return;
-    char text[4096];
     va_list args;
     va_start(args, format);
-    vsnprintf(text, sizeof text, format, args);
+    send_message(&o->host, o->name, status, format, args);
     va_end(args);
-    o->host.logger(o->host.componentEnvironment, o->name, status,
-                   status >= fmi2Error ? "logStatusError" : "logAll", text);
 }
 
 /* Inner messages: to the host with the component's name; debug ones only when asked. */
@@ -1071,23 +1066,11 @@ fmi2Status fmi2Reset(fmi2Component c)
 }
 
 /* -- FMU state: each inner FMU's serialized state and the master's own ------------------ */
-#define STATE_MAGIC 0x53584d46u
-
-typedef struct {
-    unsigned magic;
-    int machine;
-    double time;
-    size_t size;
-    unsigned char *bytes;   /* the payload: see take_state */
-} SavedState;
-
 static SavedState *saved_state(Outer *o, const char *function, fmi2FMUstate s)
 {
-    SavedState *state = (SavedState *)s;
-    if (!state || state->magic != STATE_MAGIC) {
+    SavedState *state = saved_state_of(s);
+    if (!state)
         say(o, fmi2Error, "%s: the FMU state is not one this FMU made", function);
-        return NULL;
-    }
     return state;
 }
 
@@ -1299,7 +1282,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
         return settle_state(o, fmi2Error);
     }
     free(into->bytes);
-    *into = (SavedState){STATE_MAGIC, o->state, system_time(o), b.n, b.bytes};
+    *into = (SavedState){SAVED_STATE_MAGIC, o->state, system_time(o), b.n, b.bytes};
     *s = into;
     return fmi2OK;
 }
@@ -1320,84 +1303,19 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
     return status;
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s)
+/* fmi2FreeFMUstate, fmi2SerializedFMUstateSize, fmi2SerializeFMUstate, fmi2DeSerializeFMUstate */
+#define STATE_GUID EXPORT_GUID
+static int state_allowed(fmi2Component c, const char *function)
 {
-    Outer *o = c;
-    if (!allowed(o, "fmi2FreeFMUstate", MASK_fmi2UseFMUstate))
-        return fmi2Error;
-    if (!s || !*s)
-        return fmi2OK;
-    SavedState *state = saved_state(o, "fmi2FreeFMUstate", *s);
-    if (!state)
-        return fmi2Error;
-    state->magic = 0;
-    free(state->bytes);
-    free(state);
-    *s = NULL;
-    return fmi2OK;
+    return allowed((Outer *)c, function, MASK_fmi2UseFMUstate);
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n)
+static void state_refused(fmi2Component c, const char *function, const char *why)
 {
-    Outer *o = c;
-    if (!allowed(o, "fmi2SerializedFMUstateSize", MASK_fmi2UseFMUstate))
-        return fmi2Error;
-    SavedState *state = saved_state(o, "fmi2SerializedFMUstateSize", s);
-    if (!state || !n)
-        return fmi2Error;
-    *n = state_frame_size(EXPORT_GUID, state->size);
-    return fmi2OK;
+    say((Outer *)c, fmi2Error, "%s: %s", function, why);
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
-{
-    Outer *o = c;
-    if (!allowed(o, "fmi2SerializeFMUstate", MASK_fmi2UseFMUstate))
-        return fmi2Error;
-    SavedState *state = saved_state(o, "fmi2SerializeFMUstate", s);
-    if (!state)
-        return fmi2Error;
-    size_t needed = state_frame_size(EXPORT_GUID, state->size);
-    if (!b || n < needed) {
-        say(o, fmi2Error, "fmi2SerializeFMUstate: the buffer holds %zu bytes, the state needs %zu", n, needed);
-        return fmi2Error;
-    }
-    state_frame((unsigned char *)b, EXPORT_GUID, (unsigned)state->machine, state->time, state->bytes, state->size);
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
-{
-    Outer *o = c;
-    if (!allowed(o, "fmi2DeSerializeFMUstate", MASK_fmi2UseFMUstate))
-        return fmi2Error;
-    unsigned machine;
-    double time;
-    const unsigned char *payload;
-    size_t length;
-    char why[256];
-    if (!s || !state_unframe((const unsigned char *)b, n, EXPORT_GUID, &machine, &time, &payload, &length, why,
-                             sizeof why)) {
-        say(o, fmi2Error, "fmi2DeSerializeFMUstate: %s", s ? why : "FMUstate is NULL");
-        return fmi2Error;
-    }
-    if (!(machine & LIVE_STATES) || (machine & (machine - 1)) || !isfinite(time)) {
-        say(o, fmi2Error, "fmi2DeSerializeFMUstate: the state's machine state or time is malformed");
-        return fmi2Error;
-    }
-    SavedState *into = *s ? saved_state(o, "fmi2DeSerializeFMUstate", *s) : calloc(1, sizeof *into);
-    unsigned char *copy = into ? malloc(length ? length : 1) : NULL;
-    if (!copy) {
-        if (into && !*s)
-            free(into);
-        return fmi2Error;
-    }
-    memcpy(copy, payload, length);
-    free(into->bytes);
-    *into = (SavedState){STATE_MAGIC, (int)machine, time, length, copy};
-    *s = into;
-    return fmi2OK;
-}
+#include "fmu_state_functions.h"
 
 static fmi2Status unsupported(fmi2Component c, const char *what)
 {
