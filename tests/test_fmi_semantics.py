@@ -375,7 +375,7 @@ def _fmpy_call(fmu, function, h, output, input_, saved):
 
 
 @pytest.mark.parametrize("name", list(TABLE_SUBJECTS))
-def test_every_call_of_the_co_simulation_table_in_fmpy(fmu_dir, exported, name):
+def test_every_call_of_the_co_simulation_table_in_fmpy(fmu_dir, exported, name, capsys):
     import ctypes
     path, h, output, input_, error = _table_subject(name, fmu_dir, exported)
     description = read_model_description(str(path))
@@ -401,6 +401,9 @@ def test_every_call_of_the_co_simulation_table_in_fmpy(fmu_dir, exported, name):
         actual[state, function] = _fmpy_call(fmu, function, h, output, input_, saved)
         fmu.freeInstance()
     assert actual == _expected_table(input_)
+    printed = capsys.readouterr().out   # FMPy's logger prints every message it gets
+    refused = [line for line in printed.splitlines() if "not allowed in the state" in line]
+    assert len(refused) == sum(1 for code in actual.values() if code == 3)
 
 
 # -- safe starts ---------------------------------------------------------------------------
