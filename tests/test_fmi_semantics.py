@@ -523,3 +523,25 @@ def test_null_arrays_and_foreign_state_pointers_answer_fmi2error_without_a_crash
                 f.fmi2GetRealStatus(c, 2, None)]
     assert statuses == [3] * len(statuses)
     driven.close()
+
+
+@pytest.mark.parametrize("name", ["Camera", "quadrotor_identified_pid"])
+def test_a_state_saved_by_a_c_host_continues_in_another_c_host(fmu_dir, exported, tmp_path, name):
+    """No Python in either host's process: a state saved to a file by one C host, restored
+    by another, continues the run bit for bit (the reference: one uninterrupted C host run)."""
+    path, start, h = _subject(name, fmu_dir, exported)
+    unpacked = fmi_host.unpack(path, tmp_path / "fmu")
+    outputs = [v for v in unpacked.outputs() if v.type == "Real"]
+    env = fmi_host.clean_environment(home=tmp_path)
+    saved = tmp_path / "state.bin"
+    head = unpacked.load(0) + unpacked.set_commands(0, start) + unpacked.record_commands(0, outputs)
+    steps = [f"step 0 {(k * h)!r} {h!r}" for k in range(STEPS)]
+    record = f"get 0 r {' '.join(str(v.valueReference) for v in outputs)}"
+    whole = fmi_host.run_script(head + ["initialize 0 0 1"] + [c for s in steps for c in (s, record)], env=env)
+    first = fmi_host.run_script(head + ["initialize 0 0 1"] + steps[:HALF] + [f"save 0 {saved}"], env=env)
+    second = fmi_host.run_script(unpacked.load(0) + [f"restore 0 {saved}"]
+                                 + [c for s in steps[HALF:] for c in (s, record)], env=env)
+    for run in (whole, first, second):
+        assert run.returncode == 0 and not run.failures(), run.describe()
+    assert "ok 0 save" in first.lines and "ok 0 restore" in second.lines
+    assert second.answers(0, "values") == whole.answers(0, "values")[HALF:]
