@@ -35,7 +35,7 @@ def _archive_with_set_first(workdir):
     folder.mkdir()
     (folder / "SystemStructure.ssd").write_bytes((source / "SystemStructure.ssd").read_bytes())
     (folder / "ship.ssv").write_text((source / "ship.ssv").read_text().replace('name="ship"', 'name="nominal"'))
-    return pack_system(folder, resolve_system(SYSTEM).parent, Path(workdir) / f"{SYSTEM}_ship.ssp")
+    return pack_system(folder, resolve_system(SYSTEM).parent, Path(workdir) / f"{SYSTEM}_ship.ssp")[0]
 
 
 def _libcosim(archive, stop, sample=False):

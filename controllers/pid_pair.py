@@ -1,14 +1,16 @@
 """The FMU shape shared by VisionPID, JointPID and RateStabilizer: one P3.9 PID per motor.
 
-Each step (at the FMU's communication step Δ) the subclass's `errors()` are read from
-the inputs present at the start of the step, and the saturated commands u1, u2 are the
-outputs at its end. Out of view the outputs are 0 and both sums reset (P3 §3.2.2).
+At each sample instant (every `sample_period` Δ, fmucore.sampling) the subclass's
+`errors()` are read from the inputs present, and the saturated commands u1, u2 become
+the outputs one sample later. Out of view the outputs are 0 and both sums reset
+(P3 §3.2.2).
 """
 from controllers.gains import declare_pid, pid_from
-from fmucore import POSITIVE, Slave
+from fmucore import POSITIVE
+from fmucore.sampling import SampledController
 
 
-class PidPair(Slave):
+class PidPair(SampledController):
     """Base of the two-motor PID controller FMUs."""
 
     def declare_pids(self, units, what, kp, ki, kd):
@@ -28,12 +30,12 @@ class PidPair(Slave):
         """(e1, e2) of the two channels from the current inputs."""
         raise NotImplementedError
 
-    def advance(self, current_time, step_size):
+    def sample(self):
         if not self.in_view:
             for pid in self._pids:
                 pid.reset()
             self.u1 = self.u2 = 0.0
             return
         e1, e2 = self.errors()
-        self.u1 = self._pids[0].update(e1, step_size)
-        self.u2 = self._pids[1].update(e2, step_size)
+        self.u1 = self._pids[0].update(e1, self.sample_period)
+        self.u2 = self._pids[1].update(e2, self.sample_period)

@@ -96,11 +96,14 @@ class Slave(Fmi2Slave):
         self._real_outputs = []
         self._real_getters = {}        # value reference -> getter, every Real
         self._input_names = {Real: {}, Integer: {}, Boolean: {}}   # type -> {vr: attribute}
+        # most models compute each output in its getter: skip the empty hook on every read
+        self._computes_outputs = type(self).update_outputs is not Slave.update_outputs
         # what every instance of the class shares or pythonfmu owns: never part of its state
         self._plumbing = frozenset(self.__dict__) | {"_plumbing"}
         self._initialized = False
         self._dirty = True
         self._failure = None
+        self._from_inputs = None       # what a model computed from its inputs: any fmi2Set* on an input clears it
         _filed_slaves()[threading.get_ident()] = self
 
     # -- declarations -----------------------------------------------------
@@ -200,8 +203,9 @@ class Slave(Fmi2Slave):
         if self._failure is not None:
             self.error(f"{self._failure}; cannot step at t={current_time:g} s")
             return False
+        values = self.__dict__
         for name in self._real_inputs:
-            value = getattr(self, name)
+            value = values[name]
             if not isfinite(value):
                 self.error(f"input '{name}' is not finite ({value}) at t={current_time:g} s")
                 return False
@@ -215,7 +219,8 @@ class Slave(Fmi2Slave):
             self.error(self._failure)
             return False
         if self._real_outputs:
-            self.update_outputs(state_only=True)
+            if self._computes_outputs:
+                self.update_outputs(state_only=True)
             for var in self._real_outputs:
                 value = var.getter()
                 if not isfinite(value):
@@ -246,9 +251,11 @@ class Slave(Fmi2Slave):
         # inputs, the values set every step, go straight to their attributes; anything
         # else (parameters, wrong references) takes the checked path
         names = self._input_names[kind]
+        attributes = self.__dict__     # inputs are plain attributes (see `input`)
+        attributes["_from_inputs"] = None
         try:
             for vr, value in zip(vrs, values):
-                setattr(self, names[vr], value)
+                attributes[names[vr]] = value
         except KeyError:
             self._set(vrs, values, kind)
 
@@ -264,7 +271,8 @@ class Slave(Fmi2Slave):
     def get_real(self, vrs):
         if self._dirty:
             self._refresh()
-        self.update_outputs()
+        if self._computes_outputs:
+            self.update_outputs()
         getters = self._real_getters
         try:
             return [getters[vr]() for vr in vrs]

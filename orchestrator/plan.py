@@ -15,6 +15,7 @@ from orchestrator.errors import InputError
 from orchestrator.values import parse_override, parse_step_size, parse_value, settable
 
 FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"
+SAMPLE_PERIOD = "sample_period"   # an FMU's own rate, when it declares one (docs/master_timing.md)
 MIN_BASE_STEP = 1e-9      # libcosim's time resolution: finer steps cannot be exchanged
 MAX_TICKS = 10 ** 10
 ALGORITHMS = (FEEDTHROUGH, JACOBI)
@@ -38,7 +39,7 @@ class ComponentPlan:
     name: str
     fmu: object
     model: object
-    step_multiple: int
+    step_multiple: int        # its communication step in base steps (see _rates)
     variables: dict
     outputs: list
     depends_on: dict          # output name -> [input names]
@@ -123,20 +124,52 @@ def _dependencies(md, variables):
     return [variables[v.name] for v in outputs if v.type != "String"], depends
 
 
-def _step_multiple(name, hint, base, total_ticks):
+def _step_multiple(name, hint, base, total_ticks, what="step size hint"):
     if hint is None:
         return 1
     if not math.isfinite(hint) or hint <= 0:
-        raise InputError(f"component '{name}': step size {hint:g} s is not a positive number")
+        raise InputError(f"component '{name}': {what} {hint:g} s is not a positive number")
     ratio = hint / base
     if ratio > total_ticks:
-        raise InputError(f"component '{name}': step size {hint:g} s is longer than the run "
+        raise InputError(f"component '{name}': {what} {hint:g} s is longer than the run "
                            f"({total_ticks * base:g} s)")
     multiple = round(ratio)
     if multiple < 1 or abs(ratio - multiple) > 1e-9 * max(1.0, ratio):
-        raise InputError(f"component '{name}': step size hint {hint:g} s is not a multiple of "
+        raise InputError(f"component '{name}': {what} {hint:g} s is not a multiple of "
                            f"the base step {base:g} s")
     return multiple
+
+
+def _sample_period(component):
+    """The component's `sample_period` parameter [s], or None if its FMU has none."""
+    variable = component.variables.get(SAMPLE_PERIOD)
+    if variable is None or variable.type != "Real" or variable.causality != "parameter" \
+            or variable.unit != "s":
+        return None
+    return variable
+
+
+def _rates(components, system, hints, user_set, total_ticks):
+    """Each component's step multiple: a --step-size, else the FMU's own sample_period
+    (which a --step-size also sets, unless --set gives it), else the SSD's hint."""
+    for c in components:
+        period = _sample_period(c)
+        if c.name in hints:
+            c.step_multiple = _step_multiple(c.name, hints[c.name], system.base_step, total_ticks,
+                                             "step size")
+            if period is not None and (c.name, SAMPLE_PERIOD) not in user_set:
+                c.start_values[SAMPLE_PERIOD] = hints[c.name]
+        elif period is not None:
+            value = c.start_values.get(SAMPLE_PERIOD)
+            if value is None:
+                start = next(v.start for v in c.model.modelVariables if v.name == SAMPLE_PERIOD)
+                value = _bound(start)
+            if value is None:
+                raise InputError(f"component '{c.name}': {SAMPLE_PERIOD} has no start value")
+            c.step_multiple = _step_multiple(c.name, value, system.base_step, total_ticks, SAMPLE_PERIOD)
+        else:
+            c.step_multiple = _step_multiple(c.name, system.components[c.name].step_hint,
+                                             system.base_step, total_ticks)
 
 
 def _find_loop(components):
@@ -246,10 +279,8 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
             if kind in ("input", "output") and kind != variable.causality:
                 raise InputError(f"component '{spec.name}': connector '{connector}' is declared "
                                  f"{kind} but the FMU variable is {variable.causality}")
-        plan = ComponentPlan(index, spec.name, spec.fmu, md,
-                             _step_multiple(spec.name, hints.get(spec.name, spec.step_hint),
-                                            system.base_step, total_ticks),
-                             variables, outputs, depends, list(outputs))
+        plan = ComponentPlan(index, spec.name, spec.fmu, md, 1, variables, outputs, depends,
+                             list(outputs))
         components.append(plan)
         by_name[spec.name] = plan
 
@@ -299,6 +330,7 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         variable = settable(by_name[component], name, f"--set '{text}'")
         by_name[component].start_values[name] = parse_value(variable, value, f"--set '{text}'")
         parsed_overrides[f"{component}.{name}"] = by_name[component].start_values[name]
+    _rates(components, system, hints, {tuple(k.split(".", 1)) for k in parsed_overrides}, total_ticks)
     for text in record:
         component, dot, name = text.partition(".")
         if component not in by_name or name not in by_name[component].variables:

@@ -4,7 +4,9 @@ exactly one set — SystemStructure.ssd `nominal`, the variant NAME.ssd the set 
 strict reader of the standard's rule, written here, gives exactly the values `fmurig run
 --parameter-set NAME` uses. Archives that are not fmurig's get the standard's rule too.
 Units: every Real connector carries its FMU variable's unit, every connection joins equal
-units (a Signal FMU exists per unit), and a mismatch is refused."""
+units (a Signal FMU exists per unit), and a mismatch is refused. OMSimulator: its
+importer's rules, read from its sources, hold for the single-rate form of every archive,
+which `fmurig run` runs exactly as the archive with hints."""
 import zipfile
 
 import numpy as np
@@ -14,27 +16,12 @@ from lxml import etree
 from orchestrator import ssp
 from orchestrator.errors import InputError
 from orchestrator.plan import build_plan
+from single_rate_host import strict_values
 from ssp_writer import ssd_text, write_archive
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
 FMU_TYPE = "application/x-fmu-sharedlibrary"
-
-
-def strict_values(ssd_bytes):
-    """{(component, variable): value} by SSP 1.0's rule: every ParameterBinding of every
-    component applies, in document order, a later value replacing an earlier one."""
-    root = etree.fromstring(ssd_bytes)
-    values = {}
-    for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
-        for binding in component.iterfind("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            for parameter in binding.iterfind("ssd:ParameterValues/ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS):
-                typed = parameter[0]
-                text = typed.get("value")
-                kind = etree.QName(typed).localname
-                value = {"Real": float, "Integer": int, "Boolean": lambda t: t in ("true", "1")}[kind](text)
-                values[(component.get("name"), parameter.get("name"))] = value
-    return values
 
 
 def _archives(fmu_dir):
@@ -172,3 +159,69 @@ def test_each_signal_variant_is_the_signal_in_its_unit(fmu_dir, name, unit, rate
     plain = simulate_fmu(str(fmu_dir / "Signal.fmu"), start_values=start, stop_time=1.0, output_interval=0.01)
     assert ours.dtype.names == plain.dtype.names
     assert all(np.array_equal(ours[n], plain[n]) for n in ours.dtype.names)
+
+
+OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+
+
+def omsimulator_refusals(ssd_bytes):
+    """What OMSimulator 3.0's C++ importer refuses in an SSD, rule by rule from its sources
+    (Model::importFromSnapshot and getSystemType, System::importFromSnapshot,
+    ComponentFMUCS::NewComponent), and what its Python API drops (utils.parseElements)."""
+    root = etree.fromstring(ssd_bytes)
+    refused = [f"wrong xml schema detected: {etree.QName(c).localname}" for c in root
+               if etree.QName(c).localname not in ("System", "Units", "Enumerations", "DefaultExperiment")]
+    system = root.find("ssd:System", NS)
+    first = system.find("ssd:Annotations/ssc:Annotation", {**NS, "ssc": SSC})
+    master = None if first is None or first.get("type") != "org.openmodelica" else \
+        first.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", {"oms": OMS})
+    if master is None or master.get("description") != "oms-ma":
+        refused.append("[NewSystem] internal error (no oms:SimulationInformation as the system's first annotation)")
+    refused += [f"Wrong xml schema detected. Unexpected tag {etree.QName(c).localname} (system)" for c in system
+                if etree.QName(c).localname not in ("ElementGeometry", "ParameterBindings", "Connections",
+                                                    "Connectors", "Elements", "Annotations")]
+    for component in system.iterfind("ssd:Elements/ssd:Component", NS):
+        if component.get("type") != FMU_TYPE:
+            refused.append(f"{component.get('name')}: dropped by the Python API (no type)")
+        refused += [f"Wrong xml schema detected. Unexpected tag ssd:{etree.QName(c).localname} "
+                    f"({component.get('name')})" for c in component
+                    if etree.QName(c).localname not in ("Connectors", "ElementGeometry", "ParameterBindings")]
+    return refused, None if master is None else float(master.get("stepSize"))
+
+
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+
+
+def test_the_single_rate_forms_pass_omsimulators_import_rules_the_hinted_fail_only_on_hints(fmu_dir, tmp_path):
+    from fmpy.ssp.ssd import read_ssd
+
+    for archive in _archives(fmu_dir):
+        single = fmu_dir / "single-rate" / archive.name
+        system = ssp.load(archive, tmp_path / archive.stem)
+        with zipfile.ZipFile(single) as zipped:
+            files = {name: zipped.read(name) for name in zipped.namelist() if name.endswith(".ssd")}
+        with zipfile.ZipFile(archive) as zipped:
+            assert sorted(zipped.namelist()) == sorted(zipfile.ZipFile(single).namelist())
+            hinted = zipped.read("SystemStructure.ssd")
+        for name, ssd_bytes in files.items():
+            refused, step = omsimulator_refusals(ssd_bytes)
+            assert refused == [] and step == system.base_step, (archive.name, name, refused)
+        refused, _ = omsimulator_refusals(hinted)
+        assert refused and all("Unexpected tag ssd:Annotations" in r for r in refused), archive.name
+        read_ssd(str(single), validate=True)      # the SSP 1.0 schemas
+        read_ssd(str(archive), validate=True)
+
+
+def test_fmurig_runs_the_single_rate_form_exactly_as_the_archive_with_hints(fmu_dir, tmp_path):
+    import orchestrator
+
+    for name in ("pantilt_gyro_fuzzy", "quadrotor_rig_pid"):
+        hinted = orchestrator.run(fmu_dir / f"{name}.ssp", parameter_set="noisy" if name.startswith("pantilt")
+                                  else None, stop_time=0.5, output=tmp_path / name)
+        single = orchestrator.run(fmu_dir / "single-rate" / f"{name}.ssp", stop_time=0.5,
+                                  parameter_set="noisy" if name.startswith("pantilt") else None,
+                                  output=tmp_path / f"{name}-single")
+        assert hinted.metadata["step_sizes"] == single.metadata["step_sizes"]
+        for component in hinted.components:
+            for column, values in hinted[component].items():
+                assert np.array_equal(values, single[component][column]), (name, component, column)

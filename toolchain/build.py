@@ -310,7 +310,8 @@ def _entries(raw, class_name, slave, temp):
 
 def build_all(dest=Path("fmus"), names=None, log=print):
     """Build the catalogue (or the FMUs named) into `dest` and, for a full build, pack
-    every system under ssp/ into `dest/<system>.ssp`; returns the paths written."""
+    every system under ssp/ into `dest/<system>.ssp` (and `dest/single-rate/`); returns the
+    paths written."""
     if Path(dest).exists() and not Path(dest).is_dir():
         raise BuildError(f"--dest {dest}: is a file, not a folder")
     wanted = [(m, c) for m, c in CATALOGUE if names is None or c in names]

@@ -8,6 +8,12 @@ the `nominal` set inline to each component it concerns, and for every other set 
 SSD `<set>.ssd` binding that set alone: SSP 1.0 applies all bindings of an SSD, so each
 file means exactly one set, in any tool. Every component gets its `type`, every Real
 connector the unit of its FMU variable (defined in the SSD's `ssd:Units`).
+
+Every SSD also carries OMSimulator's own annotation on the system (a fixed-step master at
+the base step), which its importer requires and other tools ignore. OMSimulator refuses
+any annotation inside a component, where the OSP step-size hints live, so each system is
+also packed as `single-rate/<system>.ssp`: the same archive without the hints, every
+component at the base step — the same system, since every sampled FMU keeps its own rate.
 """
 import copy
 from pathlib import Path
@@ -25,6 +31,9 @@ SSD = "{%s}" % NS["ssd"]
 SSV = "{%s}" % NS["ssv"]
 SSC = "{%s}" % NS["ssc"]
 DEFAULT_SET = "nominal"
+SINGLE_RATE = "single-rate"
+OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+OMS_TAG = "{%s}" % OMS
 
 
 def _parse(path):
@@ -111,10 +120,40 @@ def _with_units(root, fmu_dir):
     return root
 
 
-def pack_system(folder, fmu_dir, target):
-    """Write the archive of the system source `folder` to `target`."""
+def _with_omsimulator_information(root, where):
+    """OMSimulator's system annotation, first on the system (its Model::getSystemType reads
+    only the first): a weakly coupled system with the fixed-step master `oms-ma` at the
+    base step."""
+    base = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
+                     "[@type='com.opensimulationplatform']/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    if base is None:
+        raise InputError(f"{where}: no base step (osp:FixedStepAlgorithm baseStepSize)")
+    system = root.find("ssd:System", NS)
+    annotations = system.find("ssd:Annotations", NS)
+    if annotations is None:
+        annotations = etree.SubElement(system, SSD + "Annotations")
+    annotation = etree.Element(SSC + "Annotation", type="org.openmodelica")
+    annotations.insert(0, annotation)
+    information = etree.SubElement(etree.SubElement(annotation, OMS_TAG + "Annotations", nsmap={"oms": OMS}),
+                                   OMS_TAG + "SimulationInformation")
+    etree.SubElement(information, OMS_TAG + "FixedStepMaster", description="oms-ma",
+                     stepSize=base.get("baseStepSize"), relativeTolerance="0.0001")
+    return root
+
+
+def _without_step_hints(root):
+    """A copy of `root` without component annotations (the OSP step-size hints)."""
+    root = copy.deepcopy(root)
+    for annotations in root.findall("ssd:System/ssd:Elements/ssd:Component/ssd:Annotations", NS):
+        annotations.getparent().remove(annotations)
+    return root
+
+
+def pack_system(folder, fmu_dir, target, single_rate_target=None):
+    """Write the archive of the system source `folder` to `target` (and its form without
+    step-size hints to `single_rate_target`); returns the paths written."""
     folder = Path(folder)
-    root = _with_units(_parse(folder / SSD_NAME), fmu_dir)
+    root = _with_omsimulator_information(_with_units(_parse(folder / SSD_NAME), fmu_dir), folder / SSD_NAME)
     sets = parameter_sets(folder)
     components = root.findall("ssd:System/ssd:Elements/ssd:Component", NS)
     known = {c.get("name") for c in components}
@@ -124,26 +163,36 @@ def pack_system(folder, fmu_dir, target):
                 raise InputError(f"{folder}: parameter set '{set_name}' names unknown component '{component}'")
     if sets and sets[0][0] != DEFAULT_SET:
         raise InputError(f"{folder}: no {DEFAULT_SET}.ssv: the set SystemStructure.ssd binds")
-    entries = {SSD_NAME: _bound(root, DEFAULT_SET if sets else None, sets[0][1] if sets else {})}
-    for set_name, by_component in sets[1:]:
+    for set_name, _ in sets[1:]:
         if set_name == SSD_NAME[:-4]:
             raise InputError(f"{folder}: a parameter set may not be named '{set_name}'")
-        entries[f"{set_name}.ssd"] = _bound(root, set_name, by_component)
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
+    resources = {}
     for source in sorted({c.get("source") for c in components}):
         fmu = Path(fmu_dir) / Path(source).name
         if not source.startswith("resources/") or not fmu.is_file():
             raise InputError(f"{folder}: component source '{source}' is not a built FMU "
                              f"(looked for {fmu})")
-        entries[source] = fmu.read_bytes()
-    return write_reproducible_zip(target, entries)
+        resources[source] = fmu.read_bytes()
+    written = []
+    forms = [(root, target)] + ([(_without_step_hints(root), single_rate_target)] if single_rate_target else [])
+    for form, path in forms:
+        entries = {SSD_NAME: _bound(form, DEFAULT_SET if sets else None, sets[0][1] if sets else {})}
+        for set_name, by_component in sets[1:]:
+            entries[f"{set_name}.ssd"] = _bound(form, set_name, by_component)
+        entries.update(resources)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        written.append(write_reproducible_zip(Path(path), entries))
+    return written
 
 
 def pack_all(source_root, fmu_dir, log=print):
-    """Pack every system under `source_root` into `fmu_dir/<system>.ssp`."""
+    """Pack every system under `source_root` into `fmu_dir/<system>.ssp` and
+    `fmu_dir/single-rate/<system>.ssp`."""
     built = []
     for folder in sorted(p.parent for p in Path(source_root).glob(f"*/{SSD_NAME}")):
-        built.append(pack_system(folder, fmu_dir, Path(fmu_dir) / f"{folder.name}.ssp"))
-        log(f"packed {built[-1]}")
+        name = f"{folder.name}.ssp"
+        paths = pack_system(folder, fmu_dir, Path(fmu_dir) / name, Path(fmu_dir) / SINGLE_RATE / name)
+        built.append(paths[0])
+        for path in paths:
+            log(f"packed {path}")
     return built

@@ -3,16 +3,19 @@ from pythonfmu import DefaultExperiment
 
 from controllers.attitude.estimation import (GravityVectorFilter, TiltKalmanFilter,
                                              accelerometer_angles)
-from fmucore import NON_NEGATIVE, POSITIVE, Domain, ModelError, Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Domain, ModelError
+from fmucore.sampling import SampledSensor
 
 READINGS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
 
 
-class AttitudeEstimator(Slave):
-    """One estimator sample per communication point, from the IMU readings at that point.
+class AttitudeEstimator(SampledSensor):
+    """One estimator sample every `sample_period` (500 Hz), from the IMU readings set at
+    that instant.
 
-    Outputs are feedthrough: reading them answers the estimate for the inputs just set
-    (what the thesis's loop does within one sample); the step commits that sample.
+    Outputs are feedthrough: at an instant, reading them answers the estimate for the
+    inputs just set (what the thesis's loop does within one sample); the step commits
+    that sample, and the estimate is held until the next.
     `mode` 0: gravity-vector filter (QA.34–A.67); 1: continuous–discrete Kalman (QB, Table B.4).
     """
 
@@ -43,11 +46,12 @@ class AttitudeEstimator(Slave):
                 ("p_hat", "rad/s", "estimated roll rate (bias-corrected in mode 1)"),
                 ("q_hat", "rad/s", "estimated pitch rate (bias-corrected in mode 1)"))):
             self.output(name, unit, text, depends_on=READINGS,
-                        getter=lambda i=index: self._estimate()[i])
+                        getter=lambda i=index: self.reading_now(i))
         for index, name in enumerate(("phi_acc", "theta_acc")):
             self.output(name, "rad", f"{name[:-4]} from the accelerometer alone",
-                        depends_on=READINGS[:3], getter=lambda i=index: self._accelerometer()[i])
+                        depends_on=READINGS[:3], getter=lambda i=index: self.reading_now(4 + i))
         self._cache = (None, None)
+        self.declare_sample_period(0.002, "estimator")
 
     def build(self):
         if self.mode == 0:
@@ -56,7 +60,6 @@ class AttitudeEstimator(Slave):
             self._filter = TiltKalmanFilter(self.q_angle, self.q_bias, self.r_angle, self.p0_bias)
         else:
             raise ValueError("mode must be 0 (gravity-vector filter) or 1 (Kalman filter)")
-        self._since_sample = 0.0
         self._samples = 0
         self._cache = (None, None)
 
@@ -75,7 +78,8 @@ class AttitudeEstimator(Slave):
         key, state = self._cache
         if key != (self._samples, readings):
             try:
-                state = self._filter.propose(readings[:3], readings[3:], self._since_sample)
+                since = self.sample_period if self._samples else 0.0
+                state = self._filter.propose(readings[:3], readings[3:], since)
             except ValueError as exc:
                 raise ModelError(str(exc)) from None
             self._cache = ((self._samples, readings), state)
@@ -89,7 +93,9 @@ class AttitudeEstimator(Slave):
         rates = self._readings()[3:]
         return self._filter.angles(state) + self._filter.body_rates(state, rates)
 
-    def advance(self, current_time, step_size):
+    def reading(self):
+        return self._estimate() + self._accelerometer()
+
+    def take_sample(self):
         self._filter.accept(self._proposal())
         self._samples += 1
-        self._since_sample = step_size

@@ -2,13 +2,14 @@
 from pythonfmu import DefaultExperiment
 
 from controllers.attitude.laws import AttitudeLyapunov as Law
-from fmucore import NON_NEGATIVE, POSITIVE, Domain, Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Domain
+from fmucore.sampling import SampledController
 
 
-class AttitudeLyapunov(Slave):
+class AttitudeLyapunov(SampledController):
     """u = (J/p22)·(p11·E − D) + ki·I (Q5.8, Q5.11), D the band-limited derivative of the
-    measured angle (or the rate input with `use_rate`), each communication step, from the
-    inputs at the start of the step, output at its end; saturated to ±u_limit."""
+    measured angle (or the rate input with `use_rate`), every `sample_period` Ts, from the
+    inputs at an instant, output at the next; saturated to ±u_limit."""
 
     description = "Single-axis Lyapunov attitude controller (Q5.8-5.11)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.002)
@@ -29,9 +30,10 @@ class AttitudeLyapunov(Slave):
                        type="Integer", domain=Domain(0, 1))
         self.input("rate", 0.0, "rad/s", "measured angular rate (used when use_rate = 1)")
         self.output("u", "1", "normalized command")
+        self.declare_sample_period(0.002, "controller (Ts)")
 
     def build(self):
         self._law = Law(self.J, self.p11, self.p22, self.ki, self.tau, self.u_limit, bool(self.use_rate))
 
-    def advance(self, current_time, step_size):
-        self.u = self._law.update(self.ref, self.angle, self.rate, step_size)
+    def sample(self):
+        self.u = self._law.update(self.ref, self.angle, self.rate, self.sample_period)

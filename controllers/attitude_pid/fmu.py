@@ -2,12 +2,13 @@
 from pythonfmu import DefaultExperiment
 
 from controllers.attitude.laws import AttitudePID as Law
-from fmucore import NON_NEGATIVE, POSITIVE, Domain, Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Domain
+from fmucore.sampling import SampledController
 
 
-class AttitudePID(Slave):
-    """u = kp·E + ki·I − kd·D (Q4.20–4.25) each communication step Ts, from the inputs at
-    the start of the step, output at its end; saturated to ±u_limit."""
+class AttitudePID(SampledController):
+    """u = kp·E + ki·I − kd·D (Q4.20–4.25) every `sample_period` Ts, from the inputs at an
+    instant, output at the next; saturated to ±u_limit."""
 
     description = "Single-axis attitude PID (Q4.14-4.25)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.002)
@@ -26,9 +27,10 @@ class AttitudePID(Slave):
         self.input("angle", 0.0, "rad", "measured angle")
         self.input("rate", 0.0, "rad/s", "measured angular rate (used when use_rate = 1)")
         self.output("u", "1", "normalized command")
+        self.declare_sample_period(0.002, "controller (Ts)")
 
     def build(self):
         self._law = Law(self.kp, self.ki, self.kd, self.tau, self.u_limit, bool(self.use_rate))
 
-    def advance(self, current_time, step_size):
-        self.u = self._law.update(self.ref, self.angle, self.rate, step_size)
+    def sample(self):
+        self.u = self._law.update(self.ref, self.angle, self.rate, self.sample_period)

@@ -4,14 +4,16 @@ from pythonfmu import DefaultExperiment
 from controllers.camera_inputs import declare_camera_inputs
 from controllers.fuzzy_pursuit.mamdani import PursuitAxis
 from controllers.gains import fuzzy_gains
-from fmucore import ACUTE_ANGLE, NON_NEGATIVE, POSITIVE, Slave
+from fmucore import ACUTE_ANGLE, NON_NEGATIVE, POSITIVE
+from fmucore.sampling import SampledController
 
 
-class FuzzyPursuit(Slave):
+class FuzzyPursuit(SampledController):
     """Desired body-2 rates from the camera errors: wd_z2 from the azimuth FLC times −1
     (Fig. 3.26 note), wd_x2 from the elevation FLC; the saturation levels are
     NiS_R1 = −u1/U_L and NiS_R2 = u2/U_L (P3.42–3.43). Gains M* = 0 are derived from the
-    field of view and Δ1 (P3.46–3.54). Out of view wd = 0."""
+    field of view and Δ1 = `sample_period` (P3.46–3.54). Sampled every Δ1 (25 Hz), output
+    one sample later. Out of view wd = 0."""
 
     description = "Type 3 outer loop: Mamdani fuzzy pursuit (P3.39-3.54)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.04)
@@ -33,25 +35,21 @@ class FuzzyPursuit(Slave):
         self.input("u2", 0.0, "V", "voltage command of motor 2 (saturation level)")
         self.output("wd_z2", "rad/s", "desired angular rate of body 2 about z2")
         self.output("wd_x2", "rad/s", "desired angular rate of body 2 about x2")
+        self.declare_sample_period(0.04, "outer loop (Δ1)")
 
     def build(self):
-        self._axes = None
-
-    def _make_axes(self, dt):
-        axes = {}
+        self._axes = {}
         for axis, sign in (("az", -1.0), ("el", 1.0)):
-            derived = fuzzy_gains(getattr(self, f"rho_{axis}"), dt)
+            derived = fuzzy_gains(getattr(self, f"rho_{axis}"), self.sample_period)
             gains = [getattr(self, f"M{i}_{axis}") or derived[i - 1] for i in (1, 2, 3)]
-            axes[axis] = PursuitAxis(*gains, sign)
-        return axes
+            self._axes[axis] = PursuitAxis(*gains, sign)
 
-    def advance(self, current_time, step_size):
-        if self._axes is None:
-            self._axes = self._make_axes(step_size)
+    def sample(self):
         if not self.in_view:
             for axis in self._axes.values():
                 axis.reset()
             self.wd_z2 = self.wd_x2 = 0.0
             return
-        self.wd_z2 = self._axes["az"].update(self.e_az, -self.u1 / self.U_L, step_size)
-        self.wd_x2 = self._axes["el"].update(self.e_el, self.u2 / self.U_L, step_size)
+        dt = self.sample_period
+        self.wd_z2 = self._axes["az"].update(self.e_az, -self.u1 / self.U_L, dt)
+        self.wd_x2 = self._axes["el"].update(self.e_el, self.u2 / self.U_L, dt)

@@ -3,13 +3,13 @@ from pythonfmu import DefaultExperiment
 
 from controllers.camera_inputs import declare_camera_inputs
 from controllers.pointing.geometry import pointing_correction
-from fmucore import Slave
+from fmucore.sampling import SampledController
 
 
-class Pointing(Slave):
+class Pointing(SampledController):
     """alpha_d = ᾱ + α', beta_d = β̄ + β' (P3.12–3.13) from the camera's errors and the
-    measured angles at the start of each step (Δ1), output at its end; out of view
-    α' = β' = 0."""
+    measured angles at each instant (every `sample_period` Δ1, 25 Hz), output at the next;
+    out of view α' = β' = 0."""
 
     description = "Type 2 outer loop: set-points that point the optical axis at the target"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.04)
@@ -21,8 +21,9 @@ class Pointing(Slave):
         self.input("beta_meas", 0.0, "rad", "measured elevation angle β̄")
         self.output("alpha_d", "rad", "azimuth set-point α_d (P3.12)")
         self.output("beta_d", "rad", "elevation set-point β_d (P3.13)")
+        self.declare_sample_period(0.04, "outer loop (Δ1)")
 
-    def advance(self, current_time, step_size):
+    def sample(self):
         alpha_prime, beta_prime = (pointing_correction(self.e_az, self.e_el, self.beta_meas)
                                    if self.in_view else (0.0, 0.0))
         self.alpha_d = self.alpha_meas + alpha_prime

@@ -9,7 +9,7 @@ from fmucore import ACUTE_ANGLE
 
 
 class RateStabilizer(PidPair):
-    """u1 = PID(e1), u2 = PID(e2) every Δ2 with
+    """u1 = PID(e1), u2 = PID(e2) every `sample_period` Δ2 (1 kHz) with
 
         e1 = (wd_z2 − ω̄_z2)/cos β̄      (P3.37)
         e2 = wd_x2 − ω̄_x2               (P3.38)
@@ -34,9 +34,7 @@ class RateStabilizer(PidPair):
         self.input("w2x_meas", 0.0, "rad/s", "measured rate about x2 (gyro)")
         self.input("beta_meas", 0.0, "rad", "measured elevation angle β̄")
         self.declare_commands()
-
-    def build(self):
-        super().build()
+        self.declare_sample_period(0.001, "controller (Δ2)")
 
     def errors(self):
         cos_beta = max(math.cos(self.beta_meas), math.cos(self.beta_max))

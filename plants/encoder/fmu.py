@@ -1,12 +1,14 @@
 """`Encoder` FMU: one incremental optical encoder channel (P3.59–3.61)."""
 from pythonfmu import DefaultExperiment
 
-from fmucore import Domain, Slave
+from fmucore import Domain
+from fmucore.sampling import SampledSensor
 from plants.encoder.quantization import encoder_reading
 
 
-class Encoder(Slave):
-    """angle_meas = P3.60/3.61 quantization of angle with `nf` slots; feedthrough."""
+class Encoder(SampledSensor):
+    """angle_meas = P3.60/3.61 quantization of angle with `nf` slots, read every
+    `sample_period` (1 kHz): the angle set at an instant, held until the next."""
 
     description = "Incremental optical encoder, one channel (P3.59-3.61)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.001)
@@ -18,7 +20,8 @@ class Encoder(Slave):
         self.input("angle", 0.3, "rad", "true shaft angle")
         self.output("angle_meas", "rad", "angle reported by the encoder (P3.60-3.61)",
                     depends_on=("angle",),
-                    getter=lambda: encoder_reading(self.angle, self.nf))
+                    getter=self.reading_now)
+        self.declare_sample_period(0.001, "encoder reading")
 
-    def advance(self, current_time, step_size):
-        """Stateless: the reading follows the input at every communication point."""
+    def reading(self):
+        return (encoder_reading(self.angle, self.nf),)

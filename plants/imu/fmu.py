@@ -3,18 +3,20 @@ import math
 
 from pythonfmu import DefaultExperiment
 
-from fmucore import NON_NEGATIVE, POSITIVE, Domain, Slave
+from fmucore import NON_NEGATIVE, POSITIVE, Domain
+from fmucore.sampling import SampledSensor
 from plants import noise
 from plants.imu import adc
 
 AXES = "xyz"
 
 
-class IMU(Slave):
-    """Specific force and body rates → ADC counts → the values the annex reads back.
+class IMU(SampledSensor):
+    """Specific force and body rates → ADC counts → the values the annex reads back,
+    sampled every `sample_period` (500 Hz) and held until the next sample.
 
     Errors (P3.55–3.58) are added to the physical signals before the ADC, drawn once per
-    communication point: `noise_level`/`bias` for the accelerometer [m/s²],
+    sample: `noise_level`/`bias` for the accelerometer [m/s²],
     `gyro_noise_level`/`gyro_bias` for the gyro [rad/s], one `seed` and `noise_type`.
     """
 
@@ -40,35 +42,41 @@ class IMU(Slave):
         rates, forces = tuple("pqr"), tuple(f"f{a}" for a in AXES)
         for i, axis in enumerate(AXES):
             self.output(f"adc_acc_{axis}", None, f"accelerometer ADC counts, {axis}", type="Integer",
-                        depends_on=(forces[i],), getter=lambda i=i: self._acc_counts(i))
+                        depends_on=(forces[i],), getter=lambda i=i: self.reading_now(i))
             self.output(f"acc_{axis}", "m/s2", f"accelerometer reading, {axis} (QA.11-A.13)",
-                        depends_on=(forces[i],), getter=lambda i=i: self._acc_value(i))
+                        depends_on=(forces[i],), getter=lambda i=i: self.reading_now(3 + i))
         for i, axis in enumerate(AXES):
             self.output(f"adc_gyro_{axis}", None, f"gyro ADC counts, {axis}", type="Integer",
-                        depends_on=(rates[i],), getter=lambda i=i: self._gyro_counts(i))
+                        depends_on=(rates[i],), getter=lambda i=i: self.reading_now(6 + i))
             self.output(f"gyro_{axis}", "rad/s", f"gyro reading, {axis} (QA.25-A.26)",
-                        depends_on=(rates[i],), getter=lambda i=i: self._gyro_value(i))
+                        depends_on=(rates[i],), getter=lambda i=i: self.reading_now(9 + i))
+        self.declare_sample_period(0.002, "IMU (ADC sampling)")
 
     def build(self):
         self._error = noise.SampledError(noise.SensorError(self.noise_type, self.seed),
                                          (self.noise_level,) * 3 + (self.gyro_noise_level,) * 3,
                                          (self.bias,) * 3 + (self.gyro_bias,) * 3)
 
+    def reading(self):
+        """(accelerometer counts x y z, accelerometer values, gyro counts, gyro values)."""
+        acc, gyro = [self._acc_counts(i) for i in range(3)], [self._gyro_counts(i) for i in range(3)]
+        return tuple(acc + [self._acc_value(c) for c in acc] + gyro + [self._gyro_value(c) for c in gyro])
+
+    def take_sample(self):
+        self._error.next_sample()
+
     def _acc_counts(self, i):
         force = getattr(self, f"f{AXES[i]}") + self._error.errors[i]
         return adc.accelerometer_counts(force, self.v_zero_g, self.acc_sens, self.bits, self.v_ref)
 
-    def _acc_value(self, i):
+    def _acc_value(self, counts):
         return adc.STANDARD_GRAVITY * adc.accelerometer_reading(
-            self._acc_counts(i), self.v_zero_g, self.acc_sens, self.bits, self.v_ref)
+            counts, self.v_zero_g, self.acc_sens, self.bits, self.v_ref)
 
     def _gyro_counts(self, i):
         rate = getattr(self, "pqr"[i]) + self._error.errors[3 + i]
         return adc.gyro_counts(rate, self.v_zero_rate, self.gyro_sens, self.bits, self.v_ref)
 
-    def _gyro_value(self, i):
-        return math.radians(adc.gyro_reading(self._gyro_counts(i), self.v_zero_rate, self.gyro_sens,
+    def _gyro_value(self, counts):
+        return math.radians(adc.gyro_reading(counts, self.v_zero_rate, self.gyro_sens,
                                              self.bits, self.v_ref))
-
-    def advance(self, current_time, step_size):
-        self._error.next_sample()
