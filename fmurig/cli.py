@@ -17,28 +17,33 @@ def _build(args):
 
 
 def _validate(args):
-    from toolchain.validate import validate
+    import tempfile
+
+    from toolchain import conformance
 
     paths = args.fmus or sorted(Path(args.dest).glob("*.fmu"))
     if not paths:
-        print(f"no FMUs in {args.dest}: run 'fmurig build' first", file=sys.stderr)
+        print(f"fmurig: error: no FMUs in {args.dest}: run 'fmurig build' first", file=sys.stderr)
         return EXIT_USAGE
-    results = validate(paths)
-    bad = 0
-    for path, report in results.items():
-        print(f"{path.name}: {'ok' if not report.findings else f'{len(report.findings)} finding(s)'}")
-        for line in report.findings or [report.c_host]:
-            print(f"  {line}")
-        bad += bool(report.findings)
-    print(f"{len(results) - bad} of {len(results)} FMUs valid, "
-          f"{sum(len(r.findings) for r in results.values())} findings")
-    return 1 if bad else 0
+    with tempfile.TemporaryDirectory(prefix="fmurig_validate_") as workdir:
+        try:
+            results = conformance.validate(paths, workdir, args.reference, args.inputs, args.stop_time, args.step,
+                                           out=lambda line: print(line, flush=True))
+        except conformance.UnusableInput as exc:
+            print(f"fmurig: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+    if args.junit:
+        conformance.write_junit(results, args.junit)
+    if args.report:
+        conformance.write_report(results, args.report)
+    print(conformance.summary(results))
+    return 1 if any(o.status == conformance.FAIL for outcomes in results.values() for o in outcomes) else 0
 
 
 def _export(args):
     from toolchain.export import export
 
-    print(f"wrote {export(args.system, args.parameter_set, args.algorithm, args.expose or (), args.output)}")
+    print(f"wrote {export(args.system, args.parameter_set, args.algorithm, args.expose or (), args.output, not args.no_reference)}")
     return 0
 
 
@@ -217,9 +222,17 @@ def parser():
     b.add_argument("names", nargs="*", help="build only these FMUs (default: all)")
     b.add_argument("--dest", default="fmus", help="output folder")
     b.set_defaults(run=_build)
-    v = sub.add_parser("validate", help="check FMUs with fmpy's validation, libcosim and a plain C host")
+    v = sub.add_parser("validate", help="conformance test of any FMI 2.0 co-simulation FMU (docs/conformance.md)")
     v.add_argument("fmus", nargs="*", help="FMU files (default: every FMU in --dest)")
     v.add_argument("--dest", default="fmus", help="FMU folder")
+    v.add_argument("--reference", help="reference results CSV (default: the FMU's FMI-LS-REF layer)")
+    v.add_argument("--inputs", help="inputs CSV for the reference run (default: the FMU's FMI-LS-REF layer)")
+    v.add_argument("--stop-time", type=float, help="stop time [s] (default: the reference's, the "
+                   "DefaultExperiment's, or start + 1 s)")
+    v.add_argument("--step", type=float, help="communication step [s] (default: the reference's spacing, the "
+                   "DefaultExperiment's, or 1/100 of the run)")
+    v.add_argument("--report", help="also write a Markdown report to this file")
+    v.add_argument("--junit", help="also write a JUnit XML file (for CI) to this file")
     v.set_defaults(run=_validate)
     r = sub.add_parser("run", help="run an SSP system (a .ssp, a folder, or a built system's name)")
     r.add_argument("system")
@@ -245,6 +258,8 @@ def parser():
                     help="outputs, and inputs no connection drives, to expose besides the system's own "
                     "connectors (default, when the system declares none: every output)")
     ex.add_argument("--output", help="the FMU's path (default fmus/SYSTEM.fmu)")
+    ex.add_argument("--no-reference", action="store_true",
+                    help="skip the run of the system that gives the FMU its reference results (FMI-LS-REF)")
     ex.set_defaults(run=_export)
     pl = sub.add_parser("plot", help="write PNG figures of a results folder")
     pl.add_argument("results")

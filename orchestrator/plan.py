@@ -127,11 +127,12 @@ def _dependencies(md, variables):
 def _step_multiple(name, hint, base, total_ticks, what="step size hint"):
     if hint is None:
         return 1
+    label = SAMPLE_PERIOD if what == SAMPLE_PERIOD else "step size"
     if not math.isfinite(hint) or hint <= 0:
-        raise InputError(f"component '{name}': {what} {hint:g} s is not a positive number")
+        raise InputError(f"component '{name}': {label} {hint:g} s is not a positive number")
     ratio = hint / base
     if ratio > total_ticks:
-        raise InputError(f"component '{name}': {what} {hint:g} s is longer than the run "
+        raise InputError(f"component '{name}': {label} {hint:g} s is longer than the run "
                            f"({total_ticks * base:g} s)")
     multiple = round(ratio)
     if multiple < 1 or abs(ratio - multiple) > 1e-9 * max(1.0, ratio):

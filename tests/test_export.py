@@ -121,12 +121,12 @@ def test_an_inner_parameter_error_is_forwarded_with_the_component_named(fmu_dir,
     assert "component 'Plant'" in message and "parameter 'b_hat' = 0 must be > 0" in message, message
 
 
-def test_fmurig_validate_covers_an_exported_fmu(fmu_dir, tmp_path):
-    from toolchain.validate import validate
+def test_an_exported_system_passes_every_check_of_fmurig_validate(fmu_dir, tmp_path):
+    from toolchain import conformance
 
     fmu = export(fmu_dir / "quadrotor_double_integrator_pid.ssp", output=tmp_path / "double.fmu")
-    report = validate([fmu])[fmu]
-    assert report.findings == [] and "equal to fmpy bit for bit" in report.c_host
+    outcomes = conformance.validate([fmu], tmp_path / "work", out=lambda line: None)[fmu]
+    assert [o for o in outcomes if o.status != conformance.PASS] == []
 
 
 def _chain(test_fmu_dir, tmp_path, connectors=None, connections=None):

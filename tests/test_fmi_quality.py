@@ -20,12 +20,11 @@ BIN = Path(sys.executable).parent
 def test_fmurig_validate_reports_zero_findings(fmu_dir):
     # a subprocess, as a user runs it: libcosim and pythonfmu share its interpreter
     result = subprocess.run([str(BIN / "fmurig"), "validate", "--dest", str(fmu_dir)],
-                            capture_output=True, text=True, timeout=300)
+                            capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, result.stdout + result.stderr
-    for name in NAMES:
-        assert f"{name}.fmu: ok\n  C host (no Python in the process, clean environment): " in result.stdout
-    assert result.stdout.count("equal to fmpy bit for bit, foreign GUID refused") == len(NAMES)
-    assert f"{len(NAMES)} of {len(NAMES)} FMUs valid, 0 findings" in result.stdout
+    assert f"{len(NAMES)} of {len(NAMES)} FMUs pass every check, 0 findings" in result.stdout
+    assert result.stdout.count("  pass  loads in a host without Python: ") == len(NAMES)
+    assert result.stdout.count("  pass  reference results: ") == len(NAMES)
 
 
 def _with_model_description(source, target, edit):
@@ -42,19 +41,19 @@ def test_validate_reports_an_fmu_the_c_host_cannot_run(fmu_dir, tmp_path):
     broken = _with_model_description(fmu_dir / "Signal.fmu", tmp_path / "Signal.fmu", lambda data: re.sub(
         rb'guid="[^"]*"', b'guid="{00000000-1111-2222-3333-444444444444}"', data))
     result = subprocess.run([str(BIN / "fmurig"), "validate", str(broken)],
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=300)
     assert result.returncode == 1
-    assert "C host: " in result.stdout and "GUID" in result.stdout, result.stdout
+    assert "  fail  loads in a host without Python: fmi2Instantiate returned NULL" in result.stdout, result.stdout
 
 
 def test_validate_fails_on_a_finding(fmu_dir, tmp_path):
     broken = _with_model_description(fmu_dir / "Encoder.fmu", tmp_path / "Encoder.fmu", lambda data: data.replace(
         b"<InitialUnknowns>", b"<InitialUnknownsX>").replace(b"</InitialUnknowns>", b"</InitialUnknownsX>"))
     result = subprocess.run([str(BIN / "fmurig"), "validate", str(broken)],
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=300)
     assert result.returncode == 1
-    assert "Encoder.fmu: 1 finding(s)" in result.stdout   # fmpy's; libcosim and the C host run it
-    assert "InitialUnknownsX" in result.stdout
+    failed = [line for line in result.stdout.splitlines() if line.startswith("  fail  ")]
+    assert len(failed) == 1 and failed[0].startswith("  fail  model description: ") and "InitialUnknownsX" in failed[0]
 
 
 @pytest.fixture(scope="module")
@@ -145,8 +144,9 @@ def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
 
     again = tmp_path / "again"
     build_all(again, log=lambda *_: None)
-    first = sorted(p.name for p in fmu_dir.iterdir() if p.suffix in (".fmu", ".ssp"))
-    assert first == sorted(p.name for p in again.iterdir()) and len(first) == len(NAMES) + 10
+    first = sorted(str(p.relative_to(fmu_dir)) for p in fmu_dir.rglob("*") if p.suffix in (".fmu", ".ssp"))
+    assert first == sorted(str(p.relative_to(again)) for p in again.rglob("*") if p.is_file())
+    assert len(first) == len(NAMES) + 20     # each system also in single-rate/
     differing = [name for name in first if (fmu_dir / name).read_bytes() != (again / name).read_bytes()]
     assert not differing
     description = read_model_description(str(fmu_dir / "PanTilt.fmu"))

@@ -37,6 +37,7 @@ from pythonfmu import FmuBuilder
 from orchestrator.archive import write_reproducible_zip
 from orchestrator.native import CompileError, compile_library
 from orchestrator.units import BASE_UNITS
+from toolchain.references import layer
 
 ROOT = Path(__file__).resolve().parent.parent
 PROJECT_PACKAGES = ("fmucore", "plants", "controllers")
@@ -284,17 +285,20 @@ def build_fmu(module, class_name, dest, root=ROOT):
                 del sys.modules[name]
         target = Path(dest) / f"{class_name}.fmu"
         target.parent.mkdir(parents=True, exist_ok=True)
-        write_reproducible_zip(target, _entries(raw, class_name, slave, temp))
+        references = layer(root.joinpath(*module.split(".")[:-1]), class_name)
+        write_reproducible_zip(target, _entries(raw, class_name, slave, temp, references))
     return target
 
 
-def _entries(raw, class_name, slave, temp):
+def _entries(raw, class_name, slave, temp, references):
     """The FMU's entries: pythonfmu's (no byte code) with the completed model description,
-    a GUID derived from the content, and the shim as the binary. The same sources and
-    tools give the same bytes."""
+    the committed reference results (FMI-LS-REF, toolchain/references.py), a GUID derived
+    from the content, and the shim as the binary. The same sources and tools give the
+    same bytes."""
     with zipfile.ZipFile(raw) as source:
         entries = {item.filename: source.read(item) for item in source.infolist()
                    if not item.is_dir() and "__pycache__" not in item.filename}
+    entries.update(references)
     binary = f"binaries/linux64/{class_name}.so"
     entries[f"binaries/linux64/{INNER_LIBRARY}"] = entries.pop(binary)
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], slave)

@@ -29,6 +29,7 @@ from orchestrator import FEEDTHROUGH, InputError, build_plan, load_system, resol
 from orchestrator.native import CompileError, compile_library
 from orchestrator.archive import write_reproducible_zip
 from toolchain.build import ROOT, SHIM_SOURCES, _dependencies, _fmi_headers, _indent, _unit_definitions, _version
+from toolchain.references import LS_REF, MANIFEST, MAX_ROWS
 
 LOADER_SOURCE = Path(__file__).with_name("export_loader.c")
 STEPPING_SOURCE = ROOT / "orchestrator" / "stepping.c"
@@ -258,8 +259,38 @@ def _model_description(system_name, guid, plan, exposed):
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
-def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=None):
-    """Write `system` as one FMU (default `fmus/<system>.fmu`); returns its path."""
+def _reference_layer(path, plan, exposed, temp):
+    """The FMI-LS-REF layer of the exported FMU: its outputs over its DefaultExperiment as
+    `fmurig run` (the Python master, not the exported loader) records them, at most
+    MAX_ROWS rows; inputs stay at their start values, as in `fmurig run`."""
+    import numpy as np
+
+    from orchestrator.api import run
+
+    result = run(path, plan.parameter_set, algorithm=plan.algorithm, output=Path(temp) / "reference-run")
+    steps = plan.total_ticks
+    factor = -(-steps // MAX_ROWS)
+    ticks = np.arange(0, steps + 1, factor)
+    times = plan.start_time + ticks * plan.base_step
+    columns = {"time": times}
+    for e in (e for e in exposed if e.kind == "o"):
+        table = result[e.component.name]
+        rows = np.searchsorted(table["time"], times + 1e-9 * plan.base_step, side="right") - 1
+        columns[e.name] = np.asarray(table[e.variable.name])[rows]
+    name = plan.system.name
+    lines = [",".join(columns)] + [",".join(_reference_text(columns[c][i]) for c in columns) for i in range(len(times))]
+    return {f"{LS_REF}/{name}_out.csv": ("\n".join(lines) + "\n").encode(),
+            f"{LS_REF}/fmi-ls-manifest.xml": MANIFEST.format(name=name, inputs="").encode()}
+
+
+def _reference_text(value):
+    number = float(value)
+    return repr(number) if not number.is_integer() or isinstance(value, float) else str(int(number))
+
+
+def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=None, reference=True):
+    """Write `system` as one FMU (default `fmus/<system>.fmu`); returns its path. With
+    `reference`, the FMU carries reference results from a `fmurig run` of the system."""
     path = resolve_system(system)
     with tempfile.TemporaryDirectory(prefix="fmurig_export_") as temp:
         description = load_system(path, temp)
@@ -288,6 +319,8 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
         except CompileError as exc:
             raise InputError(str(exc)) from None
         entries[f"binaries/linux64/{identifier}.so"] = binary.read_bytes()
+        if reference:
+            entries.update(_reference_layer(path, plan, exposed, temp))
         target = Path(output) if output else Path("fmus") / f"{identifier}.fmu"
         if target.is_dir():
             raise InputError(f"--output {target}: is a folder, not the FMU's file name")

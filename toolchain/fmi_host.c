@@ -14,7 +14,14 @@
  *   record S r|i|b VR ...          variables printed by simulate
  *   simulate S START STOP STEP     setup (stop defined), initialize, then fmpy's loop:
  *                                  t_{n+1} = START + (n+1)·STEP, one doStep per interval,
- *                                  a row after initialization and after every step
+ *                                  a row after initialization and after every step; a
+ *                                  step answering fmi2Discard with fmi2Terminated true ends
+ *                                  the run (a row at the last successful time T, then
+ *                                  "terminated S T")
+ *   inputs S FILE                  inputs for simulate: lines "TIME r|i|b VR VALUE", in
+ *                                  time order; each is set once the run's time reaches
+ *                                  TIME (in initialization mode for TIME <= START, else
+ *                                  before the step that starts there) and held
  *   initialize S START STOP        setup (stop defined) and initialize, no step
  *   step S T H                     one fmi2DoStep
  *   get S r|i|b VR ...             print the values
@@ -80,11 +87,14 @@ typedef struct {
     fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
     fmi2CancelStepTYPE *CancelStep;
     fmi2GetRealStatusTYPE *GetRealStatus;
+    fmi2GetBooleanStatusTYPE *GetBooleanStatus;
     fmi2FMUstate state;
     fmi2Byte *bytes;
     size_t n_bytes;
     fmi2ValueReference recorded[3][MAX_RECORDED];
     size_t n_recorded[3];
+    struct Input { double time; int kind; fmi2ValueReference vr; double value; } *inputs;
+    size_t n_inputs, next_input;
 } Slot;
 
 static Slot slots[SLOTS];
@@ -186,6 +196,7 @@ static void load(int s, Slot *slot, const char *dir, const char *identifier)
     *(void **)&slot->DeSerializeFMUstate = dlsym(slot->library, "fmi2DeSerializeFMUstate");
     *(void **)&slot->CancelStep = dlsym(slot->library, "fmi2CancelStep");
     *(void **)&slot->GetRealStatus = dlsym(slot->library, "fmi2GetRealStatus");
+    *(void **)&slot->GetBooleanStatus = dlsym(slot->library, "fmi2GetBooleanStatus");
     printf("ok %d load\n", s);
 }
 
@@ -220,11 +231,47 @@ static int close_to(double a, double b)
     return fabs(a - b) <= 1e-9 * fmax(fabs(a), fabs(b));   /* Python's math.isclose */
 }
 
+/* the inputs whose time has come (TIME <= t), each set once */
+static int apply_inputs(Slot *slot, int s, double t)
+{
+    for (; slot->next_input < slot->n_inputs; slot->next_input++) {
+        struct Input *in = &slot->inputs[slot->next_input];
+        if (in->time > t && !close_to(in->time, t))
+            break;
+        fmi2Status status;
+        if (in->kind == 0) {
+            status = slot->SetReal(slot->instance, &in->vr, 1, &in->value);
+        } else if (in->kind == 1) {
+            fmi2Integer value = (fmi2Integer)in->value;
+            status = slot->SetInteger(slot->instance, &in->vr, 1, &value);
+        } else {
+            fmi2Boolean value = in->value != 0.0;
+            status = slot->SetBoolean(slot->instance, &in->vr, 1, &value);
+        }
+        if (!check(s, in->kind == 0 ? "fmi2SetReal" : in->kind == 1 ? "fmi2SetInteger" : "fmi2SetBoolean", status))
+            return 0;
+    }
+    return 1;
+}
+
 static int initialize(Slot *slot, int s, double start, double stop)
 {
+    slot->next_input = 0;
     return check(s, "fmi2SetupExperiment", slot->SetupExperiment(slot->instance, fmi2False, 0.0, start, fmi2True, stop))
            && check(s, "fmi2EnterInitializationMode", slot->EnterInitializationMode(slot->instance))
+           && apply_inputs(slot, s, start)
            && check(s, "fmi2ExitInitializationMode", slot->ExitInitializationMode(slot->instance));
+}
+
+/* after fmi2Discard: whether the FMU asks to end the simulation, and when it got to */
+static int terminated(Slot *slot, double *last)
+{
+    fmi2Boolean yes = fmi2False;
+    if (!slot->GetBooleanStatus || slot->GetBooleanStatus(slot->instance, fmi2Terminated, &yes) != fmi2OK || !yes)
+        return 0;
+    if (slot->GetRealStatus)
+        slot->GetRealStatus(slot->instance, fmi2LastSuccessfulTime, last);
+    return 1;
 }
 
 static void simulate(Slot *slot, int s, double start, double stop, double step)
@@ -237,12 +284,48 @@ static void simulate(Slot *slot, int s, double start, double stop, double step)
         double next = start + n * step;
         if (next > stop && !close_to(next, stop))
             next = stop;
-        if (!check(s, "fmi2DoStep", slot->DoStep(slot->instance, t, next - t, fmi2True)))
+        if (n > 1 && !apply_inputs(slot, s, t))
+            return;
+        fmi2Status status = slot->DoStep(slot->instance, t, next - t, fmi2True);
+        double last = t;
+        if (status == fmi2Discard && terminated(slot, &last)) {
+            if (last > t && !close_to(last, t))
+                row(slot, s, last);     /* the values at the last successful time are valid */
+            printf("terminated %d %a\n", s, last);
+            printf("ok %d simulate\n", s);
+            return;
+        }
+        if (!check(s, "fmi2DoStep", status))
             return;
         t = next;
         row(slot, s, t);
     }
     printf("ok %d simulate\n", s);
+}
+
+static void read_inputs(Slot *slot, int s, const char *path)
+{
+    FILE *file = fopen(path, "r");
+    if (!file)
+        fail("cannot read inputs file '%s'", path);
+    char line[1024], kind[8];
+    double time, value;
+    unsigned vr;
+    free(slot->inputs);
+    slot->inputs = NULL;
+    slot->n_inputs = slot->next_input = 0;
+    size_t capacity = 0;
+    while (fgets(line, sizeof line, file)) {
+        if (sscanf(line, "%lf %7s %u %lf", &time, kind, &vr, &value) != 4)
+            fail("inputs file '%s': '%s' is not TIME KIND VR VALUE", path, line);
+        if (slot->n_inputs == capacity) {
+            capacity = capacity ? 2 * capacity : 64;
+            slot->inputs = realloc(slot->inputs, capacity * sizeof *slot->inputs);
+        }
+        slot->inputs[slot->n_inputs++] = (struct Input){time, kind_of(kind), vr, value};
+    }
+    fclose(file);
+    printf("ok %d inputs\n", s);
 }
 
 static fmi2ValueReference reference(const char *word)
@@ -460,6 +543,9 @@ int main(void)
         } else if (!strcmp(command, "simulate") && n == 5) {
             Slot *slot = instance_at(words[1], &s);
             simulate(slot, s, real_number(words[2]), real_number(words[3]), real_number(words[4]));
+        } else if (!strcmp(command, "inputs") && n == 3) {
+            Slot *slot = slot_at(words[1], &s);
+            read_inputs(slot, s, words[2]);
         } else if (!strcmp(command, "initialize") && n == 4) {
             Slot *slot = instance_at(words[1], &s);
             if (initialize(slot, s, real_number(words[2]), real_number(words[3])))
