@@ -8,6 +8,7 @@ from toolchain import build as build_module
 from orchestrator.errors import InputError, RunFailure, RunInterrupted
 
 EXIT_USAGE = 2
+EXIT_INTERNAL = 70   # sysexits' EX_SOFTWARE
 EXIT_FAILED = 1
 
 
@@ -115,7 +116,7 @@ def _design(args):
         print("\n".join(attitude_design(args.law, args.wn, args.zeta, args.J, args.b_hat)))
         if args.write:
             J, gains = attitude_gains(args.law, args.wn, args.zeta, args.J, args.b_hat)
-            values = attitude_parameters(args.law, J, gains, args.components)
+            values = attitude_parameters(args.law, J, gains, args.components or ["roll", "pitch"])
             path = write_parameter_set(args.write, args.name, values)
             print(f"wrote {', '.join(values)} to {path}")
     elif args.write:
@@ -254,7 +255,7 @@ def parser():
     ex.add_argument("system", help="a .ssp archive, an unpacked folder or a built system's name")
     ex.add_argument("--parameter-set", help="the parameter set whose values are the FMU's starts")
     ex.add_argument("--algorithm", default="feedthrough", choices=("feedthrough", "jacobi"))
-    ex.add_argument("--expose", nargs="+", metavar="COMPONENT.VARIABLE",
+    ex.add_argument("--expose", nargs="+", action="extend", metavar="COMPONENT.VARIABLE",
                     help="outputs, and inputs no connection drives, to expose besides the system's own "
                     "connectors (default, when the system declares none: every output)")
     ex.add_argument("--output", help="the FMU's path (default fmus/SYSTEM.fmu)")
@@ -278,7 +279,7 @@ def parser():
     de.add_argument("--outer-step", type=float, help="outer-loop step [s] (fuzzy gains)")
     de.add_argument("--write", metavar="FILE.ssv", help="write the attitude gains as a parameter set")
     de.add_argument("--name", default="design", help="name of the written parameter set")
-    de.add_argument("--components", nargs="+", default=["roll", "pitch"],
+    de.add_argument("--components", nargs="+", action="extend",
                     help="controller components the written set applies to (default: roll pitch)")
     de.set_defaults(run=_design)
     tu = sub.add_parser("tune", help="run a tuning experiment on the FMUs")
@@ -299,9 +300,9 @@ def parser():
     co.add_argument("--parameter-set", default="ship")
     co.add_argument("--stop-time", type=float)
     co.add_argument("--output", help="folder for runs, table and plot (default results/compare_SET)")
-    co.add_argument("--algorithm", nargs="+", choices=("feedthrough", "jacobi"),
+    co.add_argument("--algorithm", nargs="+", action="extend", choices=("feedthrough", "jacobi"),
                     help="master algorithm(s) (default feedthrough); several give a robustness table")
-    co.add_argument("--latency", nargs="+", type=float, metavar="SECONDS",
+    co.add_argument("--latency", nargs="+", action="extend", type=float, metavar="SECONDS",
                     help="extra camera latency (Camera.extra_latency, a multiple of the 40 ms frame); "
                     "several give a robustness table")
     co.add_argument("--set", action="append", metavar="COMPONENT.VARIABLE=VALUE",
@@ -316,7 +317,7 @@ def parser():
                     "uniform(a,b) | normal(mean,sd) (repeatable)")
     sw.add_argument("--samples", type=int, help="runs per grid point (default 1)")
     sw.add_argument("--seed", type=int, help="sweep seed (default 0)")
-    sw.add_argument("--metrics", nargs="+", help="pantilt | step:COMP.VAR:REF.VAR | rms|max|final|mean:COMP.VAR")
+    sw.add_argument("--metrics", nargs="+", action="extend", help="pantilt | step:COMP.VAR:REF.VAR | rms|max|final|mean:COMP.VAR")
     sw.add_argument("--stop-time", type=float)
     sw.add_argument("--scheduler", help="address of a dask.distributed scheduler, or 'serial' for "
                     "in-process (default: a local cluster)")
@@ -327,7 +328,7 @@ def parser():
     ps = sub.add_parser("plot-sweep", help="figures of a sweep: metric vs. a parameter, histograms")
     ps.add_argument("sweep", help="a sweep folder (with sweep.parquet)")
     ps.add_argument("--x", help="varied parameter on the x axis (default: the first)")
-    ps.add_argument("--metrics", nargs="+", help="metric columns (default: all)")
+    ps.add_argument("--metrics", nargs="+", action="extend", help="metric columns (default: all)")
     ps.add_argument("--group", help="a second varied parameter: one curve per value")
     ps.add_argument("--log-y", action="store_true", help="logarithmic metric axis")
     ps.add_argument("--output", help="figure folder (default SWEEP/plots)")
@@ -375,6 +376,10 @@ def main(argv=None):
     except Terminated:
         print("fmurig: interrupted by SIGTERM", file=sys.stderr)
         return 128 + signal.SIGTERM
+    except Exception as exc:   # a defect of fmurig: still one line, never a traceback
+        print(f"fmurig: internal error: {type(exc).__name__}: {exc} (a defect of fmurig; please report "
+              "it with the command that caused it)", file=sys.stderr)
+        return EXIT_INTERNAL
     finally:
         signal.signal(signal.SIGTERM, previous)
 

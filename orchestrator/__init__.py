@@ -10,6 +10,7 @@ API — what the studies and users import — is this package's namespace:
 """
 from orchestrator.api import RESULTS, RunResult, built_systems_folder, resolve_system, run
 from orchestrator.errors import InputError, RunFailure, RunInterrupted, ValueRefused
+from orchestrator.files import new_file, plain_name, replace_atomically, write_new
 from orchestrator.interrupts import DeferredSignals
 from orchestrator.plan import FEEDTHROUGH, JACOBI, build_plan, model_description
 from orchestrator.values import settable
@@ -18,4 +19,5 @@ from orchestrator.ssp import load as load_system
 
 __all__ = ["DeferredSignals", "FEEDTHROUGH", "InputError", "JACOBI", "RESULTS", "RunFailure", "RunInterrupted",
            "RunResult", "ValueRefused", "build_plan", "built_systems_folder", "load_system", "model_description",
-           "read_table", "resolve_system", "run", "settable"]
+           "new_file", "plain_name", "read_table", "replace_atomically", "resolve_system", "run", "settable",
+           "write_new"]

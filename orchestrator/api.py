@@ -9,6 +9,7 @@ from pathlib import Path
 
 from orchestrator import ssp
 from orchestrator.errors import InputError, RunFailure, RunInterrupted
+from orchestrator.files import plain_name
 from orchestrator.interrupts import DeferredSignals
 from orchestrator.master import Master
 from orchestrator.plan import FEEDTHROUGH, build_plan
@@ -40,6 +41,7 @@ class RunResult:
     def __getitem__(self, component):
         if component not in self.metadata["step_sizes"]:
             raise KeyError(component)
+        plain_name(component, f"{self.output}/run.json: table")
         fmt = self.metadata.get("format")
         if fmt not in FORMATS:
             raise InputError(f"{self.output}/run.json: unknown table format {fmt!r}")

@@ -12,6 +12,7 @@ from fmpy import read_model_description
 
 from orchestrator.archive import check_xml, read_entry
 from orchestrator.errors import InputError
+from orchestrator.files import plain_name
 from orchestrator.values import parse_override, parse_step_size, parse_value, settable
 
 FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"
@@ -92,6 +93,7 @@ def model_description(component):
         raise InputError(f"component '{component.name}': unreadable model description ({exc})") from None
     if md.fmiVersion != "2.0" or md.coSimulation is None:
         raise InputError(f"component '{component.name}': not an FMI 2.0 co-simulation FMU")
+    plain_name(md.coSimulation.modelIdentifier, f"component '{component.name}': modelIdentifier")
     return md
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.errors import InputError
+from orchestrator.files import new_file, replace_atomically
 
 FORMATS = ("csv", "parquet")
 BLOCK_ROWS = 4096
@@ -63,7 +64,7 @@ class _CsvTable(_Table):
 
     def __init__(self, path, columns, types):
         super().__init__(types)
-        self._file = open(path, "w", newline="")
+        self._file = new_file(path, newline="")
         self._writer = csv.writer(self._file, lineterminator="\n")
         self._writer.writerow(columns)
         self._file.flush()
@@ -111,7 +112,8 @@ class _ParquetTable(_Table):
         arrays = [pa.array(convert[t](rows[:, i])) for i, t in enumerate(self._types)]
         part = self._parts / f"part-{self._written:06d}.parquet"
         partial = part.with_suffix(".partial")
-        pq.write_table(pa.Table.from_arrays(arrays, schema=self._schema), str(partial))
+        with new_file(partial, binary=True) as handle:
+            pq.write_table(pa.Table.from_arrays(arrays, schema=self._schema), handle)
         os.replace(partial, part)   # a part is either absent or complete
         self._written += 1
 
@@ -120,7 +122,7 @@ class _ParquetTable(_Table):
 
         self.flush()
         partial = self._path.with_name(f".{self._path.name}.partial")
-        with pq.ParquetWriter(str(partial), self._schema) as writer:
+        with new_file(partial, binary=True) as handle, pq.ParquetWriter(handle, self._schema) as writer:
             for part in sorted(self._parts.glob("part-*.parquet")):
                 table = pq.read_table(part)
                 if table.num_rows or self._written == 1:
@@ -146,7 +148,10 @@ def _previous_tables(output):
 
 def _lock(output):
     """An exclusive lock on the folder for this process, or InputError naming it."""
-    handle = open(output / ".lock", "a+")
+    lock = output / ".lock"
+    if lock.is_symlink():
+        lock.unlink()       # a planted link is replaced, never followed
+    handle = os.fdopen(os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644), "a+")
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -213,11 +218,7 @@ class Recorder:
 
 def write_metadata(output, metadata):
     """Write run.json atomically (a reader never sees half of it)."""
-    path = Path(output) / "run.json"
-    partial = path.with_name(".run.json.partial")
-    partial.write_text(json.dumps(metadata, indent=2, sort_keys=True) + "\n")
-    os.replace(partial, path)
-    return path
+    return replace_atomically(Path(output) / "run.json", json.dumps(metadata, indent=2, sort_keys=True) + "\n")
 
 
 def _read_parquet(path):

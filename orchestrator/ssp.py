@@ -22,6 +22,7 @@ from lxml import etree
 
 from orchestrator.archive import check_xml, check_zip, contained, extract_zip, read_entry
 from orchestrator.errors import InputError
+from orchestrator.files import plain_name
 
 SSD_NAME = "SystemStructure.ssd"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
@@ -265,6 +266,8 @@ def load(path, workdir):
         for binding in element.parameterBindings:
             for parameter_set in binding.parameterValues:
                 name = parameter_set.name or ""
+                if name:
+                    plain_name(name, f"{path}: component '{element.name}': parameter set")
                 if name not in order:
                     order.append(name)
                 values = parameter_sets.setdefault(name, {})
@@ -284,7 +287,8 @@ def load(path, workdir):
     stop = None
     if experiment is not None and experiment.get("stopTime") is not None:
         stop = _float(experiment.get("stopTime"), "DefaultExperiment stopTime")
-    return SystemDescription(name=root.get("name") or path.stem, path=path, sha256=_hash(path),
+    name = plain_name(root.get("name") or path.stem, f"{path}: system name")
+    return SystemDescription(name=name, path=path, sha256=_hash(path),
                              base_step=base_step, start_time=start, stop_time=stop,
                              components=components, connections=connections,
                              parameter_sets=parameter_sets,

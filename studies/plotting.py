@@ -3,7 +3,7 @@ import json
 import re
 from pathlib import Path
 
-from orchestrator import InputError
+from orchestrator import InputError, new_file
 
 
 def plot_results(results, output=None):
@@ -19,6 +19,10 @@ def plot_results(results, output=None):
         raise InputError(f"{results}: no run.json (not a results folder)")
     result = RunResult(results)
     metadata = result.metadata
+    numbers = (int, float)
+    if not (isinstance(metadata.get("base_step"), numbers) and isinstance(metadata["step_sizes"], dict)
+            and all(isinstance(s, numbers) for s in metadata["step_sizes"].values())):
+        raise InputError(f"{results}/run.json: 'base_step' and 'step_sizes' must be numbers (a damaged run.json)")
     output = _folder(Path(output) if output else results / "plots")
     written = []
     for component, step in metadata["step_sizes"].items():
@@ -33,8 +37,8 @@ def plot_results(results, output=None):
             ax.set_ylabel(column, fontsize=8)
             ax.grid(True, alpha=0.3)
         axes[-1, 0].set_xlabel("time [s]")
-        fig.suptitle(f"{metadata['system']} / {component} (step {step:g} s, "
-                     f"parameter set {metadata['parameter_set']})", fontsize=10)
+        fig.suptitle(f"{metadata.get('system')} / {component} (step {step:g} s, "
+                     f"parameter set {metadata.get('parameter_set')})", fontsize=10)
         written.append(_save(fig, output / f"{component}.png"))
     return written
 
@@ -118,8 +122,13 @@ def _save(fig, path):
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    try:
+        with new_file(path, binary=True) as handle:
+            fig.savefig(handle, dpi=100, format="png")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write the figure ({exc.strerror})") from None
+    finally:
+        plt.close(fig)
     return path
 
 

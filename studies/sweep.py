@@ -22,7 +22,8 @@ import time
 from pathlib import Path
 
 
-from orchestrator import DeferredSignals, InputError, RunFailure, RunInterrupted, ValueRefused
+from orchestrator import (DeferredSignals, InputError, RunFailure, RunInterrupted, ValueRefused, plain_name,
+                          replace_atomically, write_new)
 from studies.metrics import MetricSpec
 from studies.variations import Variation, load_study, parse_variation, run_specs
 
@@ -41,7 +42,7 @@ def _archive_on_worker(archive, sha256):
     cached = Path(tempfile.gettempdir()) / f"fmurig-sweep-{sha256}.ssp"
     if not cached.exists():
         partial = cached.with_suffix(f".{os.getpid()}.part")
-        partial.write_bytes(archive)
+        write_new(partial, archive)
         os.replace(partial, cached)
     return cached
 
@@ -108,6 +109,8 @@ class Sweep:
                  stop_time=None, output=None, traces=False):
         from orchestrator import RESULTS, build_plan, load_system, resolve_system
 
+        if not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
+            raise InputError(f"--seed {seed}: a sweep seed is a whole number from 0 to 2**63 - 1")
         self.archive = resolve_system(system)
         if not self.archive.is_file():
             raise InputError(f"{system}: a sweep needs a packed .ssp archive (it travels to the workers)")
@@ -164,24 +167,33 @@ class Sweep:
             if previous != self.definition:
                 raise InputError(f"{self.output} holds a different sweep (sweep.json); choose another --output")
         else:
-            stored.write_text(json.dumps(self.definition, indent=2) + "\n")
+            replace_atomically(stored, json.dumps(self.definition, indent=2) + "\n")
 
     def _row_path(self, index):
         return self.output / "rows" / f"run-{index:05d}.json"
 
     def finished(self):
-        return {spec.index for spec in self.runs if self._row_path(spec.index).exists()}
+        """The runs whose row is on disk; a row file cut short (the process was killed while
+        writing it, before rows were written atomically) is removed: that run runs again."""
+        done = set()
+        for spec in self.runs:
+            path = self._row_path(spec.index)
+            if path.exists():
+                try:
+                    json.loads(path.read_text())
+                except ValueError:
+                    path.unlink()
+                    continue
+                done.add(spec.index)
+        return done
 
     def _save(self, row, recorded):
         if recorded:
             folder = self.output / "traces" / f"run-{row['run']:05d}"
             folder.mkdir(parents=True, exist_ok=True)
             for component, data in recorded.items():
-                (folder / f"{component}.parquet").write_bytes(data)
-        path = self._row_path(row["run"])
-        partial = path.with_suffix(".part")
-        partial.write_text(json.dumps(row, allow_nan=True))
-        os.replace(partial, path)
+                write_new(folder / f"{plain_name(component, 'recorded table')}.parquet", data)
+        replace_atomically(self._row_path(row["run"]), json.dumps(row, allow_nan=True))
 
     def write_table(self):
         import pyarrow as pa

@@ -9,6 +9,7 @@ changes sign, then the bracket is narrowed by regula falsi on σ; kc is where σ
 Tc the mean peak-to-peak period there. Table P3.1 turns (kc, Tc) into gains.
 """
 import math
+from math import isfinite
 from pathlib import Path
 
 import numpy as np
@@ -128,14 +129,29 @@ def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_
 
 
 def write_parameter_set(path, name, values):
-    """An .ssv parameter set of Real values named `component.variable`."""
-    body = "".join(f'    <ssv:Parameter name="{key}"><ssv:Real value="{float(v)!r}"/></ssv:Parameter>\n'
+    """An .ssv parameter set of Real values named `component.variable`; non-finite values
+    are refused, and any name is written as well-formed XML."""
+    from xml.sax.saxutils import quoteattr
+
+    bad = [f"{key} = {v}" for key, v in values.items() if not isfinite(float(v))]
+    if bad:
+        raise InputError(f"--write {path}: the design gives non-finite values ({', '.join(bad)}): nothing written")
+    if not name or any(ord(c) < 32 for c in name):
+        raise InputError(f"--name {name!r}: a parameter set needs a name without control characters")
+    body = "".join(f'    <ssv:Parameter name={quoteattr(key)}><ssv:Real value="{float(v)!r}"/></ssv:Parameter>\n'
                    for key, v in values.items())
     Path(path).write_text('<?xml version="1.0" encoding="UTF-8"?>\n'
                           '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
-                          f'version="1.0" name="{name}">\n  <ssv:Parameters>\n{body}  </ssv:Parameters>\n'
+                          f'version="1.0" name={quoteattr(name)}>\n  <ssv:Parameters>\n{body}  </ssv:Parameters>\n'
                           '</ssv:ParameterSet>\n')
     return Path(path)
+
+
+def _positive(**numbers):
+    """Refuse a design number that is given but not a positive finite number."""
+    for option, value in numbers.items():
+        if value is not None and not (isfinite(value) and value > 0):
+            raise InputError(f"--{option.replace('_', '-')} {value:g}: must be a positive finite number")
 
 
 def axis_gains(controller, axis, gains):
@@ -147,6 +163,7 @@ def design_table(kc=None, tc=None, rho=None, outer_step=None):
     """Lines of the thesis's design formulas for the numbers given."""
     from controllers.gains import ZIEGLER_NICHOLS, fuzzy_gains, ziegler_nichols
 
+    _positive(kc=kc, tc=tc, rho=rho, outer_step=outer_step)
     lines = []
     if kc is not None and tc is not None:
         lines.append(f"Ziegler-Nichols (Table P3.1), kc = {kc:g}, Tc = {tc:g} s:")
@@ -171,6 +188,7 @@ def attitude_gains(law, wn, zeta, J=None, b_hat=None):
 
     if wn is None or zeta is None:
         raise InputError(f"design {law}: give --wn and --zeta")
+    _positive(wn=wn, zeta=zeta, J=J, b_hat=b_hat)
     try:
         J = inertia(J, b_hat)
     except ValueError:

@@ -102,7 +102,7 @@ def parse_variation(text):
         if not all(map(math.isfinite, values)):
             raise ValueError("the values must be finite numbers")
         return Variation(text, targets, values)
-    except ValueError as exc:
+    except (ValueError, OverflowError) as exc:   # overflow: a range too long to count
         raise InputError(f"--vary '{text}': {exc}") from None
 
 

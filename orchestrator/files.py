@@ -1,0 +1,51 @@
+"""Names that become file names, and files written only where the user said.
+
+One rule for every name a tool turns into a path — component, system, parameter-set and
+table names, modelIdentifiers: a *plain name* is not empty, has no '/', '\\' or '..' and no
+control character, so `folder / name` stays in `folder`. Files the tools write in an
+output folder are created anew: whatever is there under that name — a file or a symbolic
+link someone planted — is removed first, and the file is created exclusively, without
+following links, so nothing is ever written through a link to another place.
+"""
+import os
+from pathlib import Path
+
+from orchestrator.errors import InputError
+
+
+def plain_name(name, what):
+    """`name`, or InputError naming `what` when it could leave the folder it is joined to."""
+    if (not isinstance(name, str) or not name or name in (".", "..") or ".." in name or "/" in name
+            or "\\" in name or any(ord(c) < 32 or ord(c) == 127 for c in name)):
+        shown = repr(name) if not isinstance(name, str) or len(name) <= 60 else repr(name[:60] + "…")
+        raise InputError(f"{what} {shown} is not a plain name (it must be non-empty, without '/', '\\', "
+                         "'..' or control characters): it would become a path")
+    return name
+
+
+def new_file(path, binary=False, newline=None):
+    """`path` opened for writing as a new file: what was there under that name is removed
+    (a link itself, never its target), then the file is created exclusively."""
+    path = Path(path)
+    if path.is_symlink() or path.is_file():
+        path.unlink()
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+    descriptor = os.open(path, flags, 0o644)
+    return os.fdopen(descriptor, "wb" if binary else "w", newline=newline)
+
+
+def write_new(path, data):
+    """Write `data` (str or bytes) to `path` as a new file (`new_file`)."""
+    with new_file(path, binary=isinstance(data, bytes)) as handle:
+        handle.write(data)
+    return Path(path)
+
+
+def replace_atomically(path, data):
+    """Write `data` to a new hidden file beside `path`, then rename it over `path`: a reader
+    sees the old or the new content, and a link at `path` is replaced, not followed."""
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    write_new(partial, data)
+    os.replace(partial, path)
+    return path

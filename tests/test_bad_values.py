@@ -1,0 +1,78 @@
+"""Values that used to end in a traceback or pass silently (issue 24): each is one line and
+exit 2 now, or handled — a sweep's row cut short is run again, repeated flags add up."""
+import json
+
+import pytest
+from lxml import etree
+
+from fmurig.cli import main
+from ssp_writer import ssd_text, write_archive
+
+QUAD = "quadrotor_double_integrator_pid"
+
+
+def _cli(capsys, *argv):
+    code = main(list(map(str, argv)))
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["sweep", "SYSTEM", "--seed", "-1", "--vary", "roll.kd=[1400]"], "--seed -1"),
+    (["sweep", "SYSTEM", "--vary", "roll.kd=0:1e308:1e-308"], "--vary 'roll.kd=0:1e308:1e-308'"),
+    (["design", "--kc", "0", "--tc", "0.5"], "--kc 0: must be a positive finite number"),
+    (["design", "--rho", "0.3", "--outer-step", "0"], "--outer-step 0"),
+    (["design", "pid", "--wn", "0", "--zeta", "0.8", "--b-hat", "48"], "--wn 0"),
+    (["design", "lyapunov", "--wn", "10", "--zeta", "0.8", "--J", "-1"], "--J -1"),
+])
+def test_bad_values_are_one_line_and_exit_2(fmu_dir, tmp_path, capsys, argv, message):
+    argv = [str(fmu_dir / f"{QUAD}.ssp") if a == "SYSTEM" else a for a in argv]
+    code, _, err = _cli(capsys, *argv, *(["--output", tmp_path / "out", "--scheduler", "serial"]
+                                         if argv[0] == "sweep" else []))
+    assert code == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_design_writes_well_formed_xml_for_any_name_and_refuses_non_finite_gains(tmp_path, capsys):
+    target = tmp_path / "mine.ssv"
+    code, _, err = _cli(capsys, "design", "pid", "--wn", "10", "--zeta", "0.8", "--b-hat", "48",
+                        "--write", target, "--name", 'a"b<c&d')
+    assert code == 0, err
+    assert etree.parse(str(target)).getroot().get("name") == 'a"b<c&d'
+    code, _, err = _cli(capsys, "design", "pid", "--wn", "1e200", "--zeta", "0.8", "--b-hat", "1e-200",
+                        "--write", tmp_path / "huge.ssv")
+    assert code == 2 and "non-finite" in err and not (tmp_path / "huge.ssv").exists(), err
+
+
+@pytest.mark.parametrize("damage", [{"step_sizes": "x"}, {"step_sizes": {"clock": "fast"}}, {"base_step": None}])
+def test_plot_of_a_run_json_with_wrong_types_is_one_line(test_fmu_dir, tmp_path, capsys, damage):
+    archive = write_archive(tmp_path / "c.ssp", ssd_text("c", [("clock", "Clock.fmu", None, [])], []),
+                            [test_fmu_dir / "Clock.fmu"])
+    assert _cli(capsys, "run", archive, "--stop-time", "0.01", "--output", tmp_path / "out")[0] == 0
+    metadata = json.loads((tmp_path / "out" / "run.json").read_text())
+    metadata.update(damage)
+    (tmp_path / "out" / "run.json").write_text(json.dumps(metadata))
+    code, _, err = _cli(capsys, "plot", tmp_path / "out")
+    assert code == 2 and "run.json" in err and err.count("\n") == 1, err
+
+
+def test_a_sweep_row_cut_short_is_run_again_on_resume(fmu_dir, tmp_path, capsys):
+    argv = ["sweep", fmu_dir / f"{QUAD}.ssp", "--vary", "roll.kd=[1400, 1600]", "--stop-time", "0.2",
+            "--scheduler", "serial", "--output", tmp_path / "sweep"]
+    assert _cli(capsys, *argv)[0] == 0
+    row = tmp_path / "sweep" / "rows" / "run-00001.json"
+    complete = json.loads(row.read_text())
+    row.write_text(row.read_text()[:15])            # killed while writing it
+    code, _, err = _cli(capsys, *argv)
+    assert code == 0, err
+    assert json.loads(row.read_text()) == complete
+
+
+def test_repeated_expose_flags_add_up(fmu_dir, tmp_path, capsys):
+    from fmpy import read_model_description
+
+    code, _, err = _cli(capsys, "export", fmu_dir / f"{QUAD}.ssp", "--expose", "roll.u", "--expose", "pitch.u",
+                        "--output", tmp_path / "q.fmu", "--no-reference")
+    assert code == 0, err
+    names = {v.name for v in read_model_description(str(tmp_path / "q.fmu")).modelVariables if v.causality == "output"}
+    assert {"roll.u", "pitch.u"} <= names
