@@ -43,11 +43,6 @@ class SampleClock:
         self.landed = abs(end - self.next) <= tolerance
         return self.next - first
 
-    def at_next(self, time):
-        """Whether `time` is the next instant to take."""
-        position = (time - self.start) / self.period
-        return abs(position - self.next) <= TOLERANCE + 1e-12 * abs(position)
-
 
 class _Sampled(Slave):
     """The clock and the `sample_period` parameter shared by both shapes."""

@@ -37,19 +37,17 @@ def _clock_archive(test_fmu_dir, path, name="clocked"):
 
 
 @pytest.mark.parametrize("name", ["../../escaped", "/abs/escaped", "a\\b", "tab\there", ".."])
-def test_a_system_name_that_is_a_path_is_refused_by_run_and_export(test_fmu_dir, tmp_path, capsys, name):
+def test_a_system_name_that_is_a_path_is_refused_by_run_and_export(test_fmu_dir, tmp_path, capsys, monkeypatch,
+                                                                   name):
     work = tmp_path / "work"
     work.mkdir()
     archive = _clock_archive(test_fmu_dir, work / "x.ssp", name)
     before = _snapshot(tmp_path)
-    os.chdir(work)
-    try:
-        code, err = _cli(capsys, "run", archive, "--stop-time", "0.01")
-        assert code == 2 and "system name" in err and "not a plain name" in err and err.count("\n") == 1, err
-        code, err = _cli(capsys, "export", archive)
-        assert code == 2 and "system name" in err and "not a plain name" in err, err
-    finally:
-        os.chdir(tmp_path)
+    monkeypatch.chdir(work)      # results/ and fmus/ relative to here, restored after the test
+    code, err = _cli(capsys, "run", archive, "--stop-time", "0.01")
+    assert code == 2 and "system name" in err and "not a plain name" in err and err.count("\n") == 1, err
+    code, err = _cli(capsys, "export", archive)
+    assert code == 2 and "system name" in err and "not a plain name" in err, err
     assert _snapshot(tmp_path) == before
 
 

@@ -67,8 +67,6 @@ def test_the_clock_takes_each_instant_once_whatever_the_steps():
         while time < 1.0 + 40 * T - 1e-12:
             taken.append(clock.take(time, step))
             time += step
-        instants = np.cumsum(taken)
-        assert instants[-1] == round((time - 1.0) / T - 1e-9 + 0.5) or instants[-1] == int(np.ceil((time - 1.0) / T - 1e-6))
         # the instants each step takes are exactly those in [t, t + h)
         starts = 1.0 + step * np.arange(len(taken))
         expected = [int(np.ceil((s + step - 1.0) / T - 1e-6)) - int(np.ceil((s - 1.0) / T - 1e-6))
@@ -83,7 +81,7 @@ def test_a_rounding_residue_takes_no_sample():
         assert clock.take(time, T) == 1
         time += T                      # accumulated: 0.9999999999999... after 500 steps
     assert clock.take(time, 1.0 - time + 1e-13) == 0
-    assert clock.at_next(1.0) and clock.take(1.0, T) == 1
+    assert clock.landed and clock.take(1.0, T) == 1     # the step ended on instant 500
 
 
 def _drive(fmu_dir, name, steps, inputs, parameters=()):

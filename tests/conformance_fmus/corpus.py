@@ -19,12 +19,11 @@ STEP = 0.1
 TIMES = [round(n * STEP, 10) for n in range(11)]
 
 
-def _real(vr, name, causality, variability="continuous", start=None, unit=None):
+def _real(vr, name, causality, variability="continuous", start=None):
     attributes = f' start="{start!r}"' if start is not None else ""
     initial = ' initial="exact"' if causality == "parameter" else ""
     return (f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{causality}" '
-            f'variability="{variability}"{initial}><Real{attributes}{f" unit={unit!r}" if unit else ""}/>'
-            f'</ScalarVariable>\n')
+            f'variability="{variability}"{initial}><Real{attributes}/></ScalarVariable>\n')
 
 
 MODELS = {
