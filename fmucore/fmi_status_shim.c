@@ -30,7 +30,9 @@
  * the only candidate), the interpreter that built the FMU (BUILD_PYTHON), python3 on
  * PATH, then the sonames libpython3.14 ... 3.10.so.1.0. The interpreter is never
  * finalized: pythonfmu finalizes only an interpreter it started itself, so once one
- * is running, freeing or unloading any FMU leaves the others' Python intact.
+ * is running, freeing or unloading any FMU leaves the others' Python intact. An
+ * executable asked where its library is must answer within FMURIG_PYTHON_TIMEOUT
+ * seconds (default 30), or it is stopped and the next candidate tried.
  *
  * fmi2Instantiate also checks its arguments: the GUID must be this FMU's (FMU_GUID)
  * and the resource location must hold this FMU's resources (its entry module,
@@ -43,7 +45,9 @@
 #include <fcntl.h>
 #include <limits.h>
 #include <math.h>
+#include <poll.h>
 #include <pthread.h>
+#include <signal.h>
 #include <spawn.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -52,6 +56,7 @@
 #include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "fmi2Functions.h"
@@ -362,6 +367,41 @@ static const char ASK_PYTHON[] =
     "      else sys.base_prefix + ':' + sys.base_exec_prefix)\n"
     "print(lib if '.so' in lib and os.path.isfile(lib) else '')\n";
 
+static double monotonic_seconds(void)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+}
+
+/* FMURIG_PYTHON_TIMEOUT in seconds (a positive number), else 30. */
+static double answer_timeout(void)
+{
+    const char *text = getenv("FMURIG_PYTHON_TIMEOUT");
+    char *end = NULL;
+    double seconds = text ? strtod(text, &end) : 0.0;
+    return text && end != text && *end == '\0' && isfinite(seconds) && seconds > 0 ? seconds : 30.0;
+}
+
+/* Wait for `child` until `deadline`; 1 with its status in *code (0 when the host's own
+   SIGCHLD handling reaped it: judged by the answer then), 0 if it is still running. */
+static int reaped_in_time(pid_t child, double deadline, int *code)
+{
+    for (;;) {
+        pid_t done = waitpid(child, code, WNOHANG);
+        if (done == child)
+            return 1;
+        if (done < 0) {
+            *code = 0;
+            return 1;
+        }
+        if (monotonic_seconds() > deadline)
+            return 0;
+        struct timespec pause = {0, 5000000};
+        nanosleep(&pause, NULL);
+    }
+}
+
 static int start_executable(const char *origin, const char *executable)
 {
     if (access(executable, X_OK) != 0) {
@@ -386,14 +426,34 @@ static int start_executable(const char *origin, const char *executable)
     char answer[3 * PATH_MAX] = "";
     size_t length = 0;
     ssize_t got;
-    while (spawned == 0 && length + 1 < sizeof answer
-           && (got = read(out[0], answer + length, sizeof answer - 1 - length)) > 0)
+    const double limit = answer_timeout();
+    const double deadline = monotonic_seconds() + limit;
+    int late = 0;
+    while (spawned == 0 && length + 1 < sizeof answer) {
+        struct pollfd ready = {out[0], POLLIN, 0};
+        double left = deadline - monotonic_seconds();
+        int polled = left > 0 ? poll(&ready, 1, (int)(left * 1000) + 1) : 0;
+        if (polled < 0 && errno == EINTR)
+            continue;
+        if (polled <= 0) {
+            late = 1;
+            break;
+        }
+        if ((got = read(out[0], answer + length, sizeof answer - 1 - length)) <= 0)
+            break;
         length += (size_t)got;
+    }
     answer[length] = '\0';
     close(out[0]);
     int code = -1;
-    if (spawned == 0 && waitpid(child, &code, 0) < 0)
-        code = 0;   /* reaped by the host's own SIGCHLD handling: judge by the answer */
+    if (spawned == 0 && !late)
+        late = !reaped_in_time(child, deadline, &code);
+    if (spawned == 0 && late) {
+        kill(child, SIGKILL);
+        waitpid(child, NULL, 0);
+        tried("%s: %s did not answer within %g s (FMURIG_PYTHON_TIMEOUT)", origin, executable, limit);
+        return 0;
+    }
     char implementation[32], version[16], home[PATH_MAX] = "", library[PATH_MAX] = "";
     char *home_line = strchr(answer, '\n');
     char *library_line = home_line ? strchr(home_line + 1, '\n') : NULL;

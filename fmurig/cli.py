@@ -103,7 +103,10 @@ def _run(args):
 def _plot(args):
     from studies.plotting import plot_results
 
-    for path in plot_results(args.results, args.output):
+    def warn(message):
+        print(f"fmurig: warning: {message}", file=sys.stderr)
+
+    for path in plot_results(args.results, args.output, warn):
         print(f"wrote {path}")
     return 0
 
@@ -345,16 +348,20 @@ def parser():
 
 
 class Terminated(BaseException):
-    """SIGTERM outside a run (a run defers it and stops at a tick boundary)."""
+    """SIGTERM or SIGHUP outside a run (a run defers them and stops at a tick boundary)."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signal = signum
 
 
 def _terminate(signum, frame):
-    raise Terminated()
+    raise Terminated(signum)
 
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _terminate)
+    previous = {signum: signal.signal(signum, _terminate) for signum in (signal.SIGTERM, signal.SIGHUP)}
     try:
         return args.run(args)
     except (build_module.BuildError, InputError) as exc:
@@ -373,15 +380,16 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("fmurig: interrupted by SIGINT", file=sys.stderr)
         return 128 + signal.SIGINT
-    except Terminated:
-        print("fmurig: interrupted by SIGTERM", file=sys.stderr)
-        return 128 + signal.SIGTERM
+    except Terminated as exc:
+        print(f"fmurig: interrupted by {signal.Signals(exc.signal).name}", file=sys.stderr)
+        return 128 + exc.signal
     except Exception as exc:   # a defect of fmurig: still one line, never a traceback
         print(f"fmurig: internal error: {type(exc).__name__}: {exc} (a defect of fmurig; please report "
               "it with the command that caused it)", file=sys.stderr)
         return EXIT_INTERNAL
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 if __name__ == "__main__":

@@ -10,14 +10,15 @@ API — what the studies and users import — is this package's namespace:
 """
 from orchestrator.api import RESULTS, RunResult, built_systems_folder, resolve_system, run
 from orchestrator.errors import InputError, RunFailure, RunInterrupted, ValueRefused
-from orchestrator.files import new_file, plain_name, replace_atomically, write_new
+from orchestrator.files import lock_folder, new_file, plain_name, replace_atomically, write_new
 from orchestrator.interrupts import DeferredSignals
-from orchestrator.plan import FEEDTHROUGH, JACOBI, build_plan, model_description
-from orchestrator.values import settable
+from orchestrator.plan import FEEDTHROUGH, JACOBI, build_plan
+from orchestrator.variables import model_description
+from orchestrator.values import settable, xsd_double
 from orchestrator.recording import read_table
 from orchestrator.ssp import load as load_system
 
 __all__ = ["DeferredSignals", "FEEDTHROUGH", "InputError", "JACOBI", "RESULTS", "RunFailure", "RunInterrupted",
-           "RunResult", "ValueRefused", "build_plan", "built_systems_folder", "load_system", "model_description",
+           "RunResult", "ValueRefused", "build_plan", "built_systems_folder", "load_system", "lock_folder", "model_description",
            "new_file", "plain_name", "read_table", "replace_atomically", "resolve_system", "run", "settable",
-           "write_new"]
+           "write_new", "xsd_double"]

@@ -2,6 +2,7 @@
 import json
 import os
 import platform
+import sys
 import tempfile
 import time
 from importlib.metadata import PackageNotFoundError, version
@@ -10,12 +11,13 @@ from pathlib import Path
 from orchestrator import ssp
 from orchestrator.errors import InputError, RunFailure, RunInterrupted
 from orchestrator.files import plain_name
-from orchestrator.interrupts import DeferredSignals
+from orchestrator.interrupts import DeferredSignals, remove_on_forced_stop
 from orchestrator.master import Master
 from orchestrator.plan import FEEDTHROUGH, build_plan
 from orchestrator.recording import FORMATS, Recorder, read_table, write_metadata
 
 RESULTS = Path("results")   # default results folder, relative to the current folder
+FORCED_STOP_WAIT = 0.5      # s a forced stop waits for rows being moved to the recorder
 
 
 def built_systems_folder():
@@ -90,46 +92,95 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
 
     Raises `InputError` for malformed input (nothing is instantiated, nothing written),
     `RunFailure` when the run stops early (what was recorded is on disk, and run.json
-    says why) and `RunInterrupted` when SIGINT or SIGTERM stopped it (every table
-    complete up to the tick run.json names, status `interrupted`). run.json is written
-    with status `running` as the run starts, so a killed run can be recognized.
+    says why) and `RunInterrupted` when SIGINT, SIGTERM or SIGHUP stopped it (every
+    table complete up to the tick run.json names, status `interrupted`); a second signal
+    ends the process at once, during a step, after writing the same (`interrupts`).
+    run.json is written with status `running` as the run starts, so a killed run can be
+    recognized.
     """
     if format not in FORMATS:
         raise InputError(f"--format '{format}': choose one of {', '.join(FORMATS)}")
     path = resolve_system(system)
     # from here on a signal is noted, and answered at the next safe point
     with DeferredSignals() as signals, tempfile.TemporaryDirectory(prefix="fmurig_run_") as workdir:
-        description = ssp.load(path, workdir)
-        plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
-        if signals.signal is not None:
-            raise RunInterrupted(f"interrupted by {signals.name} before the run started", signals.signal)
-        output = Path(output) if output is not None else RESULTS / description.name
-        recorder = Recorder(output, plan.components, format)
-        master = Master(plan, recorder, progress, signals)
-        metadata = {
-            "system": description.name, "archive": str(path), "archive_sha256": description.sha256,
-            "parameter_set": plan.parameter_set, "overrides": plan.overrides,
-            "seeds": _seeds(plan), "algorithm": plan.algorithm, "base_step": plan.base_step,
-            "step_sizes": {c.name: c.step_multiple * plan.base_step for c in plan.components},
-            "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format,
-            "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        }
-        failure = None
+        remove_on_forced_stop(workdir)
         try:
-            write_metadata(output, dict(metadata, status="running", pid=os.getpid()))
-            master.run()
-        except RunFailure as exc:
-            failure = exc
+            output = _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output,
+                          format, record, progress, step_sizes)
         finally:
-            recorder.close()
-            status = ("interrupted" if isinstance(failure, RunInterrupted)
-                      else "failed" if failure else "completed")
-            metadata.update(status=status, message=str(failure) if failure else None,
-                            wall_time=getattr(master, "wall_time", None),
-                            component_wall_time=master.component_seconds,
-                            ticks=master.ticks_done,
-                            time=plan.start_time + max(master.ticks_done, 0) * plan.base_step)
-            write_metadata(output, metadata)
-        if failure:
-            raise failure
+            remove_on_forced_stop(workdir, keep=False)
     return RunResult(output)
+
+
+def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output, format, record,
+         progress, step_sizes):
+    description = ssp.load(path, workdir)
+    plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
+    if signals.signal is not None:
+        raise RunInterrupted(f"interrupted by {signals.name} before the run started", signals.signal)
+    output = Path(output) if output is not None else RESULTS / description.name
+    recorder = Recorder(output, plan.components, format)
+    master = Master(plan, recorder, progress, signals)
+    metadata = {
+        "system": description.name, "archive": str(path), "archive_sha256": description.sha256,
+        "parameter_set": plan.parameter_set, "overrides": plan.overrides,
+        "seeds": _seeds(plan), "algorithm": plan.algorithm, "base_step": plan.base_step,
+        "step_sizes": {c.name: c.step_multiple * plan.base_step for c in plan.components},
+        "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format,
+        "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    finished = []   # the run's outcome, once its tables are closed and run.json written
+
+    def finish(failure, close_tables=True):
+        """Close the tables and write run.json, once (with `recording` held)."""
+        if finished:
+            return False
+        if close_tables:
+            try:
+                recorder.close()
+            except RunFailure as exc:   # a table that could not be written
+                failure = failure or exc
+        finished.append(failure)
+        status = "interrupted" if isinstance(failure, RunInterrupted) else "failed" if failure else "completed"
+        metadata.update(status=status, message=str(failure) if failure else None,
+                        wall_time=getattr(master, "wall_time", None),
+                        component_wall_time=master.component_seconds, ticks=master.ticks_done,
+                        time=plan.start_time + max(master.ticks_done, 0) * plan.base_step)
+        try:
+            write_metadata(output, metadata)
+        except OSError as exc:
+            print(f"fmurig: cannot write {output / 'run.json'} ({exc.strerror or exc}): the run {status}"
+                  + (f": {failure}" if failure else ""), file=sys.stderr)
+        return True
+
+    def stop_now():
+        # rows being moved to the recorder are waited for; a recorder that stays busy
+        # (a stalled disk) is left alone, its tables readable up to their last flush
+        recording = master.recording.acquire(timeout=FORCED_STOP_WAIT)
+        if finished:
+            if recording:
+                master.recording.release()
+            return False
+        if recording:
+            master.stop_now()
+        where = f"after t={master.time:.9g} s" if master.ticks_done >= 0 else "before the first step"
+        return finish(RunInterrupted(f"interrupted by {signals.name} twice: stopped during a step {where}",
+                                     signals.signal), close_tables=recording)
+
+    signals.on_second_signal(stop_now)
+    try:
+        write_metadata(output, dict(metadata, status="running", pid=os.getpid()), reserve=True)
+    except OSError as exc:
+        recorder.close()
+        raise InputError(f"--output {output}: cannot write there ({exc.strerror or exc}: run.json)") from None
+    failure = None
+    try:
+        master.run()
+    except RunFailure as exc:
+        failure = exc
+    finally:
+        with master.recording:
+            finish(failure)
+    if finished[0]:
+        raise finished[0]
+    return output

@@ -46,6 +46,18 @@ def check_xml(data, what):
     return data
 
 
+def parse_xml(data, what):
+    """The root element of checked XML (`check_xml`), parsed without entities or network."""
+    from lxml import etree
+
+    check_xml(data, what)
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False)
+    try:
+        return etree.fromstring(data, parser)
+    except etree.XMLSyntaxError as exc:
+        raise InputError(f"{what}: malformed XML ({exc})") from None
+
+
 def _entry_problem(info):
     name = info.filename
     if "\\" in name:

@@ -7,6 +7,7 @@ output folder are created anew: whatever is there under that name — a file or 
 link someone planted — is removed first, and the file is created exclusively, without
 following links, so nothing is ever written through a link to another place.
 """
+import fcntl
 import os
 from pathlib import Path
 
@@ -49,3 +50,19 @@ def replace_atomically(path, data):
     write_new(partial, data)
     os.replace(partial, path)
     return path
+
+
+def lock_folder(folder, busy):
+    """An exclusive lock on `folder` for this process (on `folder/.lock`; the kernel
+    releases it when the process dies); InputError '--output FOLDER: <busy>' if another
+    process holds it. Close the returned file to release it."""
+    lock = Path(folder) / ".lock"
+    if lock.is_symlink():
+        lock.unlink()       # a planted link is replaced, never followed
+    handle = os.fdopen(os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644), "a+")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        raise InputError(f"--output {folder}: {busy}") from None
+    return handle

@@ -17,6 +17,7 @@ import atexit
 import hashlib
 import shutil
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from fmpy.fmi1 import FMICallException
 from orchestrator.archive import extract_zip
 from orchestrator.errors import RunFailure, RunInterrupted
 from orchestrator.fmi import FmuInstance
+from orchestrator.interrupts import remove_on_forced_stop
 from orchestrator.plan import FEEDTHROUGH
 from orchestrator.recording import BLOCK_ROWS
 from orchestrator.stepping import SteppingLoop, call_failure
@@ -44,6 +46,7 @@ def unpacked_fmu(path, what):
         if not _UNPACKED:
             root = Path(tempfile.mkdtemp(prefix="fmurig_fmus_"))
             atexit.register(shutil.rmtree, root, True)
+            remove_on_forced_stop(root)
             _UNPACKED["root"] = root
         folder = _UNPACKED["root"] / digest[:16]
         folder.mkdir()
@@ -59,7 +62,8 @@ class Master:
     after each of which the recorded rows go to the recorder, which flushes them at
     least every 2 s, and the progress callback is called. `signals` (an
     `interrupts.DeferredSignals`) is checked between phases and chunks: a signal stops
-    the run at the next tick boundary with `RunInterrupted`.
+    the run at the next tick boundary with `RunInterrupted`. `stop_now` writes what was
+    recorded from another thread while a step may still be running (a forced stop).
     """
 
     CHUNK = BLOCK_ROWS
@@ -74,6 +78,7 @@ class Master:
         self.time = plan.start_time
         self.ticks_done = -1   # the last tick run (none yet)
         self.component_seconds = {}
+        self.recording = threading.Lock()   # held while rows move to the recorder
 
     def _call(self, index, what, function, *args):
         try:
@@ -125,11 +130,25 @@ class Master:
             loop.read_outputs(component.index)
 
     def _collect(self):
-        for index in range(len(self.plan.components)):
-            rows = self.loop.collect_rows(index)
-            if len(rows):
-                self.recorder.write_rows(index, rows)
-        self.recorder.flush_if_due()
+        with self.recording:
+            for index in range(len(self.plan.components)):
+                rows = self.loop.collect_rows(index)
+                if len(rows):
+                    self.recorder.write_rows(index, rows)
+            self.recorder.flush_if_due()
+
+    def stop_now(self):
+        """From another thread, holding `recording` (never released: the process ends):
+        write the rows of every tick the loop has wholly recorded, even while the main
+        thread is inside an FMU's step; `ticks_done` is that tick."""
+        if self.loop is None or self.loop.closed:
+            return
+        tick, rows = self.loop.recorded_rows()
+        for index, table in enumerate(rows):
+            if len(table):
+                self.recorder.write_rows(index, table)
+        self.ticks_done = tick
+        self.time = self.loop.time_at(max(tick, 0))
 
     def _check_signals(self):
         if self.signals is not None and self.signals.signal is not None:
@@ -171,6 +190,7 @@ class Master:
             self.wall_time = time.perf_counter() - started
             if self.loop is not None:
                 self.component_seconds = {c.name: self.loop.seconds(c.index) for c in self.plan.components}
-                self.loop.close()
+                with self.recording:
+                    self.loop.close()
             for instance in self.instances:
                 instance.close()

@@ -8,30 +8,16 @@ parameters that do not exist, and algebraic loops through direct feedthrough (do
 import math
 from dataclasses import dataclass, field
 
-from fmpy import read_model_description
-
-from orchestrator.archive import check_xml, read_entry
 from orchestrator.errors import InputError
-from orchestrator.files import plain_name
-from orchestrator.values import parse_override, parse_step_size, parse_value, settable
+from orchestrator.variables import dependencies, model_description, number_or_none, variables_of
+from orchestrator.values import bound_value, parse_override, parse_step_size, parse_value, settable
 
 FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"
 SAMPLE_PERIOD = "sample_period"   # an FMU's own rate, when it declares one (docs/master_timing.md)
 MIN_BASE_STEP = 1e-9      # libcosim's time resolution: finer steps cannot be exchanged
 MAX_TICKS = 10 ** 10
+TIME_RESOLUTION = 1e-3    # the spacing of doubles at the run's times, at most, in base steps
 ALGORITHMS = (FEEDTHROUGH, JACOBI)
-
-
-@dataclass
-class Variable:
-    name: str
-    vr: int
-    type: str
-    causality: str
-    variability: str
-    unit: str = None
-    minimum: float = None
-    maximum: float = None
 
 
 @dataclass
@@ -81,51 +67,6 @@ class SystemConnection:
     variable: object          # Variable
 
 
-def model_description(component):
-    try:
-        data = read_entry(component.fmu, "modelDescription.xml", f"component '{component.name}'")
-    except KeyError:
-        raise InputError(f"component '{component.name}': the FMU has no modelDescription.xml") from None
-    check_xml(data, f"component '{component.name}': modelDescription.xml")
-    try:
-        md = read_model_description(str(component.fmu), validate=False)
-    except Exception as exc:
-        raise InputError(f"component '{component.name}': unreadable model description ({exc})") from None
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        raise InputError(f"component '{component.name}': not an FMI 2.0 co-simulation FMU")
-    plain_name(md.coSimulation.modelIdentifier, f"component '{component.name}': modelIdentifier")
-    return md
-
-
-def _bound(text):
-    try:
-        return float(text) if text is not None else None
-    except ValueError:
-        return None
-
-
-def _variables(md):
-    return {v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                             getattr(v, "unit", None) or (v.declaredType.unit if v.declaredType else None),
-                             _bound(v.min), _bound(v.max))
-            for v in md.modelVariables}
-
-
-def _dependencies(md, variables):
-    depends = {}
-    outputs = [v for v in md.modelVariables if v.causality == "output"]
-    listed = {u.variable.name: u for u in md.outputs}
-    for v in outputs:
-        unknown = listed.get(v.name)
-        if unknown is None or unknown.dependencies is None:
-            # FMI 2.0: without a dependencies attribute the output may depend on every input
-            depends[v.name] = [n for n, x in variables.items() if x.causality == "input"]
-        else:
-            depends[v.name] = [d.name for d in unknown.dependencies if d.causality == "input"]
-    # String outputs are neither exchanged nor recorded: the stepping loop moves numbers
-    return [variables[v.name] for v in outputs if v.type != "String"], depends
-
-
 def _step_multiple(name, hint, base, total_ticks, what="step size hint"):
     if hint is None:
         return 1
@@ -166,7 +107,7 @@ def _rates(components, system, hints, user_set, total_ticks):
             value = c.start_values.get(SAMPLE_PERIOD)
             if value is None:
                 start = next(v.start for v in c.model.modelVariables if v.name == SAMPLE_PERIOD)
-                value = _bound(start)
+                value = number_or_none(start)
             if value is None:
                 raise InputError(f"component '{c.name}': {SAMPLE_PERIOD} has no start value")
             c.step_multiple = _step_multiple(c.name, value, system.base_step, total_ticks, SAMPLE_PERIOD)
@@ -247,6 +188,11 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
     stop = stop_time if stop_time is not None else system.stop_time
     if stop is None:
         raise InputError(f"{system.path}: no stop time (DefaultExperiment stopTime or --stop-time)")
+    resolution = math.ulp(max(abs(system.start_time), abs(stop)))
+    if resolution > TIME_RESOLUTION * system.base_step:
+        raise InputError(f"start time {system.start_time:g} s, stop time {stop:g} s: a double there "
+                         f"resolves only {resolution:g} s, too coarse for the base step "
+                         f"{system.base_step:g} s (the time stamps would not advance by it); start nearer 0")
     if not stop > system.start_time:
         raise InputError(f"stop time {stop:g} s is not after the start time {system.start_time:g} s")
     span = (stop - system.start_time) / system.base_step
@@ -266,8 +212,8 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
     components, by_name = [], {}
     for index, spec in enumerate(system.components.values()):
         md = model_description(spec)
-        variables = _variables(md)
-        outputs, depends = _dependencies(md, variables)
+        variables = variables_of(md)
+        outputs, depends = dependencies(md, variables)
         for connector, (kind, ctype, unit) in spec.connectors.items():
             variable = variables.get(connector)
             if variable is None:
@@ -319,12 +265,13 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         available = ", ".join(sorted(system.parameter_sets)) or "none"
         raise InputError(f"parameter set '{chosen}' does not exist (available: {available})")
     bound = system.parameter_sets[parameter_set] if parameter_set is not None else system.default_values
-    for (component, name), (_, text) in bound.items():
+    for (component, name), value in bound.items():
         what = f"parameter set '{chosen}'" if chosen is not None else "the parameter bindings"
         if component not in by_name:
             raise InputError(f"{what}: unknown component '{component}'")
         variable = settable(by_name[component], name, what)
-        by_name[component].start_values[name] = parse_value(variable, text, f"{what}: {component}.{name}")
+        by_name[component].start_values[name] = bound_value(by_name[component], variable, value,
+                                                            f"{what}: {component}.{name}")
     parsed_overrides = {}
     for text in overrides:
         component, name, value = parse_override(text)

@@ -13,12 +13,18 @@ closed, is written as complete part files under `<output>/.parts/<component>/` a
 joined into `<component>.parquet` when the run ends. `read_table` reads the parts of a
 table whose run was killed before that.
 
+A write error (a full disk, a file-size limit, an I/O error) stops the run with a
+`RunFailure` naming the file: the table that failed keeps what its last complete flush
+wrote (a CSV row cut short is dropped by `read_table`, Parquet parts are written whole),
+the other tables are closed as usual. run.json is written with room to spare
+(`RUN_JSON_RESERVE`), so that its final version can overwrite it in place when no new file
+can be made.
+
 One run per folder: a `Recorder` holds an exclusive lock on `<output>/.lock` for the
 run (the kernel releases it when the process dies), and before writing removes the
 tables of the run that used the folder before (those its run.json lists, and any parts).
 """
 import csv
-import fcntl
 import json
 import os
 import shutil
@@ -27,14 +33,20 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.errors import InputError
-from orchestrator.files import new_file, replace_atomically
+from orchestrator.errors import InputError, RunFailure
+from orchestrator.files import lock_folder, new_file, replace_atomically
 
 FORMATS = ("csv", "parquet")
 BLOCK_ROWS = 4096
 FLUSH_SECONDS = 2.0
 PARQUET_PART_ROWS = 65536
 PARTS = ".parts"
+RUN_JSON_RESERVE = 16384   # bytes run.json takes while the run goes
+
+
+def write_error(path, error):
+    """The RunFailure of a write to `path` that failed."""
+    return RunFailure(f"cannot write {path}: {error.strerror or error}")
 
 
 class _Table:
@@ -43,27 +55,39 @@ class _Table:
 
     block_rows = BLOCK_ROWS
 
-    def __init__(self, types):
+    def __init__(self, path, types):
+        self.path = Path(path)
         self._types = types
         self._blocks, self._count = [], 0
+        self.failed = False   # a write failed: the table keeps what it had written
 
     def append(self, rows):
+        if self.failed:
+            return
         self._blocks.append(rows)
         self._count += len(rows)
         if self._count >= self.block_rows:
             self.flush()
 
     def flush(self):
-        if self._blocks:
-            self._write(np.concatenate(self._blocks))
+        if self._blocks and not self.failed:
+            rows = np.concatenate(self._blocks)
             self._blocks, self._count = [], 0
+            self._guarded(self._write, rows)
+
+    def _guarded(self, write, *args):
+        try:
+            write(*args)
+        except OSError as exc:
+            self.failed = True
+            raise write_error(self.path, exc) from None
 
 
 class _CsvTable(_Table):
     """Reals as Python writes floats (repr), Integers as integers, Booleans as 1/0."""
 
     def __init__(self, path, columns, types):
-        super().__init__(types)
+        super().__init__(path, types)
         self._file = new_file(path, newline="")
         self._writer = csv.writer(self._file, lineterminator="\n")
         self._writer.writerow(columns)
@@ -78,8 +102,15 @@ class _CsvTable(_Table):
         self._file.flush()
 
     def close(self):
-        self.flush()
-        self._file.close()
+        try:
+            self.flush()
+        finally:
+            try:
+                self._file.close()
+            except OSError as exc:   # what a failed write left in the buffer
+                if not self.failed:
+                    self.failed = True
+                    raise write_error(self.path, exc) from None
 
 
 def _arrow_schema(columns, types):
@@ -95,9 +126,8 @@ class _ParquetTable(_Table):
     block_rows = PARQUET_PART_ROWS
 
     def __init__(self, path, columns, types):
-        super().__init__(types)
-        self._path = Path(path)
-        self._parts = self._path.parent / PARTS / self._path.stem
+        super().__init__(path, types)
+        self._parts = self.path.parent / PARTS / self.path.stem
         self._parts.mkdir(parents=True, exist_ok=True)
         self._schema = _arrow_schema(columns, types)
         self._written = 0
@@ -112,22 +142,34 @@ class _ParquetTable(_Table):
         arrays = [pa.array(convert[t](rows[:, i])) for i, t in enumerate(self._types)]
         part = self._parts / f"part-{self._written:06d}.parquet"
         partial = part.with_suffix(".partial")
-        with new_file(partial, binary=True) as handle:
-            pq.write_table(pa.Table.from_arrays(arrays, schema=self._schema), handle)
+        try:
+            with new_file(partial, binary=True) as handle:
+                pq.write_table(pa.Table.from_arrays(arrays, schema=self._schema), handle)
+        except OSError:
+            partial.unlink(missing_ok=True)
+            raise
         os.replace(partial, part)   # a part is either absent or complete
         self._written += 1
 
     def close(self):
+        self.flush()
+        if not self.failed:   # else the parts stay: read_table reads them
+            self._guarded(self._join)
+
+    def _join(self):
         import pyarrow.parquet as pq
 
-        self.flush()
-        partial = self._path.with_name(f".{self._path.name}.partial")
-        with new_file(partial, binary=True) as handle, pq.ParquetWriter(handle, self._schema) as writer:
-            for part in sorted(self._parts.glob("part-*.parquet")):
-                table = pq.read_table(part)
-                if table.num_rows or self._written == 1:
-                    writer.write_table(table)
-        os.replace(partial, self._path)
+        partial = self.path.with_name(f".{self.path.name}.partial")
+        try:
+            with new_file(partial, binary=True) as handle, pq.ParquetWriter(handle, self._schema) as writer:
+                for part in sorted(self._parts.glob("part-*.parquet")):
+                    table = pq.read_table(part)
+                    if table.num_rows or self._written == 1:
+                        writer.write_table(table)
+        except OSError:
+            partial.unlink(missing_ok=True)
+            raise
+        os.replace(partial, self.path)
         shutil.rmtree(self._parts)
         if self._parts.parent.exists() and not any(self._parts.parent.iterdir()):
             self._parts.parent.rmdir()
@@ -146,20 +188,6 @@ def _previous_tables(output):
     return found
 
 
-def _lock(output):
-    """An exclusive lock on the folder for this process, or InputError naming it."""
-    lock = output / ".lock"
-    if lock.is_symlink():
-        lock.unlink()       # a planted link is replaced, never followed
-    handle = os.fdopen(os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644), "a+")
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        handle.close()
-        raise InputError(f"--output {output}: another run is writing to this folder") from None
-    return handle
-
-
 class Recorder:
     """One table per component; `write_rows(index, rows)` appends rows (time first).
 
@@ -172,7 +200,7 @@ class Recorder:
         self.output = Path(output)
         try:
             self.output.mkdir(parents=True, exist_ok=True)
-            self._lock = _lock(self.output)
+            self._lock = lock_folder(self.output, "another run is writing to this folder")
         except (FileExistsError, NotADirectoryError):
             raise InputError(f"--output {output}: exists and is not a folder") from None
         except OSError as exc:
@@ -209,16 +237,43 @@ class Recorder:
             self._flushed = time.monotonic()
 
     def close(self):
+        """Close every table (each one, even after another failed); raises the first
+        table's RunFailure, if any."""
+        failure = None
         try:
             for table in self._tables:
-                table.close()
+                try:
+                    table.close()
+                except RunFailure as exc:
+                    failure = failure or exc
         finally:
             self._lock.close()
+        if failure:
+            raise failure
 
 
-def write_metadata(output, metadata):
-    """Write run.json atomically (a reader never sees half of it)."""
-    return replace_atomically(Path(output) / "run.json", json.dumps(metadata, indent=2, sort_keys=True) + "\n")
+def write_metadata(output, metadata, reserve=False):
+    """Write run.json atomically (a reader never sees half of it); with `reserve`, padded
+    to `RUN_JSON_RESERVE` bytes. When no new file can be made (a full disk), the text
+    overwrites the reserved file in place if it fits; OSError if even that fails."""
+    path = Path(output) / "run.json"
+    text = json.dumps(metadata, indent=2, sort_keys=True) + "\n"
+    if reserve:
+        try:
+            return replace_atomically(path, text + " " * (RUN_JSON_RESERVE - len(text)))
+        except OSError:
+            pass   # a limit too tight for the reserve: the plain text then
+    try:
+        return replace_atomically(path, text)
+    except OSError:
+        data = text.encode()
+        size = path.stat().st_size if path.is_file() and not path.is_symlink() else 0
+        if size < len(data):
+            raise
+        with os.fdopen(os.open(path, os.O_WRONLY | os.O_NOFOLLOW | os.O_CLOEXEC), "wb") as handle:
+            handle.write(data + b" " * (size - len(data)))
+        path.with_name(f".{path.name}.partial").unlink(missing_ok=True)
+        return path
 
 
 def _read_parquet(path):

@@ -20,9 +20,11 @@ from pathlib import Path
 
 from lxml import etree
 
-from orchestrator.archive import check_xml, check_zip, contained, extract_zip, read_entry
+from orchestrator.archive import check_xml, check_zip, extract_zip, parse_xml, read_entry
+from orchestrator.bindings import merged, read_bindings, schema_violations, source_path, without_binding_sources
 from orchestrator.errors import InputError
 from orchestrator.files import plain_name
+from orchestrator.values import xsd_double
 
 SSD_NAME = "SystemStructure.ssd"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
@@ -70,29 +72,17 @@ class SystemDescription:
     stop_time: float
     components: dict
     connections: list
-    parameter_sets: dict       # set name -> {(component, variable): (type, text value)}
+    parameter_sets: dict       # set name -> {(component, variable): bindings.BoundValue}
     default_parameter_set: str  # the one set SystemStructure.ssd binds, or None
     default_values: dict = field(default_factory=dict)   # every binding of SystemStructure.ssd, in order
     connectors: dict = field(default_factory=dict)   # the system's own: name -> (kind, type, unit)
     boundary: list = field(default_factory=list)     # connections with the system as one end
 
 
-def _xml(data, what):
-    check_xml(data, what)
-    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False)
-    try:
-        return etree.fromstring(data, parser)
-    except etree.XMLSyntaxError as exc:
-        raise InputError(f"{what}: malformed XML ({exc})") from None
-
-
 def _float(text, what):
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise InputError(f"{what}: '{text}' is not a number") from None
-    if not value == value or value in (float("inf"), float("-inf")):
-        raise InputError(f"{what}: '{text}' is not finite")
+    value = xsd_double(text)
+    if value is None:
+        raise InputError(f"{what}: '{text}' is not a finite number (xs:double)")
     return value
 
 
@@ -150,28 +140,6 @@ def _without_bindings(root):
     return etree.tostring(copy, method="c14n")
 
 
-def _binding_values(folder, root, what):
-    """{(component, variable): (type, text)} of every binding of every component, applied in
-    document order (SSP 1.0: all bindings apply, later ones taking priority)."""
-    values = {}
-    for component in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
-        for binding in component.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            source = binding.get("source")
-            if source:
-                sets = [_xml(contained(folder, source, "ParameterBinding").read_bytes(), f"{what}:{source}")]
-            else:
-                sets = binding.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
-            for parameter_set in sets:
-                for parameter in parameter_set.findall("ssv:Parameters/ssv:Parameter", NS):
-                    typed = next((child for child in parameter if isinstance(child.tag, str)), None)
-                    if typed is None or typed.get("value") is None:
-                        raise InputError(f"{what}: parameter '{parameter.get('name')}' of component "
-                                         f"'{component.get('name')}' has no value")
-                    values[(component.get("name"), parameter.get("name"))] = (etree.QName(typed).localname,
-                                                                               typed.get("value"))
-    return values
-
-
 def _variants(folder, root, path):
     """{name: values} of the variant SSDs beside SystemStructure.ssd: NAME.ssd, the same
     system with other parameter bindings (how fmurig archives carry their other sets)."""
@@ -180,21 +148,23 @@ def _variants(folder, root, path):
     for item in sorted(folder.glob("*.ssd")):
         if item.name == SSD_NAME:
             continue
-        variant = _xml(item.read_bytes(), f"{path}:{item.name}")
+        variant = parse_xml(item.read_bytes(), f"{path}:{item.name}")
         if _without_bindings(variant) != main:
             raise InputError(f"{path}: {item.name} describes another system than {SSD_NAME}: a variant "
                              "may differ from it only in its parameter bindings")
-        variants[item.stem] = _binding_values(folder, variant, f"{path}:{item.name}")
+        variants[item.stem] = merged(read_bindings(folder, variant, f"{path}:{item.name}"))
     return variants
 
 
-def _zip_of_folder(folder):
-    """An in-memory zip of the folder's XML files, for fmpy's reader (it takes archives)."""
+def _zip_for_fmpy(folder, root):
+    """An in-memory zip of the folder's XML files, for fmpy's reader (it takes archives),
+    the SSD's binding sources left out: `bindings` reads those (fmpy would not decode them)."""
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w") as archive:
         for item in folder.rglob("*"):
-            if item.is_file() and item.suffix in _XML_SUFFIXES:
+            if item.is_file() and item.suffix in _XML_SUFFIXES and item.name != SSD_NAME:
                 archive.writestr(str(item.relative_to(folder).as_posix()), item.read_bytes())
+        archive.writestr(SSD_NAME, without_binding_sources(root))
     buffer.seek(0)
     return buffer
 
@@ -216,7 +186,6 @@ def load(path, workdir):
         for item in folder.rglob("*"):
             if item.is_file() and item.suffix in _XML_SUFFIXES:
                 check_xml(item.read_bytes(), str(item.relative_to(folder)))
-        source_for_fmpy = _zip_of_folder(folder)
     else:
         infos = check_zip(path, str(path))
         if SSD_NAME not in {i.filename for i in infos}:
@@ -225,26 +194,18 @@ def load(path, workdir):
             if info.filename.endswith(_XML_SUFFIXES):
                 check_xml(read_entry(path, info.filename, str(path)), f"{path}:{info.filename}")
         folder = extract_zip(path, Path(workdir) / "ssp", str(path))
-        source_for_fmpy = path
-    root = _xml((folder / SSD_NAME).read_bytes(), SSD_NAME)
-    for binding in root.iter(f"{{{NS['ssd']}}}ParameterBinding"):
-        # fmpy reads every bound source, whatever its name: each passes the check first
-        source = binding.get("source")
-        if source:
-            check_xml(contained(folder, source, "ParameterBinding").read_bytes(), f"{path}:{source}")
+    root = parse_xml((folder / SSD_NAME).read_bytes(), SSD_NAME)
+    bindings = read_bindings(folder, root, f"{path}:{SSD_NAME}")   # bound files checked first
     try:
-        ssd = read_ssd(source_for_fmpy, validate=True)
+        ssd = read_ssd(_zip_for_fmpy(folder, root), validate=True)
     except InputError:
         raise
     except Exception as exc:  # fmpy raises plain exceptions for schema violations
-        message = str(exc).replace("\n", "; ")
-        raise InputError(f"{path}: {SSD_NAME} is not valid SSP 1.0: {message}") from None
+        raise InputError(f"{path}: {SSD_NAME} is not valid SSP 1.0: {schema_violations(exc)}") from None
     hints, base_step = _annotations(root)
     connector_types = _connector_types(root)
 
     components = {}
-    parameter_sets = {}
-    order = []
     for element in ssd.system.elements:
         if not isinstance(element, FmpyComponent):
             raise InputError(f"{path}: element '{element.name}' is not a component "
@@ -258,23 +219,20 @@ def load(path, workdir):
             raise InputError(f"{path}: component name '{element.name}' is used twice")
         if element.type not in (None, "application/x-fmu-sharedlibrary"):
             raise InputError(f"component '{element.name}': type '{element.type}' is not an FMU")
-        fmu = contained(folder, element.source, f"component '{element.name}'")
+        fmu = source_path(folder, element.source, f"component '{element.name}'")
         check_zip(fmu, f"component '{element.name}' ({element.source})")
         components[element.name] = Component(element.name, element.source, fmu,
                                              hints.get(element.name),
                                              connector_types.get(element.name, {}))
-        for binding in element.parameterBindings:
-            for parameter_set in binding.parameterValues:
-                name = parameter_set.name or ""
-                if name:
-                    plain_name(name, f"{path}: component '{element.name}': parameter set")
-                if name not in order:
-                    order.append(name)
-                values = parameter_sets.setdefault(name, {})
-                for p in parameter_set.parameters:
-                    values[(element.name, p.name)] = (p.type, p.value)
     if not components:
         raise InputError(f"{path}: the system has no components")
+    parameter_sets, order = {}, []
+    for component, set_name, values in bindings:
+        if set_name:
+            plain_name(set_name, f"{path}: component '{component}': parameter set")
+        if set_name not in order:
+            order.append(set_name)
+        parameter_sets.setdefault(set_name, {}).update({(component, v): value for v, value in values.items()})
     parameter_sets.update(_variants(folder, root, path))
     connections = [Connection(c.startElement, c.startConnector, c.endElement, c.endConnector)
                    for c in ssd.system.connections]
@@ -293,5 +251,5 @@ def load(path, workdir):
                              components=components, connections=connections,
                              parameter_sets=parameter_sets,
                              default_parameter_set=order[0] if len(order) == 1 else None,
-                             default_values=_binding_values(folder, root, f"{path}:{SSD_NAME}"),
+                             default_values=merged(bindings),
                              connectors=_connectors(system_element), boundary=boundary)

@@ -81,6 +81,7 @@ typedef struct {
     int *passes;
     long total, k;
     long settled;     /* the tick whose steps 1–2 loop_settle has done, or -1 */
+    long recorded;    /* the last tick whose rows every component has recorded, or -1 */
     int warned;       /* a call answered fmi2Warning since loop_warned last cleared it */
     double start, h;
     Failure failure;
@@ -95,6 +96,7 @@ Loop *loop_new(int n_slots, int n_values, long total, double start, double h)
     loop->n_values = n_values;
     loop->total = total;
     loop->settled = -1;
+    loop->recorded = -1;
     loop->start = start;
     loop->h = h;
     return loop;
@@ -247,7 +249,8 @@ static int record(Loop *loop, int index, double t)
         for (size_t i = 0; i < g->n; i++)
             row[g->places[i] + 1] = g->type == REAL ? g->reals[i] : (double)g->ints[i];
     }
-    s->n_rows++;
+    /* release: a thread reading n_rows (loop_recorded_rows) sees the row complete */
+    __atomic_store_n(&s->n_rows, s->n_rows + 1, __ATOMIC_RELEASE);
     return 0;
 }
 
@@ -319,6 +322,7 @@ int loop_run(Loop *loop, long until)
         for (int i = 0; i < loop->n_slots; i++)
             if (k % loop->slots[i].m == 0 && record(loop, i, t))
                 return -1;
+        __atomic_store_n(&loop->recorded, k, __ATOMIC_RELEASE);
         if (k == total)
             continue;
         for (int i = 0; i < loop->n_slots; i++) {
@@ -374,6 +378,16 @@ const double *loop_rows(const Loop *loop, int index, int *n_rows)
 {
     *n_rows = loop->slots[index].n_rows;
     return loop->slots[index].rows;
+}
+
+/* For another thread while loop_run may be inside an FMU's step (a forced stop): the
+   last tick whose rows are all recorded, and how many rows component `index` holds. A
+   row of a later tick may be among them; the caller keeps the rows up to that tick. */
+long loop_recorded_rows(const Loop *loop, int index, int *n_rows)
+{
+    long recorded = __atomic_load_n(&loop->recorded, __ATOMIC_ACQUIRE);
+    *n_rows = __atomic_load_n(&loop->slots[index].n_rows, __ATOMIC_ACQUIRE);
+    return recorded;
 }
 
 void loop_clear_rows(Loop *loop, int index)

@@ -42,6 +42,7 @@ _SIGNATURES = {
     "loop_seconds": (c_double, [c_void_p, c_int]),
     "loop_failure": (POINTER(_Failure), [c_void_p]),
     "loop_rows": (POINTER(c_double), [c_void_p, c_int, POINTER(c_int)]),
+    "loop_recorded_rows": (c_long, [c_void_p, c_int, POINTER(c_int)]),
     "loop_clear_rows": (None, [c_void_p, c_int]),
     "loop_free": (None, [c_void_p]),
 }
@@ -167,6 +168,22 @@ class SteppingLoop:
         self._lib.loop_clear_rows(self._handle, index)
         return rows.reshape(count.value, width).copy()
 
+    def recorded_rows(self):
+        """From another thread while `run` may be inside an FMU's step (a forced stop):
+        (tick, rows) — the last tick whose rows every component has recorded, and each
+        component's uncollected rows up to it. Nothing is cleared."""
+        count, found = c_int(), []
+        tick = self._lib.loop_recorded_rows(self._handle, 0, byref(count))
+        until = self.time_at(tick) + 0.5 * self.base_step
+        for index, plan in enumerate(self.plans):
+            self._lib.loop_recorded_rows(self._handle, index, byref(count))
+            width = len(plan.recorded) + 1
+            pointer = self._lib.loop_rows(self._handle, index, byref(c_int()))
+            rows = np.ctypeslib.as_array(pointer, shape=(self.capacity * width,))[:count.value * width]
+            rows = rows.reshape(count.value, width).copy()
+            found.append(rows[rows[:, 0] <= until])
+        return tick, found
+
     def failure(self):
         """The RunFailure describing the loop's last failure."""
         failure = self._lib.loop_failure(self._handle).contents
@@ -182,6 +199,10 @@ class SteppingLoop:
             function, what = self._groups[failure.slot][kind][failure.group]
         return call_failure(plan.name, what, self.time_at(failure.tick),
                             FMICallException(function, failure.status), instance.last_error())
+
+    @property
+    def closed(self):
+        return not self._handle
 
     def close(self):
         if self._handle:

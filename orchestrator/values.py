@@ -1,11 +1,29 @@
 """What a run may set, and how a user's text becomes a value of the variable's FMI type:
 parameter-set values, `--set COMPONENT.VARIABLE=VALUE` and `--step-size COMPONENT=SECONDS`,
-checked against the variable's causality, type, min/max and FMI's 32-bit Integers."""
+checked against the variable's causality, type, min/max and FMI's 32-bit Integers.
+
+Numbers are read in the XML Schema syntax that FMI and SSP use (xs:double, xs:int,
+xs:boolean, surrounding white space allowed): Python's own `float` would also take
+`1_000`, `infinity` or non-ASCII digits."""
 import math
+import re
 
 from orchestrator.errors import InputError, ValueRefused
+from orchestrator.units import convert, fmu_definitions
 
 INT32 = (-2 ** 31, 2 ** 31 - 1)
+_XSD_DOUBLE = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?", re.ASCII)
+_XSD_INTEGER = re.compile(r"[+-]?[0-9]+", re.ASCII)
+_XSD_SPACE = " \t\n\r"
+DIMENSIONLESS = ((0,) * 8, 1.0, 0.0)
+
+
+def xsd_double(text):
+    """The finite float an xs:double text gives, or None (INF and NaN are not finite)."""
+    if not isinstance(text, str) or not _XSD_DOUBLE.fullmatch(text.strip(_XSD_SPACE)):
+        return None
+    value = float(text)
+    return value if math.isfinite(value) else None
 
 
 def _within_bounds(variable, value, what):
@@ -18,7 +36,7 @@ def _within_bounds(variable, value, what):
 
 
 def _integer(text):
-    if isinstance(text, str) and text.strip().lstrip("+-").isdigit():
+    if isinstance(text, str) and _XSD_INTEGER.fullmatch(text.strip(_XSD_SPACE)):
         return int(text)
     if isinstance(text, (int, float)) and not isinstance(text, bool) and float(text).is_integer():
         return int(text)
@@ -30,8 +48,8 @@ def parse_value(variable, text, what):
     (and, for an Integer, within FMI's 32 bits)."""
     try:
         if variable.type == "Real":
-            value = float(text)
-            if value != value or value in (float("inf"), float("-inf")):
+            value = xsd_double(text) if isinstance(text, str) else float(text)
+            if value is None or not math.isfinite(value):
                 raise ValueError
             return _within_bounds(variable, value, what)
         if variable.type in ("Integer", "Enumeration"):
@@ -43,7 +61,7 @@ def parse_value(variable, text, what):
         if variable.type == "Boolean":
             if isinstance(text, bool):
                 return text
-            lowered = str(text).strip().lower()
+            lowered = str(text).strip(_XSD_SPACE)
             if lowered in ("true", "1"):
                 return True
             if lowered in ("false", "0"):
@@ -52,6 +70,24 @@ def parse_value(variable, text, what):
         return str(text)
     except (TypeError, ValueError):
         raise InputError(f"{what}: '{text}' is not a valid {variable.type} value") from None
+
+
+def bound_value(component, variable, value, what):
+    """A parameter set's `BoundValue` as a value of `variable`: its SSV type must be the
+    variable's, and a value in another unit is converted (or refused when it cannot be)."""
+    if value.type != variable.type:
+        raise InputError(f"{what}: given as ssv:{value.type}, but the variable is an FMI {variable.type}")
+    text = value.text.strip(_XSD_SPACE)
+    if variable.type == "Enumeration" and text in (variable.items or {}):
+        return _within_bounds(variable, variable.items[text], what)
+    if variable.type != "Real" or value.unit is None or value.unit == variable.unit:
+        return parse_value(variable, value.text, what)
+    number = xsd_double(value.text)
+    if number is None:
+        raise InputError(f"{what}: '{value.text}' is not a valid Real value")
+    units = {"1": DIMENSIONLESS, **fmu_definitions(component.model), **value.units}
+    converted = convert(number, value.unit, variable.unit or "1", units, what)
+    return _within_bounds(variable, converted, what)
 
 
 def settable(component, name, what):

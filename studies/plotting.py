@@ -6,8 +6,9 @@ from pathlib import Path
 from orchestrator import InputError, new_file
 
 
-def plot_results(results, output=None):
-    """Write `<output>/<component>.png` for each component of a run; returns the paths."""
+def plot_results(results, output=None, warn=None):
+    """Write `<output>/<component>.png` for each component of a run; returns the paths.
+    `warn(message)` hears of a completed run's table that ends before the run did."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -27,6 +28,8 @@ def plot_results(results, output=None):
     written = []
     for component, step in metadata["step_sizes"].items():
         table = result[component]
+        if warn is not None:
+            _check_complete(metadata, component, step, table["time"], warn)
         columns = [c for c in table if c != "time"]
         if not columns or len(table["time"]) == 0:
             continue
@@ -61,9 +64,13 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
     try:
         definition = json.loads(definition_path.read_text())
         table = pq.read_table(table_path).to_pydict()
-        definition["variations"] + []
-    except (OSError, ValueError, KeyError, TypeError) as exc:   # damaged files
+    except (OSError, ValueError) as exc:   # damaged files: what json and pyarrow raise
         raise InputError(f"{sweep}: not a readable sweep ({exc})") from None
+    if not (isinstance(definition, dict) and isinstance(definition.get("variations"), list)
+            and all(isinstance(v, str) for v in definition["variations"])):
+        raise InputError(f"{definition_path}: not a sweep definition (no list of variations)")
+    if not {"run", "status"} <= set(table):
+        raise InputError(f"{table_path}: not a sweep table (no 'run' and 'status' columns)")
     varied = [c for c in table if c not in ("run", "seed", "status", "message")
               and any(c in v.split("=")[0].split(",") for v in definition["variations"])]
     x = x or (varied[0] if varied else None)
@@ -97,16 +104,29 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
             ax.set_ylabel(column)
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
-            ax.set_title(f"{definition['system']}: {column} vs {x} ({int(ok.sum())} runs)", fontsize=10)
+            ax.set_title(f"{definition.get('system', sweep.name)}: {column} vs {x} ({int(ok.sum())} runs)", fontsize=10)
             name = f"{safe}_vs_{_file_safe(x)}" + (f"_by_{_file_safe(group)}" if group else "")
             written.append(_save(fig, output / f"{name}.png"))
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.hist(values[finite], bins=min(30, max(5, int(np.sqrt(finite.sum())) + 1)))
         ax.set_xlabel(column)
         ax.set_ylabel("runs")
-        ax.set_title(f"{definition['system']}: {column} ({int(finite.sum())} runs)", fontsize=10)
+        ax.set_title(f"{definition.get('system', sweep.name)}: {column} ({int(finite.sum())} runs)", fontsize=10)
         written.append(_save(fig, output / f"{safe}_histogram.png"))
     return written
+
+
+def _check_complete(metadata, component, step, times, warn):
+    """A completed run's table reaches its last communication point, within one step of
+    the run's end."""
+    end = metadata.get("time")
+    if metadata.get("status") != "completed" or not isinstance(end, (int, float)):
+        return
+    last = float(times[-1]) if len(times) else None
+    if last is None or last < end - step - 1e-9 * max(1.0, abs(end)):
+        reached = "has no rows" if last is None else f"ends at t={last:.9g} s"
+        warn(f"table '{component}' {reached}, but the run completed at t={end:.9g} s (run.json): "
+             "the table was cut short")
 
 
 def _folder(path):

@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 
 
-from orchestrator import (DeferredSignals, InputError, RunFailure, RunInterrupted, ValueRefused, plain_name,
-                          replace_atomically, write_new)
+from orchestrator import (DeferredSignals, InputError, RunFailure, RunInterrupted, ValueRefused, lock_folder,
+                          plain_name, replace_atomically, write_new)
 from studies.metrics import MetricSpec
 from studies.variations import Variation, load_study, parse_variation, run_specs
 
@@ -158,6 +158,15 @@ class Sweep:
             raise InputError(f"--output {self.output}: exists and is not a folder") from None
         except OSError as exc:
             raise InputError(f"--output {self.output}: cannot write there ({exc.strerror})") from None
+        lock = lock_folder(self.output, "another sweep is writing to this folder")
+        try:
+            self._check_definition()
+        except BaseException:
+            lock.close()
+            raise
+        return lock
+
+    def _check_definition(self):
         stored = self.output / "sweep.json"
         if stored.exists():
             try:
@@ -221,7 +230,13 @@ class Sweep:
         it), the table of the finished rows is written, and RunInterrupted is raised."""
         if workers is not None and (not isinstance(workers, int) or workers < 1):
             raise InputError(f"--workers {workers!r}: must be a whole number, at least 1")
-        self._prepare_output()
+        lock = self._prepare_output()
+        try:
+            return self._run(scheduler, workers, progress, log)
+        finally:
+            lock.close()
+
+    def _run(self, scheduler, workers, progress, log):
         done = self.finished()
         pending = [spec for spec in self.runs if spec.index not in done]
         if done:

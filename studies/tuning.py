@@ -63,6 +63,19 @@ def experiment_overrides(description, controller, axis, kp, offset):
     return sets
 
 
+def _measured(plan, measure):
+    """(component, variable) of `--measure COMPONENT.VARIABLE`, an output the run records."""
+    component, _, variable = measure.partition(".")
+    found = next((c for c in plan.components if c.name == component), None)
+    if found is None:
+        raise InputError(f"--measure '{measure}': the system has no component '{component}' "
+                         f"(components: {', '.join(c.name for c in plan.components)})")
+    if variable not in {v.name for v in found.recorded}:
+        raise InputError(f"--measure '{measure}': not an output of '{component}' "
+                         f"(outputs: {', '.join(v.name for v in found.recorded) or 'none'})")
+    return component, variable
+
+
 def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_gain=1.0,
                                offset=0.02, tolerance=0.002, parameter_set=None, log=print):
     """(kc, Tc, trials) of the ultimate-gain experiment on `system`."""
@@ -72,13 +85,19 @@ def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_
 
     if axis not in AXIS_SUFFIX:
         raise InputError(f"--axis '{axis}': choose az or el")
+    for option, value in (("--duration", duration), ("--start-gain", start_gain)):
+        if not (isinstance(value, (int, float)) and isfinite(value) and value > 0):
+            raise InputError(f"{option} {value}: must be a positive finite number")
+    if not (isinstance(offset, (int, float)) and isfinite(offset)):
+        raise InputError(f"--offset {offset}: must be a finite number of radians")
     from orchestrator import resolve_system
     path = resolve_system(system)
     with tempfile.TemporaryDirectory(prefix="fmurig_tune_") as temp:
         description = load_system(path, temp)
         controller = _controller(description)
         measure = measure or f"PanTilt.{'alpha' if axis == 'az' else 'beta'}"
-        component, _, variable = measure.partition(".")
+        component, variable = _measured(orchestrator.build_plan(description, parameter_set, stop_time=duration),
+                                        measure)
         trials = []
 
         def trial(kp):
@@ -86,8 +105,6 @@ def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_
                                       overrides=experiment_overrides(description, controller, axis, kp, offset),
                                       output=Path(temp) / f"trial{len(trials)}")
             table = result[component]
-            if variable not in table:
-                raise InputError(f"--measure '{measure}': not an output of '{component}'")
             sigma, period = growth_rate(table["time"], table[variable], skip=duration / 5)
             trials.append((kp, sigma, period))
             log(f"  kp = {kp:.6g}: growth rate {sigma if sigma is None else round(sigma, 5)} 1/s, "

@@ -19,18 +19,21 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator import InputError
+from orchestrator import InputError, xsd_double
 
 MAX_RUNS = 1_000_000
-_NUMBER = r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*"
+_NUMBER = r"\s*([-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?)\s*"
 _CALL = re.compile(r"^\s*(uniform|normal|linspace)\s*\((.*)\)\s*$")
 _RANGE = re.compile(rf"^{_NUMBER}:{_NUMBER}:{_NUMBER}$")
 _TARGET = re.compile(r"^[A-Za-z_][\w.-]*(\.[A-Za-z_][\w\[\].]*|@step)$")
 
 
 def _number(text):
-    value = float(text)
-    return int(value) if re.fullmatch(r"\s*[-+]?\d+\s*", text) else value
+    """An xs:double or xs:int text (as parameter values are read), ValueError otherwise."""
+    value = xsd_double(text)
+    if value is None:
+        raise ValueError(f"'{text.strip()}' is not a finite number")
+    return int(text) if re.fullmatch(r"\s*[-+]?[0-9]+\s*", text) else value
 
 
 @dataclass(frozen=True)
@@ -65,7 +68,7 @@ def parse_variation(text):
         call = _CALL.match(spec)
         if call:
             name, args = call.group(1), [a for a in call.group(2).split(",")]
-            numbers = [float(a) for a in args]
+            numbers = [float(_number(a)) for a in args]
             if not all(map(math.isfinite, numbers)):
                 raise ValueError(f"{name} needs finite numbers")
             if name == "linspace":
@@ -95,9 +98,14 @@ def parse_variation(text):
             integral = all(re.fullmatch(r"[-+]?\d+", g.strip()) for g in step.groups())
             values = [start + k * increment for k in range(count)]
             return Variation(text, targets, tuple(int(round(v)) if integral else round(v, 12) for v in values))
-        items = [item for item in spec.strip("[]").split(",") if item.strip()]
-        if not items:
+        listed = spec.strip()
+        if listed.startswith("[") != listed.endswith("]"):
+            raise ValueError("a list must be written [a, b, ...]")
+        items = listed.strip("[]").split(",")
+        if not listed.strip("[] "):
             raise ValueError("an empty list")
+        if any(not item.strip() for item in items):
+            raise ValueError("an empty item in the list")
         values = tuple(_number(item) for item in items)
         if not all(map(math.isfinite, values)):
             raise ValueError("the values must be finite numbers")

@@ -30,7 +30,7 @@ def test_fmu_dir(tmp_path_factory):
     shutil.copytree(ROOT / "tests" / "testmodels", root / "testmodels",
                     ignore=shutil.ignore_patterns("__pycache__"))
     dest = base / "fmus"
-    for name in ("Clock", "Sampler", "Gain", "FailAt"):
+    for name in ("Clock", "Sampler", "Gain", "FailAt", "Slow"):
         build_fmu("testmodels.timing", name, dest, root=root)
     for name in ("OuterStandIn", "InnerStandIn", "ThirdOrderLag"):
         build_fmu("testmodels.standins", name, dest, root=root)

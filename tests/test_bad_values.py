@@ -76,3 +76,37 @@ def test_repeated_expose_flags_add_up(fmu_dir, tmp_path, capsys):
     assert code == 0, err
     names = {v.name for v in read_model_description(str(tmp_path / "q.fmu")).modelVariables if v.causality == "output"}
     assert {"roll.u", "pitch.u"} <= names
+
+
+def test_plot_warns_naming_a_completed_runs_table_cut_short(test_fmu_dir, tmp_path, capsys):
+    archive = write_archive(tmp_path / "c.ssp", ssd_text("c", [("clock", "Clock.fmu", None, []),
+                                                               ("other", "Clock.fmu", None, [])], []),
+                            [test_fmu_dir / "Clock.fmu"])
+    assert _cli(capsys, "run", archive, "--stop-time", "0.1", "--output", tmp_path / "out")[0] == 0
+    assert _cli(capsys, "plot", tmp_path / "out")[2] == "", "a whole run plots without a word"
+    table = tmp_path / "out" / "clock.csv"
+    table.write_text("".join(table.read_text().splitlines(keepends=True)[:51]))   # rows to t=0.049
+    code, out, err = _cli(capsys, "plot", tmp_path / "out")
+    assert code == 0 and "wrote" in out, err
+    assert err == ("fmurig: warning: table 'clock' ends at t=0.049 s, but the run completed at t=0.1 s "
+                   "(run.json): the table was cut short\n"), err
+
+
+def test_two_sweeps_into_one_folder_the_second_is_refused(fmu_dir, tmp_path):
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    fmurig = str(Path(sys.executable).parent / "fmurig")
+    argv = [fmurig, "sweep", str(fmu_dir / f"{QUAD}.ssp"), "--vary", "roll.kd=linspace(1400, 1600, 40)",
+            "--stop-time", "2", "--scheduler", "serial", "--output", str(tmp_path / "sweep")]
+    first = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((tmp_path / "sweep" / "rows").glob("*.json")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    second = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    first.terminate()
+    first.communicate(timeout=120)
+    assert second.returncode == 2, second.stderr
+    assert second.stderr == f"fmurig: error: --output {tmp_path / 'sweep'}: another sweep is writing to this folder\n"

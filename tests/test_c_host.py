@@ -201,6 +201,28 @@ def test_an_unusable_fmurig_python_wins_and_is_reported(unpacked, tmp_path):
         assert "built the FMU" not in message, "no fall-through past FMURIG_PYTHON"
 
 
+@pytest.mark.parametrize("timeout, waited", [("1.5", 1.5), (None, 30.0)])
+def test_a_fmurig_python_that_never_answers_is_given_up(unpacked, tmp_path, timeout, waited):
+    """A 'python' that hangs: fmi2Instantiate returns NULL after FMURIG_PYTHON_TIMEOUT
+    (default 30 s), naming it; the hung process is stopped."""
+    import time
+
+    hung = tmp_path / "python3.11"
+    hung.write_text(f"#!/bin/sh\necho $$ > {tmp_path}/pid\nexec sleep 600\n")
+    hung.chmod(0o755)
+    extra = {"FMURIG_PYTHON_TIMEOUT": timeout} if timeout else {}
+    started = time.monotonic()
+    run = fmi_host.run_script(unpacked["Signal"].load(0),
+                              env=fmi_host.clean_environment(python=hung, home=tmp_path, **extra))
+    took = time.monotonic() - started
+    assert run.returncode == 0 and run.answers(0, "null") == ["null 0"], run.describe()
+    message = " ".join(run.logs)
+    assert f"FMURIG_PYTHON: {hung} did not answer within {waited:g} s (FMURIG_PYTHON_TIMEOUT)" in message, message
+    assert waited <= took < waited + 20, took
+    pid = int((tmp_path / "pid").read_text())
+    assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
+
+
 def test_soname_discovery_when_the_build_interpreter_is_gone(tmp_path, monkeypatch):
     """An FMU built by an interpreter that no longer exists, in a host whose PATH has no
     python3: the FMU finds libpython3.x.so.1.0 through the dynamic linker."""

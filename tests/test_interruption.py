@@ -88,6 +88,68 @@ def test_sigterm_stops_the_run_like_ctrl_c(fmu_dir, tmp_path):
     assert _assert_consistent(tmp_path / "term")["ticks"] > 0
 
 
+def _temporary_folders(tmp):
+    return sorted(p.name for p in tmp.iterdir() if p.name.startswith("fmurig_"))
+
+
+def test_sighup_stops_the_run_like_sigterm_and_removes_its_temporary_folders(fmu_dir, tmp_path):
+    """The terminal closed: status 129, run.json interrupted, nothing left in $TMPDIR."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    process = subprocess.Popen([FMURIG, "run", str(fmu_dir / f"{SYSTEM}.ssp"), "--stop-time", "60",
+                                "--output", str(tmp_path / "hup")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env=dict(os.environ, TMPDIR=str(tmp)))
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "hup" / "run.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    assert _temporary_folders(tmp), "the run works in temporary folders"
+    process.send_signal(signal.SIGHUP)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 129, err
+    assert "interrupted by SIGHUP" in err and "Traceback" not in err
+    assert _assert_consistent(tmp_path / "hup")["ticks"] > 0
+    assert _temporary_folders(tmp) == []
+
+
+@pytest.mark.parametrize("fmt", ("csv", "parquet"))
+def test_a_second_sigint_during_a_slow_step_stops_at_once(test_fmu_dir, tmp_path, fmt):
+    """Steps from t=0.3 s take 30 s each: the first SIGINT waits for the step to end, the
+    second stops the process within a second, the tables complete up to the last tick
+    recorded and run.json interrupted."""
+    from ssp_writer import ssd_text, write_archive
+
+    clock = [("t", "output", "Real")]
+    ssd = ssd_text("slow", [("clock", "Clock.fmu", None, clock), ("slow", "Slow.fmu", None, clock)], [],
+                   base_step=0.01, stop_time=1.0)
+    archive = write_archive(tmp_path / "slow.ssp", ssd, [test_fmu_dir / n for n in ("Clock.fmu", "Slow.fmu")])
+    tmp, output = tmp_path / "tmp", tmp_path / "out"
+    tmp.mkdir()
+    process = subprocess.Popen([FMURIG, "run", str(archive), "--set", "slow.slow_from=0.3", "--set",
+                                "slow.step_seconds=30", "--format", fmt, "--output", str(output)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env=dict(os.environ, TMPDIR=str(tmp)))
+    deadline = time.monotonic() + 60
+    while not (output / "run.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(2.0)   # well inside the first slow step
+    process.send_signal(signal.SIGINT)
+    time.sleep(1.0)
+    assert process.poll() is None, "the first signal waits for the step to end"
+    process.send_signal(signal.SIGINT)
+    sent = time.monotonic()
+    _, err = process.communicate(timeout=60)
+    took = time.monotonic() - sent
+    assert process.returncode == 130, err
+    assert "Traceback" not in err and "interrupted by SIGINT" in err, err
+    assert took < 3.0, f"stopped {took:.1f} s after the second SIGINT"
+    meta = _assert_consistent(output)
+    assert meta["time"] == pytest.approx(0.3), meta
+    assert "twice" in meta["message"]
+    assert RunResult(output)["clock"]["t"][-1] == pytest.approx(0.3)
+    assert _temporary_folders(tmp) == []
+
+
 def _progress(process, points):
     """Collect (wall time, ticks) from the run's progress bar on stderr."""
     buffer = ""
@@ -195,3 +257,52 @@ def test_a_dask_sweep_stops_on_ctrl_c_without_a_traceback(fmu_dir, tmp_path):
     assert "Traceback" not in err, err
     rows = [json.loads(p.read_text()) for p in (out / "rows").glob("*.json")]
     assert rows and all(r["status"] == "completed" for r in rows)
+
+
+def _assert_failed_but_readable(output, culprit):
+    meta = json.loads((output / "run.json").read_text())
+    assert meta["status"] == "failed", meta
+    assert culprit in meta["message"], meta["message"]
+    result = RunResult(output)
+    lengths = []
+    for component, step in meta["step_sizes"].items():
+        times = result[component]["time"]
+        lengths.append(len(times))
+        assert np.allclose(np.diff(times), step, rtol=1e-9, atol=1e-12), f"{component}: a row missing or repeated"
+    assert max(lengths) > 0, "the tables that could be written were"
+    return meta
+
+
+@pytest.mark.parametrize("fmt", ("csv", "parquet"))
+def test_a_file_size_limit_fails_the_run_naming_the_file(fmu_dir, tmp_path, fmt):
+    """`ulimit -f`: EFBIG on a table; exit 1 naming it, run.json failed, every table readable."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1_000_000, 1_000_000))
+
+    output = tmp_path / "limited"
+    run = subprocess.run([FMURIG, "run", str(fmu_dir / f"{SYSTEM}.ssp"), "--stop-time", "60", "--format", fmt,
+                          "--output", str(output)], capture_output=True, text=True, timeout=600, preexec_fn=limit)
+    assert run.returncode == 1, run.stderr
+    message = run.stderr.strip().splitlines()[-1]
+    assert re.fullmatch(rf"fmurig: run failed: cannot write {re.escape(str(output))}/\w+\.{fmt}: File too large",
+                        message), run.stderr
+    _assert_failed_but_readable(output, "File too large")
+
+
+@pytest.mark.skipif(subprocess.run(["unshare", "-Urm", "true"], capture_output=True).returncode != 0,
+                    reason="needs user namespaces to mount a small tmpfs")
+def test_a_full_disk_fails_the_run_naming_the_file(fmu_dir, tmp_path):
+    """ENOSPC on a 1 MB tmpfs (mounted in a user namespace): exit 1, run.json failed with
+    the reason, the tables readable up to their last flush."""
+    disk, copy = tmp_path / "disk", tmp_path / "copy"
+    disk.mkdir()
+    script = (f"mount -t tmpfs -o size=1m none {disk} && {FMURIG} run {fmu_dir / SYSTEM}.ssp --stop-time 60 "
+              f"--output {disk}/out 2> {tmp_path}/err; echo $? > {tmp_path}/rc; cp -a {disk}/out {copy}")
+    subprocess.run(["unshare", "-Urm", "sh", "-c", script], timeout=600, check=True)
+    err = (tmp_path / "err").read_text()
+    assert (tmp_path / "rc").read_text().strip() == "1", err
+    assert re.search(rf"cannot write {re.escape(str(disk))}/out/\w+\.csv: No space left on device", err), err
+    assert "Traceback" not in err
+    _assert_failed_but_readable(copy, "No space left on device")

@@ -1,4 +1,6 @@
 """Tiny FMUs whose outputs reveal when a master moves values."""
+import time
+
 from pythonfmu import DefaultExperiment
 
 from fmucore import Slave
@@ -67,3 +69,25 @@ class FailAt(Slave):
     def advance(self, current_time, step_size):
         end = current_time + step_size
         self.y = float("nan") if end > self.fail_time + 1e-12 else end
+
+
+class Slow(Slave):
+    """`t` is the end time of the last step; each step from `slow_from` on takes
+    `step_seconds` of wall time (a model far slower than real time)."""
+
+    description = "Slow: a clock whose steps from slow_from on take step_seconds of wall time"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.001)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.parameter("slow_from", 0.0, "s", "time from which steps are slow")
+        self.parameter("step_seconds", 0.0, "s", "wall time each slow step takes")
+        self.output("t", "s", "end time of the last step")
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.t = start_time
+
+    def advance(self, current_time, step_size):
+        if current_time >= self.slow_from - 1e-12:
+            time.sleep(self.step_seconds)
+        self.t = current_time + step_size
