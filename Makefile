@@ -20,8 +20,10 @@ build: $(STAMP)
 demo: build
 	$(BIN)/fmurig demo
 
+# two processes for most tests, then the timing-sensitive ones (marked serial) alone
 test: build
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 -m "not serial"
+	$(BIN)/python -m pytest -q -m serial
 
 clean:
 	rm -rf fmus results

@@ -1,6 +1,7 @@
 """`python -m benchmarks [NAME ...]`: run the benchmarks, print their tables and update
-their sections of `benchmarks/RESULTS.md` (each with the machine and date it ran on).
-The default runs them all (under 10 minutes here, about 6 of them the 1-hour run)."""
+their sections of `results/benchmarks/RESULTS.md` (each with the machine and date it ran
+on); `--update` writes the tracked `benchmarks/RESULTS.md` instead. The default runs them
+all (under 10 minutes here, about 6 of them the 1-hour run)."""
 import argparse
 import re
 import time
@@ -29,8 +30,13 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     parser.add_argument("names", nargs="*", help=f"some of {', '.join(BENCHMARKS)} "
                         f"(default: {' '.join(DEFAULT)})")
-    parser.add_argument("--results", default=str(Path(__file__).with_name("RESULTS.md")))
+    parser.add_argument("--results", default=str(Path("results") / "benchmarks" / "RESULTS.md"),
+                        help="results file (default: %(default)s)")
+    parser.add_argument("--update", action="store_true",
+                        help="write the tracked benchmarks/RESULTS.md (the numbers the README quotes)")
     args = parser.parse_args(argv)
+    if args.update:
+        args.results = str(Path(__file__).with_name("RESULTS.md"))
     unknown = sorted(set(args.names) - set(BENCHMARKS))
     if unknown:
         parser.error(f"no benchmark named {', '.join(unknown)} (choose from {', '.join(BENCHMARKS)})")
@@ -54,6 +60,7 @@ def main(argv=None):
         print(f"the whole bench took {minutes:.1f} min")
     elif previous:
         header += "\n" + previous.group(0) + "\n"
+    results.parent.mkdir(parents=True, exist_ok=True)
     results.write_text(header + "\n" + "\n".join(ordered))
     print(f"wrote {results}")
 

@@ -2,8 +2,10 @@
 
 At each sample instant (every `sample_period` Δ, fmucore.sampling) the subclass's
 `errors()` are read from the inputs present, and the saturated commands u1, u2 become
-the outputs one sample later. Out of view the outputs are 0 and both sums reset
-(P3 §3.2.2).
+the outputs one sample later. A loop closed on the camera (`follows_view`: VisionPID,
+JointPID) has an `in_view` input: out of view its outputs are 0 and both sums reset
+(P3 §3.2.2). The type 3 rate loop has none: out of view only its desired rates are zero
+(FuzzyPursuit's rule, P3 §3.4.3), and it keeps the camera still in inertial space.
 """
 from controllers.gains import declare_pid, pid_from
 from fmucore import POSITIVE
@@ -13,13 +15,16 @@ from fmucore.sampling import SampledController
 class PidPair(SampledController):
     """Base of the two-motor PID controller FMUs."""
 
+    follows_view = True
+
     def declare_pids(self, units, what, kp, ki, kd):
         for suffix, motor in (("1", "motor 1 (azimuth)"), ("2", "motor 2 (elevation)")):
             declare_pid(self, suffix, f"{motor}, {what[int(suffix) - 1]}", units, kp=kp, ki=ki, kd=kd)
         self.parameter("U_L", 12.0, "V", "supply limit: commands saturate at ±U_L", domain=POSITIVE)
 
     def declare_commands(self):
-        self.input("in_view", True, None, "target inside the field of view", type="Boolean")
+        if self.follows_view:
+            self.input("in_view", True, None, "target inside the field of view", type="Boolean")
         self.output("u1", "V", "armature voltage command, motor 1")
         self.output("u2", "V", "armature voltage command, motor 2")
 
@@ -31,7 +36,7 @@ class PidPair(SampledController):
         raise NotImplementedError
 
     def sample(self):
-        if not self.in_view:
+        if self.follows_view and not self.in_view:
             for pid in self._pids:
                 pid.reset()
             self.u1 = self.u2 = 0.0

@@ -499,7 +499,25 @@ static int on_path(const char *name, char *found, size_t size)
     return 0;
 }
 
+static void find_and_start_python(void);
+
+/* Every FMU carries its own copy of this code: two FMUs instantiated at once from two
+   threads would run discovery side by side, one spawning `python -I` (which reads the
+   environment) while the other sets PYTHONHOME to start the interpreter — a data race on
+   `environ`. A lock on the host's executable (flock: per open file, so it excludes
+   threads too; released if the process dies) makes the whole start one at a time. */
 static void start_python(void)
+{
+    int lock = open("/proc/self/exe", O_RDONLY | O_CLOEXEC);
+    if (lock >= 0)
+        while (flock(lock, LOCK_EX) != 0 && errno == EINTR)
+            ;
+    find_and_start_python();
+    if (lock >= 0)
+        close(lock);   /* releases the lock */
+}
+
+static void find_and_start_python(void)
 {
     int (*is_initialized)(void) = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     if (is_initialized && is_initialized()) {

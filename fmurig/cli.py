@@ -1,7 +1,9 @@
 """The `fmurig` command line."""
 import argparse
+import os
 import signal
 import sys
+from functools import partial
 from pathlib import Path
 
 from toolchain import build as build_module
@@ -218,17 +220,38 @@ def _reproduce(args):
     return 0
 
 
+class _ShowDefaults(argparse.HelpFormatter):
+    """Help that names each option's default, unless its text already does."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.option_strings and "default" not in text and action.default not in (None, False, argparse.SUPPRESS):
+            text += " (default: %(default)s)"
+        return text
+
+
+def _version():
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("fmurig")
+    except PackageNotFoundError:
+        return "(not installed)"
+
+
 def parser():
     p = argparse.ArgumentParser(prog="fmurig", description="FMI co-simulation of pan-tilt "
                                 "tracking and quadrotor attitude control")
-    sub = p.add_subparsers(dest="command", required=True)
+    p.add_argument("--version", action="version", version=f"fmurig {_version()}")
+    sub = p.add_subparsers(dest="command", required=True,
+                           parser_class=partial(argparse.ArgumentParser, formatter_class=_ShowDefaults))
     b = sub.add_parser("build", help="build every FMU into fmus/")
     b.add_argument("names", nargs="*", help="build only these FMUs (default: all)")
     b.add_argument("--dest", default="fmus", help="output folder")
     b.set_defaults(run=_build)
     v = sub.add_parser("validate", help="conformance test of any FMI 2.0 co-simulation FMU (docs/conformance.md)")
     v.add_argument("fmus", nargs="*", help="FMU files (default: every FMU in --dest)")
-    v.add_argument("--dest", default="fmus", help="FMU folder")
+    v.add_argument("--dest", default=os.environ.get("FMURIG_FMUS") or "fmus", help="FMU folder ($FMURIG_FMUS or fmus)")
     v.add_argument("--reference", help="reference results CSV (default: the FMU's FMI-LS-REF layer)")
     v.add_argument("--inputs", help="inputs CSV for the reference run (default: the FMU's FMI-LS-REF layer)")
     v.add_argument("--stop-time", type=float, help="stop time [s] (default: the reference's, the "
@@ -239,7 +262,7 @@ def parser():
     v.add_argument("--junit", help="also write a JUnit XML file (for CI) to this file")
     v.set_defaults(run=_validate)
     r = sub.add_parser("run", help="run an SSP system (a .ssp, a folder, or a built system's name)")
-    r.add_argument("system")
+    r.add_argument("system", help="a .ssp archive, an unpacked folder or a built system's name")
     r.add_argument("--parameter-set", help="parameter set of the system (default: its first, nominal)")
     r.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's)")
     r.add_argument("--set", action="append", metavar="COMPONENT.VARIABLE=VALUE",
@@ -252,12 +275,13 @@ def parser():
     r.add_argument("--record", action="append", metavar="COMPONENT.VARIABLE",
                    help="record a variable besides the outputs (repeatable)")
     r.add_argument("--output", help="results folder (default: results/<system>)")
-    r.add_argument("--format", default="csv", choices=("csv", "parquet"))
+    r.add_argument("--format", default="csv", choices=("csv", "parquet"), help="table format")
     r.set_defaults(run=_run)
     ex = sub.add_parser("export", help="write a system as one FMI 2.0 co-simulation FMU")
     ex.add_argument("system", help="a .ssp archive, an unpacked folder or a built system's name")
     ex.add_argument("--parameter-set", help="the parameter set whose values are the FMU's starts")
-    ex.add_argument("--algorithm", default="feedthrough", choices=("feedthrough", "jacobi"))
+    ex.add_argument("--algorithm", default="feedthrough", choices=("feedthrough", "jacobi"),
+                    help="master algorithm of the exported FMU (as for run)")
     ex.add_argument("--expose", nargs="+", action="extend", metavar="COMPONENT.VARIABLE",
                     help="outputs, and inputs no connection drives, to expose besides the system's own "
                     "connectors (default, when the system declares none: every output)")
@@ -266,7 +290,7 @@ def parser():
                     help="skip the run of the system that gives the FMU its reference results (FMI-LS-REF)")
     ex.set_defaults(run=_export)
     pl = sub.add_parser("plot", help="write PNG figures of a results folder")
-    pl.add_argument("results")
+    pl.add_argument("results", help="a results folder (with run.json)")
     pl.add_argument("--output", help="figure folder (default: RESULTS/plots)")
     pl.set_defaults(run=_plot)
     de = sub.add_parser("design", help="print gains from the theses' design formulas")
@@ -286,22 +310,22 @@ def parser():
                     help="controller components the written set applies to (default: roll pitch)")
     de.set_defaults(run=_design)
     tu = sub.add_parser("tune", help="run a tuning experiment on the FMUs")
-    tu.add_argument("method", choices=("ziegler-nichols",))
-    tu.add_argument("system")
-    tu.add_argument("--axis", required=True, choices=("az", "el"))
+    tu.add_argument("method", choices=("ziegler-nichols",), help="tuning experiment")
+    tu.add_argument("system", help="a pan-tilt system archive or built system's name")
+    tu.add_argument("--axis", required=True, choices=("az", "el"), help="azimuth or elevation loop")
     tu.add_argument("--measure", help="COMPONENT.VARIABLE whose oscillation is measured "
                     "(default PanTilt.alpha or PanTilt.beta)")
-    tu.add_argument("--parameter-set")
+    tu.add_argument("--parameter-set", help="parameter set of the system (default: its first)")
     tu.add_argument("--duration", type=float, default=10.0, help="length of each trial [s]")
-    tu.add_argument("--start-gain", type=float, default=1.0)
+    tu.add_argument("--start-gain", type=float, default=1.0, help="proportional gain of the first trial")
     tu.add_argument("--offset", type=float, default=0.02, help="initial angle offset [rad]")
     tu.add_argument("--write", metavar="FILE.ssv", help="write the gains as a parameter set")
     tu.add_argument("--name", default="ziegler_nichols", help="name of the written parameter set")
-    tu.add_argument("--kind", default="PID", choices=("P", "PI", "PID"))
+    tu.add_argument("--kind", default="PID", choices=("P", "PI", "PID"), help="controller the written gains are for")
     tu.set_defaults(run=_tune)
     co = sub.add_parser("compare", help="the three pan-tilt architectures on one parameter set")
-    co.add_argument("--parameter-set", default="ship")
-    co.add_argument("--stop-time", type=float)
+    co.add_argument("--parameter-set", default="ship", help="parameter set of the three systems")
+    co.add_argument("--stop-time", type=float, help="stop time [s] (default: the systems')")
     co.add_argument("--output", help="folder for runs, table and plot (default results/compare_SET)")
     co.add_argument("--algorithm", nargs="+", action="extend", choices=("feedthrough", "jacobi"),
                     help="master algorithm(s) (default feedthrough); several give a robustness table")
@@ -314,14 +338,14 @@ def parser():
     sw = sub.add_parser("sweep", help="many runs of a system over varied parameters, on a Dask cluster")
     sw.add_argument("system", nargs="?", help="a .ssp archive or a built system's name")
     sw.add_argument("--study", help="a study file (TOML, e.g. ssp/studies/*.toml); options override it")
-    sw.add_argument("--parameter-set")
+    sw.add_argument("--parameter-set", help="parameter set of the system (default: its first)")
     sw.add_argument("--vary", action="append", metavar="TARGET[,TARGET]=SPEC",
                     help="comp.var or comp@step = [a,b,...] | START:STOP:STEP | linspace(a,b,n) | "
                     "uniform(a,b) | normal(mean,sd) (repeatable)")
     sw.add_argument("--samples", type=int, help="runs per grid point (default 1)")
     sw.add_argument("--seed", type=int, help="sweep seed (default 0)")
     sw.add_argument("--metrics", nargs="+", action="extend", help="pantilt | step:COMP.VAR:REF.VAR | rms|max|final|mean:COMP.VAR")
-    sw.add_argument("--stop-time", type=float)
+    sw.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's)")
     sw.add_argument("--scheduler", help="address of a dask.distributed scheduler, or 'serial' for "
                     "in-process (default: a local cluster)")
     sw.add_argument("--workers", type=int, help="local cluster size (default: the number of cores)")
@@ -337,12 +361,12 @@ def parser():
     ps.add_argument("--output", help="figure folder (default SWEEP/plots)")
     ps.set_defaults(run=_plot_sweep)
     rp = sub.add_parser("reproduce", help="regenerate a thesis's simulation results as figures and a table")
-    rp.add_argument("thesis", choices=("quadrotor",))
+    rp.add_argument("thesis", choices=("quadrotor",), help="which thesis")
     rp.add_argument("--output", help="folder for runs, figures and table (default results/quadrotor)")
     rp.set_defaults(run=_reproduce)
     d = sub.add_parser("demo", help="run the built FMUs and systems, write plots and tables to results/demo")
-    d.add_argument("--dest", default="fmus", help="FMU folder")
-    d.add_argument("--output", default=str(Path("results") / "demo"))
+    d.add_argument("--dest", default=os.environ.get("FMURIG_FMUS") or "fmus", help="FMU folder ($FMURIG_FMUS or fmus)")
+    d.add_argument("--output", default=str(Path("results") / "demo"), help="folder for plots and tables")
     d.set_defaults(run=_demo)
     return p
 

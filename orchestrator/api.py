@@ -126,6 +126,7 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         "parameter_set": plan.parameter_set, "overrides": plan.overrides,
         "seeds": _seeds(plan), "algorithm": plan.algorithm, "base_step": plan.base_step,
         "step_sizes": {c.name: c.step_multiple * plan.base_step for c in plan.components},
+        "units": {c.name: {"time": "s", **{v.name: v.unit for v in c.recorded if v.unit}} for c in plan.components},
         "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format,
         "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }

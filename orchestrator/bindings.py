@@ -9,6 +9,7 @@ parameter given twice in one parameter set is refused; across bindings the later
 takes priority (SSP 1.0).
 """
 from dataclasses import dataclass, field
+from pathlib import Path
 from urllib.parse import unquote
 
 from lxml import etree
@@ -87,6 +88,20 @@ def read_bindings(folder, root, what):
             for parameter_set in sets:
                 found.append((name, parameter_set.get("name") or "",
                               _values(parameter_set, units, f"{where}")))
+    return found
+
+
+def read_parameter_file(path):
+    """{(component, variable): BoundValue} of a parameter file — an .ssv whose parameters
+    are named COMPONENT.VARIABLE, as the system sources under ssp/ and `fmurig design
+    --write` name them."""
+    path = Path(path)
+    found = {}
+    for name, value in _values(_validated_ssv(path, str(path)), {}, str(path)).items():
+        component, dot, variable = name.partition(".")
+        if not (dot and component and variable):
+            raise InputError(f"{path}: parameter '{name}' is not named COMPONENT.VARIABLE")
+        found[(component, variable)] = value
     return found
 
 

@@ -40,9 +40,12 @@ def _ignore_here(signum, frame):
 
 
 class DeferredSignals:
-    """Context manager: `signal` is the first SIGINT, SIGTERM or SIGHUP received inside it."""
+    """Context manager: `signal` is the first SIGINT, SIGTERM or SIGHUP received inside it.
+    With `force=False` a second signal is only counted: for a caller that answers signals
+    promptly itself (a sweep polls them while its runs go on elsewhere)."""
 
-    def __init__(self):
+    def __init__(self, force=True):
+        self.force = force
         self.signal = None
         self.count = 0
         self._previous = {}
@@ -85,7 +88,7 @@ class DeferredSignals:
         if self.signal is None:
             self.signal = signum
         stepping.request_stop()
-        if self.count >= 2:
+        if self.count >= 2 and self.force:
             self._stop_now()
 
     def _stop_now(self):

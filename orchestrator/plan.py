@@ -7,7 +7,9 @@ parameters that do not exist, and algebraic loops through direct feedthrough (do
 """
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
+from orchestrator.bindings import read_parameter_file
 from orchestrator.errors import InputError
 from orchestrator.variables import dependencies, model_description, number_or_none, variables_of
 from orchestrator.values import bound_value, parse_override, parse_step_size, parse_value, settable
@@ -260,11 +262,17 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
 
     # without a name, SystemStructure.ssd's bindings all apply in order (SSP 1.0); a name
     # picks a variant NAME.ssd or, in archives binding several named sets, that binding alone
+    # a path to an .ssv file instead of a name: its values over the first set's
     chosen = parameter_set if parameter_set is not None else system.default_parameter_set
-    if parameter_set is not None and chosen not in system.parameter_sets:
+    if parameter_set is not None and parameter_set not in system.parameter_sets \
+            and str(parameter_set).endswith(".ssv") and Path(parameter_set).is_file():
+        bound = {**system.default_values, **read_parameter_file(parameter_set)}
+    elif parameter_set is not None and chosen not in system.parameter_sets:
         available = ", ".join(sorted(system.parameter_sets)) or "none"
-        raise InputError(f"parameter set '{chosen}' does not exist (available: {available})")
-    bound = system.parameter_sets[parameter_set] if parameter_set is not None else system.default_values
+        raise InputError(f"parameter set '{chosen}' does not exist (available: {available}; or give "
+                         "the path of an .ssv file)")
+    else:
+        bound = system.parameter_sets[parameter_set] if parameter_set is not None else system.default_values
     for (component, name), value in bound.items():
         what = f"parameter set '{chosen}'" if chosen is not None else "the parameter bindings"
         if component not in by_name:

@@ -33,11 +33,13 @@ def plot_results(results, output=None, warn=None):
         columns = [c for c in table if c != "time"]
         if not columns or len(table["time"]) == 0:
             continue
-        fig, axes = plt.subplots(len(columns), 1, sharex=True, squeeze=False,
+        fig, axes = plt.subplots(len(columns), 1, sharex=True, squeeze=False, layout="constrained",
                                  figsize=(8, 1.6 + 1.4 * len(columns)))
+        units = metadata.get("units", {}).get(component, {}) if isinstance(metadata.get("units"), dict) else {}
         for ax, column in zip(axes[:, 0], columns):
             ax.plot(table["time"], table[column], drawstyle="steps-post" if step > metadata["base_step"] else "default")
-            ax.set_ylabel(column, fontsize=8)
+            unit = units.get(column) if isinstance(units, dict) else None
+            ax.set_ylabel(f"{column} [{unit}]" if isinstance(unit, str) and unit else column, fontsize=8)
             ax.grid(True, alpha=0.3)
         axes[-1, 0].set_xlabel("time [s]")
         fig.suptitle(f"{metadata.get('system')} / {component} (step {step:g} s, "
@@ -141,7 +143,8 @@ def _folder(path):
 def _save(fig, path):
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    if not fig.get_constrained_layout():
+        fig.tight_layout()
     try:
         with new_file(path, binary=True) as handle:
             fig.savefig(handle, dpi=100, format="png")

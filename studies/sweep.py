@@ -226,7 +226,7 @@ class Sweep:
     def run(self, scheduler=None, workers=None, progress=None, log=print):
         """Run what is missing; returns the table's path.
 
-        SIGINT or SIGTERM stops the sweep: the run in progress is not a row (resume runs
+        SIGINT, SIGTERM or SIGHUP stops the sweep: the run in progress is not a row (resume runs
         it), the table of the finished rows is written, and RunInterrupted is raised."""
         if workers is not None and (not isinstance(workers, int) or workers < 1):
             raise InputError(f"--workers {workers!r}: must be a whole number, at least 1")
@@ -252,7 +252,7 @@ class Sweep:
                 progress(counts)
 
         try:
-            with DeferredSignals() as signals:
+            with DeferredSignals(force=False) as signals:
                 if scheduler == SERIAL:
                     for spec in pending:
                         record(*execute_run(self.archive, self.sha256, self.definition, spec, self.traces))
@@ -313,9 +313,9 @@ class Sweep:
 
 
 def _local_cluster(count):
-    """A local cluster whose worker processes ignore SIGINT: a Ctrl-C in the terminal
-    reaches the whole process group, and the sweep (not each worker, with a traceback)
-    answers it. An ignored signal stays ignored in the processes started meanwhile.
+    """A local cluster whose worker processes ignore SIGINT and SIGHUP: a Ctrl-C or a closed
+    terminal reaches the whole process group, and the sweep (not each worker, with a
+    traceback) answers it. An ignored signal stays ignored in the processes started meanwhile.
     Dask's own messages are kept to critical ones: a worker whose heartbeat meets the
     scheduler already closing logs an error with a traceback, and a lost worker is
     reported by the sweep itself."""
@@ -326,13 +326,14 @@ def _local_cluster(count):
     from dask.distributed import LocalCluster
 
     main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    ignored = (signal.SIGINT, signal.SIGHUP)
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in ignored} if main else {}
     try:
         return LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
                             silence_logs=logging.CRITICAL)
     finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def default_metrics(description):

@@ -67,7 +67,11 @@ def parse_variation(text):
     try:
         call = _CALL.match(spec)
         if call:
-            name, args = call.group(1), [a for a in call.group(2).split(",")]
+            name, args = call.group(1), call.group(2).split(",")
+            if any(not a.strip() for a in args):
+                raise ValueError(f"{name}({call.group(2)}) has an empty argument: write {name}("
+                                 + ("START, STOP, N" if name == "linspace" else "LOW, HIGH" if name == "uniform"
+                                    else "MEAN, SD") + ")")
             numbers = [float(_number(a)) for a in args]
             if not all(map(math.isfinite, numbers)):
                 raise ValueError(f"{name} needs finite numbers")

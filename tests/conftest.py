@@ -1,4 +1,8 @@
-"""Shared fixtures: the FMUs are built once per test session from the working tree."""
+"""Shared fixtures: the FMUs are built from the working tree once per state of its sources,
+for every test process alike (the xdist workers and the serial pass of `make test`)."""
+import fcntl
+import hashlib
+import shutil
 import sys
 from pathlib import Path
 
@@ -6,24 +10,49 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+SOURCES = ("fmucore", "plants", "controllers", "orchestrator", "toolchain", "ssp", "tests/testmodels")
+BUILDS = ROOT / ".pytest_cache" / "fmurig-builds"
+
+
+def _sources_digest():
+    digest = hashlib.sha256()
+    for folder in SOURCES:
+        for path in sorted((ROOT / folder).rglob("*")):
+            if path.is_file() and "__pycache__" not in path.parts:
+                digest.update(str(path.relative_to(ROOT)).encode() + b"\0" + path.read_bytes() + b"\0")
+    digest.update(sys.executable.encode())
+    return digest.hexdigest()[:16]
+
+
+def shared_build(name, build):
+    """The folder `build(folder)` filled, made once per source state: the first process
+    builds it under an exclusive lock, the others wait for it and reuse it."""
+    BUILDS.mkdir(parents=True, exist_ok=True)
+    folder = BUILDS / f"{name}-{_sources_digest()}"
+    with open(BUILDS / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / ".complete").exists():
+            for stale in BUILDS.glob(f"{name}-*"):
+                shutil.rmtree(stale, ignore_errors=True)
+            partial = BUILDS / f".{name}.partial"
+            shutil.rmtree(partial, ignore_errors=True)
+            partial.mkdir()
+            build(partial)
+            (partial / ".complete").touch()
+            partial.rename(folder)
+    return folder
 
 
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
+def fmu_dir():
     from toolchain.build import build_all
 
-    dest = tmp_path_factory.mktemp("fmus")
-    build_all(dest, log=lambda *_: None)
-    return dest
+    return shared_build("fmus", lambda dest: build_all(dest, log=lambda *_: None))
 
 
-@pytest.fixture(scope="session")
-def test_fmu_dir(tmp_path_factory):
-    """The purpose-built FMUs of tests/testmodels, built with the project's build."""
-    import shutil
+def _build_test_models(base):
     from toolchain.build import build_fmu
 
-    base = tmp_path_factory.mktemp("testmodels")
     root = base / "src"
     for package in ("fmucore",):
         shutil.copytree(ROOT / package, root / package, ignore=shutil.ignore_patterns("__pycache__"))
@@ -34,4 +63,9 @@ def test_fmu_dir(tmp_path_factory):
         build_fmu("testmodels.timing", name, dest, root=root)
     for name in ("OuterStandIn", "InnerStandIn", "ThirdOrderLag"):
         build_fmu("testmodels.standins", name, dest, root=root)
-    return dest
+
+
+@pytest.fixture(scope="session")
+def test_fmu_dir():
+    """The purpose-built FMUs of tests/testmodels, built with the project's build."""
+    return shared_build("testmodels", _build_test_models) / "fmus"

@@ -110,3 +110,27 @@ def test_two_sweeps_into_one_folder_the_second_is_refused(fmu_dir, tmp_path):
     first.communicate(timeout=120)
     assert second.returncode == 2, second.stderr
     assert second.stderr == f"fmurig: error: --output {tmp_path / 'sweep'}: another sweep is writing to this folder\n"
+
+
+def test_run_json_has_each_columns_unit_and_plots_label_every_axis_with_it(fmu_dir, tmp_path, capsys, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    import studies.plotting as plotting
+
+    assert _cli(capsys, "run", fmu_dir / f"{QUAD}.ssp", "--stop-time", "0.05", "--output", tmp_path / "out")[0] == 0
+    units = json.loads((tmp_path / "out" / "run.json").read_text())["units"]
+    assert units["Plant"]["phi"] == "rad" and units["Plant"]["time"] == "s"
+    labels = {}
+
+    def keep(fig, path):
+        labels[path.stem] = [(ax.get_xlabel(), ax.get_ylabel()) for ax in fig.axes]
+        plt.close(fig)
+        return path
+
+    monkeypatch.setattr(plotting, "_save", keep)
+    plotting.plot_results(tmp_path / "out")
+    assert ("", "phi [rad]") in labels["Plant"] and labels["Plant"][-1][0] == "time [s]"
+    for component, axes in labels.items():
+        for _, ylabel in axes:
+            column = ylabel.split(" [")[0]
+            assert ylabel == f"{column} [{units[component][column]}]", (component, ylabel)

@@ -75,3 +75,21 @@ def test_model_descriptions_and_help_name_no_spec(fmu_dir):
     assert "design" in help_text and "--kc" in design
     for text in (help_text, design):
         assert "seed" not in text.lower().replace("--seed", ""), text
+
+
+def test_fmurig_version_and_every_default_shown_in_help(capsys):
+    import argparse
+    from importlib.metadata import version
+
+    from fmurig.cli import main, parser
+
+    with pytest.raises(SystemExit) as exited:
+        main(["--version"])
+    assert exited.value.code == 0 and capsys.readouterr().out == f"fmurig {version('fmurig')}\n"
+    commands = next(a for a in parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name, command in commands.choices.items():
+        text = " ".join(command.format_help().split())
+        for action in command._actions:
+            if action.option_strings and action.default not in (None, False, argparse.SUPPRESS):
+                assert action.help and ("default" in action.help or f"(default: {action.default})" in text), \
+                    (name, action.option_strings)

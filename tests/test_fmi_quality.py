@@ -118,6 +118,50 @@ def test_every_variable_has_unit_description_and_dependencies(fmu_dir, name):
     assert md.defaultExperiment.stopTime and md.defaultExperiment.stepSize
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_every_fmu_documents_its_variables_units_and_equations(fmu_dir, name):
+    """documentation/index.html, where FMI tools look (FMI 2.0 §2.1): well-formed, every
+    variable with its unit, and the equations with the thesis's numbers."""
+    from html.parser import HTMLParser
+
+    class Cells(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.rows, self.open, self.text = [], [], []
+
+        def handle_starttag(self, tag, attrs):
+            if tag in ("meta", "br", "hr", "img", "link"):
+                return   # void elements: no end tag
+            self.open.append(tag)
+            if tag == "tr":
+                self.rows.append([])
+            if tag in ("td", "th"):
+                self.rows[-1].append("")
+
+        def handle_endtag(self, tag):
+            assert self.open.pop() == tag, f"<{tag}> closes another element"
+
+        def handle_data(self, data):
+            self.text.append(data)
+            if self.open and self.open[-1] in ("td", "th", "code") and "td" in self.open:
+                self.rows[-1][-1] += data
+
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as fmu:
+        page = fmu.read("documentation/index.html").decode()
+    cells = Cells()
+    cells.feed(page)
+    assert cells.open == [], "every element closed"
+    rows = {row[0]: row for row in cells.rows if row}
+    for v in read_model_description(str(fmu_dir / f"{name}.fmu")).modelVariables:
+        assert v.name in rows, f"{name}: {v.name} not documented"
+        if v.type == "Real":
+            assert rows[v.name][2] == v.unit, (name, v.name, rows[v.name])
+    equations = page.split("<h2>Equations</h2>\n<pre>", 1)[1].split("</pre>", 1)[0]
+    assert " = " in equations, f"{name}: no equation in its documentation"
+    if not name.endswith("Signal"):   # the prescribed signals are not from the theses
+        assert re.search(r"\b(P\d|Q[\dAB])\.?\d", equations), f"{name}: the equations cite the theses"
+
+
 def test_feedthrough_dependencies_are_declared_honestly(fmu_dir):
     def deps(name):
         md = read_model_description(str(fmu_dir / f"{name}.fmu"))

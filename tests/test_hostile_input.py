@@ -278,7 +278,7 @@ def test_plot_on_damaged_results_names_the_file(finished_run, capsys, damage):
 
 # -- sweeps ----------------------------------------------------------------------------------
 @pytest.mark.parametrize("options, expected", [
-    (["--vary", "Plant.b_hat=uniform(nan,nan)"], "finite numbers"),
+    (["--vary", "Plant.b_hat=uniform(nan,nan)"], "is not a finite number"),
     (["--vary", "Plant.b_hat=linspace(1,2,1e12)"], "at most 1000000 runs"),
     (["--vary", "Plant.b_hat=0:1e9:1"], "at most 1000000 runs"),
     (["--vary", "Plant.b_hat=[0.01]", "--samples", "0"], "--samples 0"),

@@ -20,6 +20,8 @@ import pytest
 import orchestrator
 from orchestrator.api import RunResult
 
+pytestmark = pytest.mark.serial   # signals at chosen moments and wall-time windows: run alone
+
 BIN = Path(sys.executable).parent
 FMURIG = str(BIN / "fmurig")
 SYSTEM = "pantilt_sensors"

@@ -115,6 +115,17 @@ def test_elevation_stop_holds_and_releases(fmu_dir):
     fmu.close()
 
 
+def test_the_stall_current_at_the_stop_is_u_over_r_at_the_default_step(fmu_dir):
+    """On the stop β̇ = 0, so no back-EMF: L·di2/dt = u2 − R·i2 settles at u2/R = 0.25 A
+    (the DefaultExperiment, u2 = 0.5 V, reaches the stop at t ≈ 7 s)."""
+    from fmpy import simulate_fmu
+
+    result = simulate_fmu(str(fmu_dir / "PanTilt.fmu"), output=["beta", "beta_dot", "i2"])
+    assert result["beta"][-1] == pytest.approx(math.radians(80.0), abs=1e-12)
+    assert result["beta_dot"][-1] == 0.0
+    assert result["i2"][-1] == pytest.approx(0.5 / MOTOR[0], rel=1e-3)
+
+
 def test_body2_rates_follow_the_base_roll(fmu_dir):
     """At α = β = 0 on a rolling base, ω2 = ω0 = (φ̇0, 0, 0)."""
     fmu = open_instance(fmu_dir / "PanTilt.fmu", u1=0.0, u2=0.0, base_roll_rate=0.3)

@@ -25,6 +25,24 @@ def test_target_stays_in_view_through_the_nominal_run(fmu_dir, tmp_path, system)
     assert np.ptp(plant["alpha"]) > 0.2, "the gimbal follows the moving target"
 
 
+def test_type3_keeps_its_rate_loop_when_the_target_leaves_the_view(fmu_dir, tmp_path):
+    """P3 §3.4.3 (after P3.38): out of view the desired rates are zero and the gyro loop
+    keeps running, so on the moving ship the camera holds still in inertial space (with
+    the voltages zeroed, as types 1 and 2 do, it rode the ship at 0.16 rad/s RMS)."""
+    result = orchestrator.run(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set="ship", stop_time=8.0,
+                              overrides=["Target.x_step_amp=20", "Target.x_step_time=3"], output=tmp_path / "t3")
+    camera, plant = result["Camera"], result["PanTilt"]
+    assert camera["in_view"][camera["time"] < 3.0].all()
+    left = camera["time"][~camera["in_view"].astype(bool)]
+    assert len(left) and left[0] < 3.2 and np.all(camera["time"][camera["time"] > left[0]] >= left[0])
+    after = plant["time"] >= left[0] + 0.5
+    inertial_rate = np.hypot(plant["w2x"][after], plant["w2z"][after])
+    rms = float(np.sqrt(np.mean(inertial_rate ** 2)))
+    assert rms < 0.02, f"camera inertial rate RMS {rms:.4f} rad/s out of view"
+    voltages = result["RateStabilizer"]
+    assert np.abs(voltages["u1"][voltages["time"] >= left[0] + 0.5]).max() > 0.01, "the loop works out of view"
+
+
 def _literal_type2(stop, dt1=0.04, dt2=0.001, slots=4096):
     """P3 §3.3.1 i.1–ii.5 with the shipped laws and gains: Pointing (P3.12–3.30) every
     Δt1, JointPID (P3.31–3.34) every Δt2, the plant integrated with the voltages of

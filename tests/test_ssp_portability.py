@@ -225,3 +225,36 @@ def test_fmurig_runs_the_single_rate_form_exactly_as_the_archive_with_hints(fmu_
         for component in hinted.components:
             for column, values in hinted[component].items():
                 assert np.array_equal(values, single[component][column]), (name, component, column)
+
+
+UNCONNECTED_INPUTS = {   # every input no connection drives, with the value it keeps (reviewed)
+    "pantilt_encoder_cascade": {}, "pantilt_gyro_fuzzy": {}, "pantilt_sensors": {}, "pantilt_vision_pid": {},
+    "quadrotor_double_integrator_lyapunov": {"Plant.dist_pitch": 0.0, "pitch.ref": 0.0},
+    "quadrotor_double_integrator_pid": {"Plant.dist_pitch": 0.0, "pitch.ref": 0.0},
+    "quadrotor_identified_lyapunov": {"Plant.dist_pitch": 0.0, "IMU.r": 0.0},
+    "quadrotor_identified_pid": {"Plant.dist_pitch": 0.0, "IMU.r": 0.0},
+    "quadrotor_rig_lyapunov": {"Plant.tau_dist_pitch": 0.0, "Plant.tau_dist_yaw": 0.0, "Mixer.F": 5.568,
+                               "Mixer.tau_phi": 0.0, "Mixer.tau_theta": 0.0, "Mixer.tau_psi": 0.0,
+                               "Mixer.u_yaw": 0.0},
+    "quadrotor_rig_pid": {"Plant.tau_dist_pitch": 0.0, "Plant.tau_dist_yaw": 0.0, "Mixer.F": 5.568,
+                          "Mixer.tau_phi": 0.0, "Mixer.tau_theta": 0.0, "Mixer.tau_psi": 0.0, "Mixer.u_yaw": 0.0},
+}
+
+
+def test_every_unconnected_input_of_a_shipped_system_is_listed_with_its_value(fmu_dir, tmp_path):
+    """No input is left undriven by accident: a hidden Mixer roll torque of 0.01 N·m and a
+    pitch reference of 0.1 rad once were. Values are those of every parameter set."""
+    found = {}
+    for archive in sorted(fmu_dir.glob("*.ssp")):
+        system = ssp.load(archive, tmp_path / archive.stem)
+        for parameter_set in [None, *sorted(system.parameter_sets)]:
+            plan = build_plan(system, parameter_set)
+            values = {}
+            for component in plan.components:
+                connected = {variable.name for variable, _, _ in component.inputs}
+                for variable in component.model.modelVariables:
+                    if variable.causality == "input" and variable.name not in connected:
+                        value = component.start_values.get(variable.name, variable.start)
+                        values[f"{component.name}.{variable.name}"] = float(value)
+            assert found.setdefault(archive.stem, values) == values, (archive.stem, parameter_set)
+    assert found == UNCONNECTED_INPUTS

@@ -156,3 +156,24 @@ def test_a_source_decoded_to_a_missing_file_is_named(fmu_dir, tmp_path):
     run = subprocess.run([FMURIG, "run", str(archive), "--output", str(tmp_path / "out")],
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and "file 'resources/My%20Signal.fmu' not found" in run.stderr, run.stderr
+
+
+def test_a_parameter_file_is_layered_over_the_first_set(fmu_dir, tmp_path):
+    """`--parameter-set FILE.ssv`: the file's COMPONENT.VARIABLE values over the system's
+    first set, as `fmurig design --write` makes them."""
+    mine = tmp_path / "mine.ssv"
+    design = subprocess.run([FMURIG, "design", "pid", "--wn", "10", "--zeta", "0.8", "--b-hat", "48",
+                             "--write", str(mine)], capture_output=True, text=True, timeout=120)
+    assert design.returncode == 0, design.stderr
+    system = load_system(fmu_dir / "quadrotor_rig_pid.ssp", tmp_path / "work")
+    layered = {c.name: c.start_values for c in build_plan(system, str(mine)).components}
+    nominal = {c.name: c.start_values for c in build_plan(system).components}
+    assert layered["roll"]["kp"] == pytest.approx(100 / 48) and layered["pitch"]["kd"] == pytest.approx(16 / 48)
+    assert layered["ref_roll"] == nominal["ref_roll"] and layered["ref_roll"]["step_amp"] == 0.2
+    assert layered["IMU"] == nominal["IMU"]
+    (tmp_path / "odd.ssv").write_text(SSV.format(parameters='    <ssv:Parameter name="kp"><ssv:Real value="1"/>'
+                                                            "</ssv:Parameter>\n"))
+    with pytest.raises(InputError, match="parameter 'kp' is not named COMPONENT.VARIABLE"):
+        build_plan(system, str(tmp_path / "odd.ssv"))
+    with pytest.raises(InputError, match="or give the path of an .ssv file"):
+        build_plan(system, str(tmp_path / "missing.ssv"))

@@ -16,6 +16,8 @@ from orchestrator.errors import InputError
 from studies.sweep import Sweep
 from studies.variations import load_study, parse_variation, run_seed, run_specs
 
+pytestmark = pytest.mark.serial   # local Dask clusters of two worker processes: run alone
+
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parent.parent
 SYSTEM = "quadrotor_double_integrator_pid"

@@ -23,6 +23,7 @@ This is the only module of the orchestrator that imports model code.
 import ast
 import hashlib
 import importlib
+import inspect
 import json
 import math
 import sys
@@ -37,6 +38,7 @@ from pythonfmu import FmuBuilder
 from orchestrator.archive import write_reproducible_zip
 from orchestrator.native import CompileError, compile_library
 from orchestrator.units import BASE_UNITS
+from toolchain.documentation import index_html
 from toolchain.references import layer
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -275,8 +277,8 @@ def build_fmu(module, class_name, dest, root=ROOT):
         script.write_text(ENTRY_SCRIPT.format(name=class_name, bundle=bundle, module=module))
         try:
             raw = Path(FmuBuilder.build_FMU(script, dest=temp / "out", project_files=[package]))
-            slave = getattr(importlib.import_module(f"{bundle}.{module}"), class_name)(
-                instance_name="build")
+            model_module = importlib.import_module(f"{bundle}.{module}")
+            slave = getattr(model_module, class_name)(instance_name="build")
         finally:
             # pythonfmu leaves the build folder on sys.path and the bundle imported
             while str(temp) in sys.path:
@@ -285,20 +287,30 @@ def build_fmu(module, class_name, dest, root=ROOT):
                 del sys.modules[name]
         target = Path(dest) / f"{class_name}.fmu"
         target.parent.mkdir(parents=True, exist_ok=True)
-        references = layer(root.joinpath(*module.split(".")[:-1]), class_name)
-        write_reproducible_zip(target, _entries(raw, class_name, slave, temp, references))
+        folder = root.joinpath(*module.split(".")[:-1])
+        readme = folder / "README.md"
+        # the equations: the FMU's docstrings, then those of the law modules it wraps
+        laws = [ast.get_docstring(ast.parse((root / rel).read_text())) for rel in files
+                if Path(rel).parts[0] != "fmucore" and Path(rel).name != "__init__.py"
+                and Path(rel).with_suffix("").parts != tuple(module.split("."))]
+        equations = [inspect.getdoc(model_module), inspect.getdoc(type(slave)), *laws]
+        extra = {**layer(folder, class_name), "documentation/index.html": index_html(
+            class_name, type(slave).description or "", "\n\n".join(e for e in equations if e),
+            readme.read_text() if readme.is_file() else "")}
+        write_reproducible_zip(target, _entries(raw, class_name, slave, temp, extra))
     return target
 
 
-def _entries(raw, class_name, slave, temp, references):
+def _entries(raw, class_name, slave, temp, extra):
     """The FMU's entries: pythonfmu's (no byte code) with the completed model description,
-    the committed reference results (FMI-LS-REF, toolchain/references.py), a GUID derived
+    `extra` (the committed reference results, FMI-LS-REF, toolchain/references.py, and the
+    documentation, toolchain/documentation.py), a GUID derived
     from the content, and the shim as the binary. The same sources and tools give the
     same bytes."""
     with zipfile.ZipFile(raw) as source:
         entries = {item.filename: source.read(item) for item in source.infolist()
                    if not item.is_dir() and "__pycache__" not in item.filename}
-    entries.update(references)
+    entries.update(extra)
     binary = f"binaries/linux64/{class_name}.so"
     entries[f"binaries/linux64/{INNER_LIBRARY}"] = entries.pop(binary)
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], slave)

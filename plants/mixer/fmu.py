@@ -27,7 +27,7 @@ class Mixer(Slave):
                        domain=POSITIVE)
         self.parameter("ell", 0.25, "m", "arm length from the centre to each motor", domain=POSITIVE)
         self.input("F", 4.0, "N", "total thrust")
-        self.input("tau_phi", 0.01, "N.m", "roll torque")
+        self.input("tau_phi", 0.0, "N.m", "roll torque")
         self.input("tau_theta", 0.0, "N.m", "pitch torque")
         self.input("tau_psi", 0.0, "N.m", "yaw torque")
         self.input("u_roll", 0.0, "1", "roll command as differential duty δl − δr (adds ℓ·k1·u to τφ)")

@@ -189,6 +189,12 @@ class PanTiltPlant:
     `linear_part` and steps of at most `max_step`; "dopri5": the error-controlled
     Dormand–Prince with `rtol`, `atol`, which needs many small steps after every voltage
     change (the electrical time constant L/R) and is kept as the reference.
+
+    The elevation stop is inelastic: a step that carries β past ±beta_limit ends on the
+    stop with β̇ = 0. A step that starts on the stop with the joint pressed against it
+    (β̈ outward) is integrated in the stopped mode, its own ETDRK4 with β and β̇ held: the
+    free equations within the step would let β̇ grow until the end of the step, and its
+    back-EMF would take the stall current below u/R (2.6 % at the 1 ms default step).
     """
 
     def __init__(self, gimbal, base, state, rtol=1e-9, atol=1e-11, integrator="exponential",
@@ -203,8 +209,12 @@ class PanTiltPlant:
         self._h = 1e-4
         self._u = (0.0, 0.0)
         self._rates_time = None
-        self._exponential = (ExponentialRK4(self.derivatives, linear_part(gimbal), max_step)
-                             if integrator == "exponential" else None)
+        self._exponential = self._stopped = None
+        if integrator == "exponential":
+            linear = linear_part(gimbal)
+            self._exponential = ExponentialRK4(self.derivatives, linear, max_step)
+            held = [[0.0] * 6 if row in (1, 3) else list(values) for row, values in enumerate(linear)]
+            self._stopped = ExponentialRK4(self._stopped_derivatives, held, max_step)
         self.state = self._project(self.state) or self.state
 
     def derivatives(self, t, x):
@@ -221,6 +231,22 @@ class PanTiltPlant:
         di1 = (saturate(u1, g.U_L) - m1.R * i1 - m1.Ke * m1.n * ad) / m1.L
         di2 = (saturate(u2, g.U_L) - m2.R * i2 - m2.Ke * m2.n * bd) / m2.L
         return [ad, bd, add, bdd, di1, di2]
+
+    def _stopped_derivatives(self, t, x):
+        derivative = self.derivatives(t, x)
+        derivative[1] = derivative[3] = 0.0
+        return derivative
+
+    def _pressed_on_stop(self, t, x):
+        """β on a stop, at rest, and the joint's acceleration pushing it into the stop."""
+        g = self.gimbal
+        alpha, beta, ad, bd, i1, i2 = x
+        if bd != 0.0 or abs(beta) != g.beta_limit:
+            return False
+        w0, w0_dot = self.base_rates(t)
+        tau1, tau2 = joint_torques(g, i1, i2, ad, bd)
+        bdd = joint_accelerations(g, alpha, beta, ad, bd, tau1, tau2, w0, w0_dot)[1]
+        return bdd * beta > 0.0
 
     def base_rates(self, t):
         """(ω0, ω̇0) at t, kept for the last time asked: the exponential stages evaluate
@@ -244,7 +270,8 @@ class PanTiltPlant:
         """Advance over [t, t + dt] with armature voltages u1, u2 held."""
         self._u = (u1, u2)
         if self._exponential is not None:
-            self.state = self._exponential.integrate(t, self.state, t + dt, project=self._project)
+            mode = self._stopped if self._pressed_on_stop(t, self.state) else self._exponential
+            self.state = mode.integrate(t, self.state, t + dt, project=self._project)
         else:
             self.state, self._h = dopri5(self.derivatives, t, self.state, t + dt, self._h,
                                          self.rtol, self.atol, project=self._project)

@@ -48,10 +48,13 @@ def validate(paths, workdir, reference=None, inputs=None, stop_time=None, step=N
     for index, path in enumerate(paths):
         folder = Path(workdir) / f"{index}"
         folder.mkdir(parents=True)
+        if len(paths) > 1:
+            out(f"opening {index + 1} of {len(paths)}: {path}")
         subjects.append(open_subject(path, folder, reference, inputs, stop_time, step))
     results = {}
-    for subject in subjects:
-        out(f"{subject.path}: experiment {subject.start:g} to {subject.stop:g} s, step {subject.step:g} s")
+    for number, subject in enumerate(subjects, start=1):
+        out(f"[{number}/{len(subjects)}] {subject.path}: experiment {subject.start:g} to {subject.stop:g} s, "
+            f"step {subject.step:g} s")
         results[subject.path] = run_checks(subject, lambda o: out(f"  {o.status:4}  {o.check}: {o.evidence}"))
         counts = {status: sum(1 for o in results[subject.path] if o.status == status) for status in (PASS, FAIL, SKIP)}
         out(f"  {counts[PASS]} passed, {counts[FAIL]} failed, {counts[SKIP]} skipped")
