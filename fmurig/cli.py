@@ -284,7 +284,7 @@ def parser():
                     help="master algorithm of the exported FMU (as for run)")
     ex.add_argument("--expose", nargs="+", action="extend", metavar="COMPONENT.VARIABLE",
                     help="outputs, and inputs no connection drives, to expose besides the system's own "
-                    "connectors (default, when the system declares none: every output)")
+                    "connectors (default, when the system declares none: every output and open input)")
     ex.add_argument("--output", help="the FMU's path (default fmus/SYSTEM.fmu)")
     ex.add_argument("--no-reference", action="store_true",
                     help="skip the run of the system that gives the FMU its reference results (FMI-LS-REF)")
@@ -337,7 +337,7 @@ def parser():
     co.set_defaults(run=_compare)
     sw = sub.add_parser("sweep", help="many runs of a system over varied parameters, on a Dask cluster")
     sw.add_argument("system", nargs="?", help="a .ssp archive or a built system's name")
-    sw.add_argument("--study", help="a study file (TOML, e.g. ssp/studies/*.toml); options override it")
+    sw.add_argument("--study", help="a study file (TOML) or a shipped study's name; options override it")
     sw.add_argument("--parameter-set", help="parameter set of the system (default: its first)")
     sw.add_argument("--vary", action="append", metavar="TARGET[,TARGET]=SPEC",
                     help="comp.var or comp@step = [a,b,...] | START:STOP:STEP | linspace(a,b,n) | "

@@ -168,11 +168,23 @@ def run_specs(variations, samples, sweep_seed, seeded_components):
     return specs
 
 
+def shipped_study(name):
+    """The path of a study shipped with fmurig (ssp/studies/NAME.toml, installed with the
+    package), or None."""
+    from importlib.resources import files
+
+    folder = Path(str(files("ssp") / "studies"))
+    candidate = folder / f"{Path(name).stem}.toml"
+    return candidate if "/" not in str(name) and candidate.is_file() else None
+
+
 def load_study(path):
     """A study file (TOML): system, parameter_set, vary {TARGETS: SPEC}, samples, seed,
-    metrics, stop_time."""
+    metrics, stop_time. `path` may also name a shipped study (`quadrotor_inertia_pid`)."""
     import tomllib
 
+    if not Path(path).exists() and shipped_study(path) is not None:
+        path = shipped_study(path)
     try:
         study = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:   # TOMLDecodeError and UnicodeDecodeError are ValueErrors

@@ -93,3 +93,16 @@ def test_fmurig_version_and_every_default_shown_in_help(capsys):
             if action.option_strings and action.default not in (None, False, argparse.SUPPRESS):
                 assert action.help and ("default" in action.help or f"(default: {action.default})" in text), \
                     (name, action.option_strings)
+
+
+def test_the_readmes_step_by_step_example_runs_and_steps(fmu_dir, tmp_path, monkeypatch, capsys):
+    """The README's Python example drives PanTilt.fmu step by step with a bang-bang
+    voltage: α ends held near 0.5 rad."""
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("driving an FMU step by step", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "fmus").symlink_to(fmu_dir)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block, "README.md", "exec"), {})
+    printed = capsys.readouterr().out
+    alpha = float(printed.split("alpha = ")[1].split()[0])
+    assert printed.startswith("t = 2.000 s") and abs(alpha - 0.5) < 0.02, printed

@@ -46,6 +46,20 @@ def _assert_equal(columns, run, first_time=0.0):
     assert compared >= 5
 
 
+def test_an_exported_system_can_be_driven_through_its_open_inputs(fmu_dir, tmp_path):
+    """By default the export exposes every input no connection drives: the tracker's target
+    moved from outside (Target.x_shift) gives, bit for bit, the run with that shift set."""
+    fmu = export(fmu_dir / "pantilt_gyro_fuzzy.ssp", output=tmp_path / "t3.fmu", reference=False)
+    inputs = {v.name: v for v in read_model_description(str(fmu)).modelVariables if v.causality == "input"}
+    assert {"Target.x_shift", "Target.y_shift", "Target.z_shift"} <= set(inputs)
+    assert all(float(inputs[n].start) == 0.0 for n in inputs if n.startswith("Target."))
+    shifted = simulate_fmu(str(fmu), stop_time=STOP, output_interval=0.001, start_values={"Target.x_shift": 1.5})
+    run = _reference(fmu_dir, tmp_path, "pantilt_gyro_fuzzy", overrides=["Target.x_shift=1.5"])
+    _assert_equal({name: shifted[name] for name in shifted.dtype.names}, run)
+    still = _reference(fmu_dir, tmp_path / "still", "pantilt_gyro_fuzzy")
+    assert not np.array_equal(run["PanTilt"]["alpha"], still["PanTilt"]["alpha"]), "the shift moves the gimbal"
+
+
 @pytest.mark.parametrize("system", SYSTEMS)
 def test_an_exported_system_equals_fmurig_run_in_fmpy_libcosim_and_the_c_host(fmu_dir, tmp_path, system):
     fmu = export(fmu_dir / f"{system}.ssp", output=tmp_path / f"{system}.fmu")

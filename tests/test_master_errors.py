@@ -177,7 +177,7 @@ def test_folder_component_source_may_not_leave_the_folder(tmp_path, capsys, test
 
 
 @pytest.mark.parametrize("argv, expected", [
-    (["--parameter-set", "bogus"], "parameter set 'bogus' does not exist (available: nominal)"),
+    (["--parameter-set", "bogus"], "parameter set 'bogus' does not exist (available: nominal; or give the path of an .ssv file)"),
     (["--set", "sink.nope=1"], "component 'sink' has no variable 'nope'"),
     (["--set", "sink.u=abc"], "'abc' is not a valid Real value"),
     (["--set", "ghost.u=1"], "unknown component 'ghost'"),

@@ -227,17 +227,22 @@ def test_fmurig_runs_the_single_rate_form_exactly_as_the_archive_with_hints(fmu_
                 assert np.array_equal(values, single[component][column]), (name, component, column)
 
 
+TARGET_SHIFTS = {"Target.x_shift": 0.0, "Target.y_shift": 0.0, "Target.z_shift": 0.0}
+RIG_OPEN = {"ref_roll.u": 0.0, "ref_pitch.u": 0.0, "disturbance.u": 0.0, "Plant.tau_dist_pitch": 0.0,
+            "Plant.tau_dist_yaw": 0.0, "Mixer.F": 5.568, "Mixer.tau_phi": 0.0, "Mixer.tau_theta": 0.0,
+            "Mixer.tau_psi": 0.0, "Mixer.u_yaw": 0.0}
 UNCONNECTED_INPUTS = {   # every input no connection drives, with the value it keeps (reviewed)
-    "pantilt_encoder_cascade": {}, "pantilt_gyro_fuzzy": {}, "pantilt_sensors": {}, "pantilt_vision_pid": {},
-    "quadrotor_double_integrator_lyapunov": {"Plant.dist_pitch": 0.0, "pitch.ref": 0.0},
-    "quadrotor_double_integrator_pid": {"Plant.dist_pitch": 0.0, "pitch.ref": 0.0},
-    "quadrotor_identified_lyapunov": {"Plant.dist_pitch": 0.0, "IMU.r": 0.0},
-    "quadrotor_identified_pid": {"Plant.dist_pitch": 0.0, "IMU.r": 0.0},
-    "quadrotor_rig_lyapunov": {"Plant.tau_dist_pitch": 0.0, "Plant.tau_dist_yaw": 0.0, "Mixer.F": 5.568,
-                               "Mixer.tau_phi": 0.0, "Mixer.tau_theta": 0.0, "Mixer.tau_psi": 0.0,
-                               "Mixer.u_yaw": 0.0},
-    "quadrotor_rig_pid": {"Plant.tau_dist_pitch": 0.0, "Plant.tau_dist_yaw": 0.0, "Mixer.F": 5.568,
-                          "Mixer.tau_phi": 0.0, "Mixer.tau_theta": 0.0, "Mixer.tau_psi": 0.0, "Mixer.u_yaw": 0.0},
+    "pantilt_encoder_cascade": TARGET_SHIFTS, "pantilt_gyro_fuzzy": TARGET_SHIFTS, "pantilt_vision_pid": TARGET_SHIFTS,
+    "pantilt_sensors": {**TARGET_SHIFTS, "u1_signal.u": 0.0, "u2_signal.u": 0.0},
+    "quadrotor_double_integrator_lyapunov": {"ref_roll.u": 0.0, "disturbance.u": 0.0, "Plant.dist_pitch": 0.0,
+                                             "pitch.ref": 0.0},
+    "quadrotor_double_integrator_pid": {"ref_roll.u": 0.0, "disturbance.u": 0.0, "Plant.dist_pitch": 0.0,
+                                        "pitch.ref": 0.0},
+    "quadrotor_identified_lyapunov": {"ref_roll.u": 0.0, "ref_pitch.u": 0.0, "disturbance.u": 0.0,
+                                      "Plant.dist_pitch": 0.0, "IMU.r": 0.0},
+    "quadrotor_identified_pid": {"ref_roll.u": 0.0, "ref_pitch.u": 0.0, "disturbance.u": 0.0,
+                                 "Plant.dist_pitch": 0.0, "IMU.r": 0.0},
+    "quadrotor_rig_lyapunov": RIG_OPEN, "quadrotor_rig_pid": RIG_OPEN,
 }
 
 

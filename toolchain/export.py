@@ -41,6 +41,12 @@ def _hex(value, type_name):
     return float(value).hex() if type_name == "Real" else str(int(value))
 
 
+def _input_start(component, name):
+    """An exposed input's start: the system's value for it (a parameter set's), else the FMU's."""
+    value = component.start_values.get(name)
+    return float(value) if value is not None else _start_of(component, name)
+
+
 def _start_of(component, name):
     variable = next(v for v in component.model.modelVariables if v.name == name)
     if variable.start is None:
@@ -67,7 +73,8 @@ class Exposed:
 
 def _exposures(plan, expose):
     """The exported inputs and outputs: the system's own connectors (when its SSD declares
-    them) and what `expose` names (`COMP.VAR`); with neither, every component output."""
+    them) and what `expose` names (`COMP.VAR`); with neither, every component output and
+    every input no connection drives (a host drives what the system leaves open)."""
     by_name = {c.name: c for c in plan.components}
     driven = {(c.name, v.name) for c in plan.components for v, _, _ in c.inputs}
     driven |= {(b.component.name, b.variable.name) for b in plan.boundary if b.kind == "input"}
@@ -80,7 +87,7 @@ def _exposures(plan, expose):
         elif b.connector in chosen:
             chosen[b.connector].sinks.append((c, v))
         else:
-            chosen[b.connector] = Exposed(b.connector, "i", c, v, _start_of(c, v.name),
+            chosen[b.connector] = Exposed(b.connector, "i", c, v, _input_start(c, v.name),
                                           f"system input, to {c.name}.{v.name}: {_described(c, v)}", [(c, v)])
     declared = set(plan.system.connectors) - set(chosen)
     if declared:
@@ -98,14 +105,18 @@ def _exposures(plan, expose):
         if v.causality == "output" and v in c.outputs:
             chosen[text] = Exposed(text, "o", c, v, _start_of(c, name), f"{c.name}: {_described(c, v)}")
         elif v.causality == "input" and (component, name) not in driven:
-            chosen[text] = Exposed(text, "i", c, v, _start_of(c, name), f"{c.name}: {_described(c, v)}", [(c, v)])
+            chosen[text] = Exposed(text, "i", c, v, _input_start(c, name), f"{c.name}: {_described(c, v)}", [(c, v)])
         else:
             raise InputError(f"--expose '{text}': only outputs and inputs that no connection drives "
                              f"can be exposed ('{name}' is {v.causality}"
                              + (", driven by a connection" if (component, name) in driven else "") + ")")
     if not chosen:
-        return [Exposed(f"{c.name}.{v.name}", "o", c, v, _start_of(c, v.name), f"{c.name}: {_described(c, v)}")
-                for c in plan.components for v in c.outputs]
+        open_inputs = [(c, c.variables[v.name]) for c in plan.components for v in c.model.modelVariables
+                       if v.causality == "input" and v.type != "String" and (c.name, v.name) not in driven]
+        return ([Exposed(f"{c.name}.{v.name}", "o", c, v, _start_of(c, v.name), f"{c.name}: {_described(c, v)}")
+                 for c in plan.components for v in c.outputs]
+                + [Exposed(f"{c.name}.{v.name}", "i", c, v, _input_start(c, v.name), f"{c.name}: {_described(c, v)}",
+                           [(c, v)]) for c, v in open_inputs])
     return list(chosen.values())
 
 

@@ -794,6 +794,21 @@ static fmi2Status initialize(Outer *o)
             return fmi2Error;
         }
     }
+    /* an exposed input's value in initialization mode is the start value of the inputs
+       it feeds, as `fmurig run` sets start values: the first outputs already see it */
+    for (int l = 0; l < o->n_in; l++)
+        for (int e = 0; e < o->n_exposed; e++) {
+            const Link *in = &o->inputs[l];
+            if (o->exposed[e].kind != 'i' || o->exposed[e].place != in->place)
+                continue;
+            fmi2Status status = set_start(&o->components[in->component], in->type, in->vr, o->exposed[e].value);
+            warned |= status == fmi2Warning;
+            if (status > fmi2Warning) {
+                say(o, fmi2Error, "fmi2ExitInitializationMode: component '%s' refused the value of an exposed "
+                    "input (vr %u)", o->components[in->component].name, in->vr);
+                return fmi2Error;
+            }
+        }
     if (!build_loop(o))
         return fmi2Error;
     for (int i = 0; i < o->n_components; i++)

@@ -1,4 +1,4 @@
-"""`Signal` FMUs: y = offset + rate·t + amp·sin(2π·freq·t + phase) + step_amp·H(t − step_time).
+"""`Signal` FMUs: y = offset + rate·t + amp·sin(2π·freq·t + phase) + step_amp·H(t − step_time) + u.
 
 One class per unit, so that a connection joins equal units in any tool: `Signal` is
 dimensionless, `AngleSignal` in rad (attitude references), `VoltageSignal` in V (armature
@@ -11,7 +11,10 @@ from plants import prescribed
 
 class Signal(Slave):
     """A prescribed scalar signal and its analytic derivative, in the unit `unit` of the
-    quantity it drives."""
+    quantity it drives, plus the input `u` (0 unless a host drives it: a reference or a
+    disturbance from outside). Like every input without feedthrough, `u` counts from the
+    next communication point: `y` at the end of a step adds the `u` present at its start;
+    in initialization mode, the `u` being set."""
 
     unit = "1"
     description = "Prescribed scalar signal: offset, ramp, sine and step"
@@ -22,8 +25,10 @@ class Signal(Slave):
         unit = type(self).unit
         prescribed.declare(self, "", unit, "signal", amp=1.0, freq=0.2)
         self.time = 0.0
+        self.input("u", 0.0, unit, "added to the signal from the next communication point (driven from outside)")
+        self._held = 0.0
         self.output("y", unit, "signal value at the communication point",
-                    getter=lambda: self._signal.evaluate(self.time)[0])
+                    getter=lambda: self._signal.evaluate(self.time)[0] + (self._held if self._initialized else self.u))
         self.output("y_dot", prescribed.parameter_unit("rate", unit),
                     "time derivative of the signal (the step excluded)",
                     getter=lambda: self._signal.evaluate(self.time)[1])
@@ -34,7 +39,12 @@ class Signal(Slave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
 
+    def exit_initialization_mode(self):
+        super().exit_initialization_mode()
+        self._held = self.u
+
     def advance(self, current_time, step_size):
+        self._held = self.u
         self.time = current_time + step_size
 
 

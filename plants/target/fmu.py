@@ -7,7 +7,11 @@ from plants import prescribed
 
 class Target(Slave):
     """Prescribed target point; x, y, z each `offset + rate·t + amp·sin(2π·freq·t + phase)
-    + step`, parameters `x_*`, `y_*`, `z_*`."""
+    + step`, parameters `x_*`, `y_*`, `z_*`, plus the inputs `x_shift y_shift z_shift`
+    (0 unless a host drives them: the target moved from outside). Like every input without
+    feedthrough, a shift counts from the next communication point: the outputs at the end
+    of a step add the shifts present at its start; in initialization mode, the shifts
+    being set (initial values may depend on start values)."""
 
     description = "Prescribed target point in frame G (P3.6)"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=20.0, step_size=0.01)
@@ -19,8 +23,11 @@ class Target(Slave):
         prescribed.declare(self, "z", "m", "target z in G", amp=0.5, freq=0.1)
         self.time = 0.0
         for index, axis in enumerate("xyz"):
+            self.input(f"{axis}_shift", 0.0, "m", f"added to the target's {axis} in G from the next communication point (driven from outside)")
+        self._shifts = [0.0, 0.0, 0.0]
+        for index, axis in enumerate("xyz"):
             self.output(axis, "m", f"target {axis} coordinate in G",
-                        getter=lambda i=index: self._position[i])
+                        getter=lambda i=index: self._position[i] + self._shift(i))
 
     def build(self):
         self._motion = [prescribed.from_attributes(self, axis) for axis in "xyz"]
@@ -34,5 +41,13 @@ class Target(Slave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
 
+    def _shift(self, index):
+        return self._shifts[index] if self._initialized else getattr(self, "xyz"[index] + "_shift")
+
+    def exit_initialization_mode(self):
+        super().exit_initialization_mode()
+        self._shifts = [self.x_shift, self.y_shift, self.z_shift]
+
     def advance(self, current_time, step_size):
+        self._shifts = [self.x_shift, self.y_shift, self.z_shift]
         self.time = current_time + step_size
