@@ -6,7 +6,6 @@ import sys
 from functools import partial
 from pathlib import Path
 
-from toolchain import build as build_module
 from orchestrator.errors import InputError, RunFailure, RunInterrupted
 
 EXIT_USAGE = 2
@@ -15,7 +14,8 @@ EXIT_FAILED = 1
 
 
 def _build(args):
-    build_module.build_all(Path(args.dest), names=args.names or None)
+    from toolchain.build import build_all   # the toolchain only for this command
+    build_all(Path(args.dest), names=args.names or None)
     return 0
 
 
@@ -388,7 +388,7 @@ def main(argv=None):
     previous = {signum: signal.signal(signum, _terminate) for signum in (signal.SIGTERM, signal.SIGHUP)}
     try:
         return args.run(args)
-    except (build_module.BuildError, InputError) as exc:
+    except InputError as exc:   # toolchain.build's BuildError too
         print(f"fmurig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:   # a path the user gave that cannot be read or written

@@ -8,17 +8,29 @@ API — what the studies and users import — is this package's namespace:
     result = orchestrator.run("pantilt_sensors", parameter_set="ship", stop_time=2.0)
     result["PanTilt"]["alpha"]
 """
-from orchestrator.api import RESULTS, RunResult, built_systems_folder, resolve_system, run
-from orchestrator.errors import InputError, RunFailure, RunInterrupted, ValueRefused
-from orchestrator.files import lock_folder, new_file, plain_name, replace_atomically, write_new
-from orchestrator.interrupts import DeferredSignals
-from orchestrator.plan import FEEDTHROUGH, JACOBI, build_plan
-from orchestrator.variables import model_description
-from orchestrator.values import settable, xsd_double
-from orchestrator.recording import read_table
-from orchestrator.ssp import load as load_system
+import importlib
 
-__all__ = ["DeferredSignals", "FEEDTHROUGH", "InputError", "JACOBI", "RESULTS", "RunFailure", "RunInterrupted",
-           "RunResult", "ValueRefused", "build_plan", "built_systems_folder", "load_system", "lock_folder", "model_description",
-           "new_file", "plain_name", "read_table", "replace_atomically", "resolve_system", "run", "settable",
-           "write_new", "xsd_double"]
+# Each name is imported from its module when first used: `fmurig --help` or a command that
+# only reads a table does not pay for numpy, fmpy and the stepping library.
+_WHERE = {
+    "RESULTS": "api", "RunResult": "api", "built_systems_folder": "api", "resolve_system": "api", "run": "api",
+    "InputError": "errors", "RunFailure": "errors", "RunInterrupted": "errors", "ValueRefused": "errors",
+    "lock_folder": "files", "new_file": "files", "plain_name": "files", "replace_atomically": "files",
+    "write_new": "files", "DeferredSignals": "interrupts", "FEEDTHROUGH": "plan", "JACOBI": "plan",
+    "build_plan": "plan", "model_description": "variables", "settable": "values", "xsd_double": "values",
+    "read_table": "recording", "load_system": "ssp",
+}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name not in _WHERE:
+        raise AttributeError(f"module 'orchestrator' has no attribute '{name}'")
+    module = importlib.import_module(f"orchestrator.{_WHERE[name]}")
+    value = getattr(module, "load" if name == "load_system" else name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))

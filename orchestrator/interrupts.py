@@ -23,7 +23,6 @@ import signal
 import sys
 import threading
 
-from orchestrator import stepping
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _ACTIVE = []              # the DeferredSignals entered in the main thread, innermost last
@@ -57,6 +56,9 @@ class DeferredSignals:
         self._forced_stop = stop
 
     def __enter__(self):
+        from orchestrator import stepping   # the loop a signal stops (imported when a run starts)
+
+        self._stepping = stepping
         stepping.request_stop(False)
         if threading.current_thread() is threading.main_thread():
             self._pipe = os.pipe()
@@ -87,7 +89,7 @@ class DeferredSignals:
         self.count += 1
         if self.signal is None:
             self.signal = signum
-        stepping.request_stop()
+        self._stepping.request_stop()
         if self.count >= 2 and self.force:
             self._stop_now()
 
@@ -109,9 +111,9 @@ class DeferredSignals:
             self._watcher.join()
             os.close(self._pipe[0])
             _ACTIVE.remove(self)
-            if self.signal is not None and _ACTIVE:
-                _ACTIVE[-1].note(self.signal)   # an enclosing sweep answers it too
-        stepping.request_stop(False)
+        self._stepping.request_stop(False)
+        if self._pipe is not None and self.signal is not None and _ACTIVE:
+            _ACTIVE[-1].note(self.signal)   # an enclosing sweep answers it too
         return False
 
     @property

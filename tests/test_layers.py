@@ -74,3 +74,4 @@ def test_the_api_namespace_offers_what_the_studies_use():
                 used.update(a.name for a in node.names)
     assert used and all(hasattr(orchestrator, name) for name in used), sorted(used)
     assert Path(orchestrator.__file__).parent.name == "orchestrator"
+

@@ -18,7 +18,9 @@ For each FMU class the build
    arguments and answers fmi2Error where the model logged an error instead of
    pythonfmu's fmi2Discard/fmi2Fatal.
 
-This is the only module of the orchestrator that imports model code.
+Besides the benchmark's monolithic reference loop and the gain-design formulas that
+`fmurig design` and `tune` use, this is the only module of fmurig that imports model
+code (it loads each FMU class to bundle it and write its model description).
 """
 import ast
 import hashlib
@@ -36,6 +38,7 @@ from pathlib import Path
 from pythonfmu import FmuBuilder
 
 from orchestrator.archive import write_reproducible_zip
+from orchestrator.errors import InputError
 from orchestrator.native import CompileError, compile_library
 from orchestrator.units import BASE_UNITS
 from toolchain.documentation import index_html
@@ -87,8 +90,8 @@ CATALOGUE = (
 )
 
 
-class BuildError(Exception):
-    """The catalogue cannot be built as asked."""
+class BuildError(InputError):
+    """The catalogue cannot be built as asked (the CLI's exit 2, like any bad input)."""
 
 
 # -- bundling -------------------------------------------------------------------

@@ -5,9 +5,11 @@
  * The exported FMU's resources hold `plan.txt` — written by the Python planner: the
  * components, their FMUs' folders, value references, connections, step multiples, pass
  * order and start values, and the exposed variables — and each inner FMU unpacked. At
- * fmi2Instantiate the loader reads the plan, copies the inner FMUs into a private
- * temporary folder (so two instances never share a loaded binary; removed at
- * fmi2FreeInstance), dlopens every inner FMU's binary there and instantiates it;
+ * fmi2Instantiate the loader reads the plan, copies the inner FMUs' resources into a
+ * private temporary folder (removed at fmi2FreeInstance) and their binaries once per
+ * process (a pythonfmu binary stays mapped after dlclose: one copy per process keeps
+ * repeated instantiation from piling them up; an FMU that may be instantiated only once
+ * per process gets its own copy per instance), dlopens them and instantiates each;
  * initialization follows the master (start values, the parameter
  * overrides set on this FMU, propagation in dependency order); each fmi2DoStep runs the
  * ticks of its interval with stepping.c and makes the values of the next tick visible, so
