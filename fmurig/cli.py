@@ -185,15 +185,16 @@ def _sweep(args):
 
     def progress(counts):
         from tqdm import tqdm
-
         if "bar" not in bar:
             bar["bar"] = tqdm(total=counts["done"] + counts["remaining"], unit="run", file=sys.stderr)
         bar["bar"].set_postfix(failed=counts["failed"], remaining=counts["remaining"], refresh=False)
-        bar["bar"].update(1)
+        bar["bar"].update(counts["done"] - bar["bar"].n)
 
-    table = sweep.run(args.scheduler, args.workers, progress)
-    if "bar" in bar:
-        bar["bar"].close()
+    try:
+        table = sweep.run(args.scheduler, args.workers, progress)
+    finally:   # the bar's line ends before any message
+        if "bar" in bar:
+            bar["bar"].close()
     import pyarrow.parquet as pq
 
     status = pq.read_table(table, columns=["status"]).column("status").to_pylist()
@@ -232,7 +233,6 @@ class _ShowDefaults(argparse.HelpFormatter):
 
 def _version():
     from importlib.metadata import PackageNotFoundError, version
-
     try:
         return version("fmurig")
     except PackageNotFoundError:

@@ -122,22 +122,24 @@ def _overlay(results, path, parameter_set):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 8))
-    for system, result in results.items():
+    # the error of all three on one axis; each one's voltages on its own, where the 1 kHz
+    # chatter of one architecture cannot hide the smooth commands of another
+    fig, axes = plt.subplots(1 + len(results), 1, sharex=True, figsize=(9, 2.2 + 2.0 * len(results)),
+                             layout="constrained")
+    for row, (system, result) in enumerate(results.items(), start=1):
         plant = result["PanTilt"]
         label = LABELS.get(system, system)
         axes[0].plot(plant["time"], 1e3 * plant["pointing_error"], label=label)
-        axes[1].plot(plant["time"], plant["u1"], label=label)
-        axes[2].plot(plant["time"], plant["u2"], label=label)
+        axes[row].plot(plant["time"], plant["u1"], label="u1 (azimuth)", linewidth=0.8)
+        axes[row].plot(plant["time"], plant["u2"], label="u2 (elevation)", linewidth=0.8)
+        axes[row].set_ylabel(f"{label}\nvoltage [V]", fontsize=8)
+        axes[row].legend(fontsize=7, loc="upper right")
     axes[0].set_ylabel("pointing error [mrad]")
-    axes[1].set_ylabel("u1 [V]")
-    axes[2].set_ylabel("u2 [V]")
-    axes[2].set_xlabel("time [s]")
+    axes[-1].set_xlabel("time [s]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(f"Pan-tilt architectures on parameter set '{parameter_set}'")
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

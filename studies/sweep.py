@@ -242,6 +242,8 @@ class Sweep:
         if done:
             log(f"resuming {self.output}: {len(done)} of {len(self.runs)} runs already finished")
         counts = {"done": 0, "failed": 0, "remaining": len(pending)}
+        if progress:
+            progress(counts)   # before the first run: a bar from the start
 
         def record(row, recorded):
             self._save(row, recorded)

@@ -67,7 +67,8 @@ def test_local_cluster_of_two_workers_equals_runs_in_process(fmu_dir, tmp_path):
     serial = _sweep(fmu_dir, tmp_path / "serial").run("serial")
     counts = []
     dask = _sweep(fmu_dir, tmp_path / "dask").run(workers=2, progress=lambda c: counts.append(dict(c)))
-    assert len(counts) == 20 and counts[-1] == {"done": 20, "failed": 0, "remaining": 0}
+    assert counts[0] == {"done": 0, "failed": 0, "remaining": 20}, "progress before the first run"
+    assert len(counts) == 21 and counts[-1] == {"done": 20, "failed": 0, "remaining": 0}
     rows, columns = _rows(serial)
     assert (rows, columns) == _rows(dask)
     assert len(rows) == 20 and {r[2] for r in rows} == {"completed"}
@@ -114,7 +115,7 @@ def test_failed_runs_are_rows_and_resume_runs_only_what_is_missing(fmu_dir, tmp_
     counts, log = [], []
     again = _sweep(fmu_dir, tmp_path / "s", **options).run("serial", progress=lambda c: counts.append(dict(c)),
                                                            log=log.append)
-    assert len(counts) == 2 and "4 of 6 runs already finished" in log[0]
+    assert len(counts) == 3 and counts[0]["remaining"] == 2 and "4 of 6 runs already finished" in log[0]
     assert again.read_bytes() == complete
     with pytest.raises(InputError, match="different sweep"):
         _sweep(fmu_dir, tmp_path / "s", variations=["Plant.b_hat=[0.01]"]).run("serial")
