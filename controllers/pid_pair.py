@@ -2,9 +2,9 @@
 
 At each sample instant (every `sample_period` Δ, fmucore.sampling) the subclass's
 `errors()` are read from the inputs present, and the saturated commands u1, u2 become
-the outputs one sample later. A loop closed on the camera (`follows_view`: VisionPID,
-JointPID) has an `in_view` input: out of view its outputs are 0 and both sums reset
-(P3 §3.2.2). The type 3 rate loop has none: out of view only its desired rates are zero
+the outputs one sample later. Each has an `in_view` input; a loop closed on the camera
+(`follows_view`: VisionPID, JointPID) outputs 0 out of view and resets both sums
+(P3 §3.2.2). The type 3 rate loop does not: out of view only its desired rates are zero
 (FuzzyPursuit's rule, P3 §3.4.3), and it keeps the camera still in inertial space.
 """
 from controllers.gains import declare_pid, pid_from
@@ -23,8 +23,8 @@ class PidPair(SampledController):
         self.parameter("U_L", 12.0, "V", "supply limit: commands saturate at ±U_L", domain=POSITIVE)
 
     def declare_commands(self):
-        if self.follows_view:
-            self.input("in_view", True, None, "target inside the field of view", type="Boolean")
+        self.input("in_view", True, None, "target inside the field of view" + (
+            "" if self.follows_view else " (the loop keeps running out of view, P3 §3.4.3)"), type="Boolean")
         self.output("u1", "V", "armature voltage command, motor 1")
         self.output("u2", "V", "armature voltage command, motor 2")
 

@@ -211,9 +211,9 @@ def test_fuzzy_pursuit_fmu_integrates_increments_with_the_azimuth_sign(fmu_dir):
 
 def test_rate_stabilizer_uses_the_cos_beta_error_of_p3_37(fmu_dir):
     fmu = open_instance(fmu_dir / "RateStabilizer.fmu", kp1=2.0, ki1=0.0, kd1=0.0, kp2=3.0, ki2=0.0, kd2=0.0)
-    fmu.set(wd_z2=0.3, w2z_meas=0.1, wd_x2=0.2, w2x_meas=0.05, beta_meas=1.0)
+    fmu.set(wd_z2=0.3, w2z_meas=0.1, wd_x2=0.2, w2x_meas=0.05, beta_meas=1.0, in_view=False)
     fmu.step(0.0, 0.001)
-    assert fmu.get("u1") == pytest.approx(2.0 * 0.2 / math.cos(1.0))   # P3.37
+    assert fmu.get("u1") == pytest.approx(2.0 * 0.2 / math.cos(1.0))   # P3.37, out of view too (§3.4.3)
     assert fmu.get("u2") == pytest.approx(3.0 * 0.15)                   # P3.38
     fmu.set(beta_meas=math.radians(89.999))   # beyond the stop: cos β held at cos 80°
     fmu.step(0.001, 0.001)

@@ -16,9 +16,9 @@ class RateStabilizer(PidPair):
 
     Motor 1 turns body 1 about z1, which body 2 sees scaled by cos β (ω_z2 = cβ·ω1z − …),
     hence the division. The plant's elevation stop keeps |β| < 90°; should a measured β̄
-    come closer, cos β̄ is held at cos(beta_max) rather than dividing by ~0. It has no
-    `in_view`: with the target out of view FuzzyPursuit sets wd = 0 and this loop keeps
-    running (P3 §3.4.3, after P3.38), holding the camera still against the base motion."""
+    come closer, cos β̄ is held at cos(beta_max) rather than dividing by ~0. `in_view`
+    does not stop it: with the target out of view FuzzyPursuit sets wd = 0 and this loop
+    keeps running (P3 §3.4.3, after P3.38), holding the camera still against the base motion."""
 
     follows_view = False
 
