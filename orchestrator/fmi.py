@@ -78,9 +78,21 @@ class FmuInstance:
         """The fmi2Component pointer of the instance."""
         return self.fmu.component
 
-    def function(self, name):
-        """The address of the FMU library's function `name`."""
-        return cast(self.fmu.dll[name], c_void_p).value
+    def function(self, name, optional=False):
+        """The address of the FMU library's function `name` (None if `optional` and the
+        library has none)."""
+        try:
+            return cast(self.fmu.dll[name], c_void_p).value
+        except AttributeError:
+            if optional:
+                return None
+            raise
+
+    def free(self):
+        """fmi2FreeInstance, without fmi2Terminate (the master's core terminated it)."""
+        if self._alive:
+            self._alive = False
+            self.fmu.freeInstance()
 
     def close(self):
         if not self._alive:

@@ -10,8 +10,9 @@ Time is integer ticks of the base step h; component i steps every m_i ticks.
   outputs — and those outputs are visible at tick k already.
 
 The master runs any FMI 2.0 co-simulation FMU through FMI and imports no model code:
-fmpy loads, instantiates and initializes the FMUs, and the ticks run in the C loop of
-`orchestrator.stepping`, which calls the FMUs' own fmi2Set*/fmi2DoStep/fmi2Get*.
+fmpy loads and instantiates the FMUs; initialization, the ticks, termination and the
+system's snapshots run in the master's C core (`orchestrator.stepping`, the same core a
+system exported as one FMU runs), which calls the FMUs' own FMI functions.
 """
 import atexit
 import hashlib
@@ -21,15 +22,12 @@ import threading
 import time
 from pathlib import Path
 
-from fmpy.fmi1 import FMICallException
-
 from orchestrator.archive import extract_zip
 from orchestrator.errors import RunFailure, RunInterrupted
 from orchestrator.fmi import FmuInstance
 from orchestrator.interrupts import remove_on_forced_stop
-from orchestrator.plan import FEEDTHROUGH
 from orchestrator.recording import BLOCK_ROWS
-from orchestrator.stepping import SteppingLoop, call_failure
+from orchestrator.stepping import SteppingLoop
 
 _UNPACKED = {}
 
@@ -57,19 +55,27 @@ def unpacked_fmu(path, what):
 class Master:
     """Runs a validated `Plan`, writing to a `Recorder`.
 
-    Python instantiates and initializes the components; the ticks run in the C loop of
-    `orchestrator.stepping`, in chunks of at most `CHUNK` ticks and 0.1 s of wall time,
+    Python instantiates the components; the core initializes them and runs the ticks, in
+    chunks of at most `CHUNK` ticks and 0.1 s of wall time,
     after each of which the recorded rows go to the recorder, which flushes them at
     least every 2 s, and the progress callback is called. `signals` (an
     `interrupts.DeferredSignals`) is checked between phases and chunks: a signal stops
     the run at the next tick boundary with `RunInterrupted`. `stop_now` writes what was
     recorded from another thread while a step may still be running (a forced stop).
+
+    `checkpoints`: ticks before which `on_checkpoint(tick, snapshot)` is called with the
+    whole system's state (the rows up to the tick before are with the recorder);
+    `resume`: a snapshot of this plan to continue from, restored after initialization.
     """
 
     CHUNK = BLOCK_ROWS
 
-    def __init__(self, plan, recorder, progress=None, signals=None):
+    def __init__(self, plan, recorder, progress=None, signals=None, checkpoints=(), on_checkpoint=None,
+                 resume=None):
         self.plan = plan
+        self.checkpoints = sorted(checkpoints)
+        self.on_checkpoint = on_checkpoint
+        self.resume = resume
         self.recorder = recorder
         self.progress = progress
         self.signals = signals
@@ -79,13 +85,6 @@ class Master:
         self.ticks_done = -1   # the last tick run (none yet)
         self.component_seconds = {}
         self.recording = threading.Lock()   # held while rows move to the recorder
-
-    def _call(self, index, what, function, *args):
-        try:
-            return function(*args)
-        except FMICallException as exc:
-            raise call_failure(self.plan.components[index].name, what, self.time, exc,
-                               self.instances[index].last_error()) from None
 
     # -- phases -----------------------------------------------------------------
     def _instantiate(self):
@@ -97,37 +96,15 @@ class Master:
                 raise RunFailure(f"component '{component.name}': instantiation failed ({exc})") from None
             self.instances.append(instance)
         plan = self.plan
-        passes = plan.passes if plan.algorithm == FEEDTHROUGH else []
-        self.loop = SteppingLoop(plan.components, self.instances, passes, plan.total_ticks,
+        self.loop = SteppingLoop(plan.components, self.instances, plan.passes, plan.algorithm,
                                  plan.start_time, plan.base_step, self.CHUNK)
 
     def _initialize(self):
-        start, stop, loop = self.plan.start_time, self.plan.stop_time, self.loop
-        components = self.plan.components
-        for index, component in enumerate(components):
-            instance = self.instances[index]
-            self._call(index, "setupExperiment", instance.fmu.setupExperiment, None, start, stop)
-            self._call(index, "enterInitializationMode", instance.fmu.enterInitializationMode)
-            by_type = {}
-            for name, value in component.start_values.items():
-                variable = component.variables[name]
-                group = by_type.setdefault(variable.type, ([], []))
-                group[0].append(variable.vr)
-                group[1].append(value)
-            for typ, (vrs, values) in by_type.items():
-                self._call(index, f"set{typ} (parameters)", instance.set, typ, vrs, values)
-        for component in components:
-            if not component.feedthrough:
-                loop.read_outputs(component.index)
-        order = self.plan.passes or [c.index for c in components if c.feedthrough] * len(components)
-        for index in order:
-            loop.write_inputs(index)
-            loop.read_outputs(index)
-        for index, instance in enumerate(self.instances):
-            loop.write_inputs(index)
-            self._call(index, "exitInitializationMode", instance.fmu.exitInitializationMode)
-        for component in components:
-            loop.read_outputs(component.index)
+        self.loop.initialize(self.plan.start_time, self.plan.stop_time)
+        if self.resume is not None:
+            self.loop.restore(self.resume)
+            self.ticks_done = self.loop.tick - 1
+            self.time = self.loop.time_at(self.ticks_done)
 
     def _collect(self):
         with self.recording:
@@ -158,8 +135,11 @@ class Master:
 
     def _step(self):
         total, loop = self.plan.total_ticks, self.loop
+        checkpoints = [tick for tick in self.checkpoints if tick > loop.tick]
         while loop.tick <= total:
-            until = min(loop.tick + self.CHUNK - 1, total)
+            if checkpoints and loop.tick == checkpoints[0]:
+                self.on_checkpoint(checkpoints.pop(0), loop.snapshot())
+            until = min(loop.tick + self.CHUNK - 1, total, *(tick - 1 for tick in checkpoints[:1]))
             try:
                 loop.run(until)
             finally:
@@ -190,7 +170,11 @@ class Master:
             self.wall_time = time.perf_counter() - started
             if self.loop is not None:
                 self.component_seconds = {c.name: self.loop.seconds(c.index) for c in self.plan.components}
+                self.loop.terminate()
                 with self.recording:
                     self.loop.close()
             for instance in self.instances:
-                instance.close()
+                if self.loop is not None:
+                    instance.free()
+                else:
+                    instance.close()

@@ -1,9 +1,9 @@
 """The project's C sources, compiled with the machine's C compiler.
 
-Two libraries and a program: the FMUs' status shim (compiled by the build into every
-FMU), the master's stepping loop (`stepping.c`) and the plain C FMI host that checks
-the FMUs the way C tools load them (`fmi_host.c`). The last two are compiled on first
-use into a per-user cache, keyed by the source's hash, so a fresh checkout or a Dask
+The master's core (`stepping.c`, a library) and the plain C FMI host that checks the
+FMUs the way C tools load them (`fmi_host.c`, a program) are compiled here on first use
+(the FMUs' status shim and the exported systems' loader are compiled by the build and
+the export), into a per-user cache, keyed by the source's hash, so a fresh checkout or a Dask
 worker needs only gcc.
 """
 import ctypes
@@ -61,10 +61,11 @@ def _cached(source, flags, suffix, shared, headers=()):
     return target
 
 
-def cached_library(source, flags=()):
-    """`source` compiled into the user's cache (once per content) and loaded."""
+def cached_library(source, flags=(), headers=()):
+    """`source` compiled into the user's cache (once per content of the source and the
+    `headers` it includes) and loaded."""
     source = Path(source)
-    target = _cached(source, flags, ".so", shared=True)
+    target = _cached(source, flags, ".so", shared=True, headers=headers)
     if target not in _LOADED:
         _LOADED[target] = ctypes.CDLL(str(target))
     return _LOADED[target]

@@ -9,17 +9,18 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from orchestrator import core_header
 from orchestrator.bindings import read_parameter_file
 from orchestrator.errors import InputError
 from orchestrator.variables import dependencies, model_description, number_or_none, variables_of
 from orchestrator.values import bound_value, parse_override, parse_step_size, parse_value, settable
 
-FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"
+ALGORITHMS = core_header.algorithms()   # {name: what it does}, declared by the master core
+FEEDTHROUGH, JACOBI = "feedthrough", "jacobi"   # the two the planner treats apart
 SAMPLE_PERIOD = "sample_period"   # an FMU's own rate, when it declares one (docs/master_timing.md)
 MIN_BASE_STEP = 1e-9      # libcosim's time resolution: finer steps cannot be exchanged
 MAX_TICKS = 10 ** 10
 TIME_RESOLUTION = 1e-3    # the spacing of doubles at the run's times, at most, in base steps
-ALGORITHMS = (FEEDTHROUGH, JACOBI)
 
 
 @dataclass

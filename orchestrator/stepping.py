@@ -6,54 +6,63 @@ recorded rows until they are collected, so a tick costs no Python. This module l
 the plan out for it (value indices, call groups per FMI type, recorded columns) and
 turns its failures into `RunFailure` messages naming the component.
 """
-from ctypes import POINTER, Structure, byref, c_double, c_int, c_long, c_uint, c_void_p
+from ctypes import (POINTER, Structure, byref, c_char_p, c_double, c_int, c_long, c_size_t, c_uint, c_void_p,
+                    string_at)
 from pathlib import Path
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from orchestrator import core_header
 from orchestrator.errors import RunFailure
 from orchestrator.native import cached_library
 
 STEPPING_SOURCE = Path(__file__).with_name("stepping.c")
-_CODES = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
+_CONSTANTS = core_header.constants("")
+_CODES = core_header.type_codes()
 _FUNCTION_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}
 _OUTPUTS, _INPUTS, _EXTRAS = 0, 1, 2
-_FAILED_GET, _FAILED_SET, _FAILED_STEP, _NON_FINITE, _FAILED_RECORD = 1, 2, 3, 4, 5
+_LIFECYCLE = {"FN_SETUP_EXPERIMENT": "fmi2SetupExperiment", "FN_ENTER_INITIALIZATION_MODE": "fmi2EnterInitializationMode",
+              "FN_EXIT_INITIALIZATION_MODE": "fmi2ExitInitializationMode", "FN_TERMINATE": "fmi2Terminate",
+              "FN_SET_REAL": "fmi2SetReal", "FN_SET_INTEGER": "fmi2SetInteger", "FN_SET_BOOLEAN": "fmi2SetBoolean",
+              "FN_SET_STRING": "fmi2SetString", "FN_GET_FMU_STATE": "fmi2GetFMUstate",
+              "FN_SET_FMU_STATE": "fmi2SetFMUstate", "FN_FREE_FMU_STATE": "fmi2FreeFMUstate",
+              "FN_SERIALIZED_FMU_STATE_SIZE": "fmi2SerializedFMUstateSize",
+              "FN_SERIALIZE_FMU_STATE": "fmi2SerializeFMUstate", "FN_DESERIALIZE_FMU_STATE": "fmi2DeSerializeFMUstate"}
+_SCALARS = {"int": c_int, "long": c_long, "double": c_double, "size_t": c_size_t, "unsigned": c_uint}
 
 
 class _Failure(Structure):
-    """stepping.c's `Failure`."""
-    _fields_ = [("slot", c_int), ("kind", c_int), ("group", c_int), ("status", c_int),
-                ("position", c_int), ("tick", c_long), ("value", c_double)]
+    """stepping.h's `Failure`."""
+    _fields_ = [(name, _SCALARS[ctype]) for ctype, name in core_header.failure_fields()]
 
 
-_SIGNATURES = {
-    "loop_new": (c_void_p, [c_int, c_int, c_long, c_double, c_double]),
-    "loop_slot": (None, [c_void_p, c_int, c_void_p, c_void_p, c_long, c_int, c_int, c_int,
-                         POINTER(c_int), c_int]),
-    "loop_group": (c_int, [c_void_p, c_int, c_int, c_int, c_void_p, c_int, POINTER(c_uint),
-                           POINTER(c_int)]),
-    "loop_passes": (None, [c_void_p, c_int, POINTER(c_int)]),
-    "loop_write_inputs": (c_int, [c_void_p, c_int]),
-    "loop_read_outputs": (c_int, [c_void_p, c_int]),
-    "loop_run": (c_int, [c_void_p, c_long]),
-    "loop_tick": (c_long, [c_void_p]),
-    "loop_seconds": (c_double, [c_void_p, c_int]),
-    "loop_failure": (POINTER(_Failure), [c_void_p]),
-    "loop_rows": (POINTER(c_double), [c_void_p, c_int, POINTER(c_int)]),
-    "loop_recorded_rows": (c_long, [c_void_p, c_int, POINTER(c_int)]),
-    "loop_clear_rows": (None, [c_void_p, c_int]),
-    "loop_free": (None, [c_void_p]),
-}
+def _ctype(text, returned=False):
+    """The ctypes type of a C type of stepping.h's prototypes."""
+    base, stars = text.replace("const", " ").replace("*", " ").split(), text.count("*")
+    base = " ".join(base)
+    if not stars:
+        return None if base == "void" else _SCALARS[base]
+    if base == "Failure":
+        return POINTER(_Failure)
+    if base == "unsigned char":
+        return c_void_p if returned else c_char_p
+    if base in ("Loop", "void") and stars == 1:
+        return c_void_p
+    if base == "void":
+        return POINTER(c_void_p)
+    if base == "char":
+        return c_char_p
+    return POINTER(_SCALARS[base])
 
 
 def _library():
-    library = cached_library(STEPPING_SOURCE, ("-lm",))
+    library = cached_library(STEPPING_SOURCE, ("-lm",), headers=(core_header.HEADER,))
     if not hasattr(library, "_fmurig_bound"):
-        for name, (restype, argtypes) in _SIGNATURES.items():
+        for name, (returns, parameters) in core_header.prototypes().items():
             function = getattr(library, name)
-            function.restype, function.argtypes = restype, argtypes
+            function.restype = _ctype(returns, returned=True)
+            function.argtypes = [_ctype(p) for p in parameters]
         library._fmurig_bound = True
     return library
 
@@ -70,6 +79,20 @@ def call_failure(component, what, time, error, detail):
                       + (f": {detail}" if detail else ""))
 
 
+ALGORITHM_CODES = {name: code for code, name in enumerate(core_header.algorithms())}
+_GROUP_KINDS = {_CONSTANTS["FAILED_GET"]: _OUTPUTS, _CONSTANTS["FAILED_SET"]: _INPUTS,
+                _CONSTANTS["FAILED_RECORD"]: _EXTRAS}
+_CALLS = {   # kind -> group -> (FMI function, what failed)
+    _CONSTANTS["FAILED_STEP"]: {0: ("fmi2DoStep", "doStep")},
+    _CONSTANTS["FAILED_SETUP"]: {0: ("fmi2SetupExperiment", "setupExperiment")},
+    _CONSTANTS["FAILED_ENTER"]: {0: ("fmi2EnterInitializationMode", "enterInitializationMode")},
+    _CONSTANTS["FAILED_EXIT"]: {0: ("fmi2ExitInitializationMode", "exitInitializationMode")},
+    _CONSTANTS["FAILED_SAVE"]: {1: ("fmi2GetFMUstate", "saving its FMU state")},
+    _CONSTANTS["FAILED_RESTORE"]: {0: ("fmi2DeSerializeFMUstate", "reading its part of the state"),
+                                   1: ("fmi2SetFMUstate", "restoring its state")},
+}
+
+
 def _ints(values):
     return (c_int * max(len(values), 1))(*values)
 
@@ -82,7 +105,7 @@ class SteppingLoop:
     each component keeps at most `capacity` recorded rows between collections.
     """
 
-    def __init__(self, plans, instances, passes, total_ticks, start_time, base_step, capacity):
+    def __init__(self, plans, instances, passes, algorithm, start_time, base_step, capacity):
         self._lib = _library()
         self.plans, self.instances = plans, instances
         self.start_time, self.base_step, self.capacity = start_time, base_step, capacity
@@ -91,8 +114,11 @@ class SteppingLoop:
             offsets.append(total)
             total += len(plan.outputs)
         self.offsets = offsets
-        self._handle = self._lib.loop_new(len(plans), total + 1, total_ticks, start_time, base_step)
+        self._handle = self._lib.loop_new(len(plans), total + 1, base_step, ALGORITHM_CODES[algorithm])
+        if not self._handle:
+            raise MemoryError("the master's loop")
         self._groups = []   # per component and kind: [(FMI function name, what)]
+        self._starts = []   # (component, variable name) per start value, as the loop numbers them
         for index, (plan, instance) in enumerate(zip(plans, instances)):
             self._add_component(index, plan, instance, offsets)
         self._lib.loop_passes(self._handle, len(passes), _ints(passes))
@@ -107,8 +133,18 @@ class SteppingLoop:
                 columns.append(-1)
                 extras.setdefault(_FUNCTION_TYPE[variable.type], []).append((variable.vr, column))
         self._lib.loop_slot(self._handle, index, instance.component, instance.function("fmi2DoStep"),
-                            plan.step_multiple, len(plan.outputs), offsets[index], len(columns),
-                            _ints(columns), self.capacity)
+                            plan.step_multiple, plan.feedthrough, len(plan.outputs), offsets[index],
+                            len(columns), _ints(columns), self.capacity)
+        functions = [instance.function(_LIFECYCLE[name], optional="STATE" in name or name == "FN_SET_STRING")
+                     for name in sorted(_LIFECYCLE, key=_CONSTANTS.get)]
+        self._lib.loop_functions(self._handle, index, (c_void_p * len(functions))(*functions))
+        for name, value in plan.start_values.items():
+            variable = plan.variables[name]
+            text = value.encode() if variable.type == "String" else None
+            number = 0.0 if text is not None else float(value)
+            if self._lib.loop_start(self._handle, index, _CODES[variable.type], variable.vr, number, text) < 0:
+                raise MemoryError("the master's start values")
+            self._starts.append((plan.name, name))
         outputs, inputs = {}, {}
         # one call group per FMI function: Enumerations travel as Integers
         for position, variable in enumerate(plan.outputs):
@@ -130,13 +166,41 @@ class SteppingLoop:
         self._groups.append(groups)
 
     # -- calls ------------------------------------------------------------------
-    def write_inputs(self, index):
-        if self._lib.loop_write_inputs(self._handle, index):
+    def initialize(self, start, stop):
+        """Setup, initialization mode and the start values of every component, then the
+        propagation at t0 (stepping.c); raises RunFailure."""
+        if self._lib.loop_enter_initialization(self._handle, start, 1, stop) or \
+                self._lib.loop_exit_initialization(self._handle):
             raise self.failure()
 
-    def read_outputs(self, index):
-        if self._lib.loop_read_outputs(self._handle, index):
+    @property
+    def total(self):
+        return self._lib.loop_total(self._handle)
+
+    def terminate(self):
+        """fmi2Terminate on every component; the worst FMI status."""
+        return self._lib.loop_terminate(self._handle)
+
+    def snapshot(self):
+        """The whole system's state between two ticks, as bytes; raises RunFailure."""
+        size = c_size_t()
+        pointer = self._lib.loop_snapshot(self._handle, byref(size))
+        if not pointer:
             raise self.failure()
+        try:
+            return string_at(pointer, size.value)
+        finally:
+            self._lib.loop_free_snapshot(pointer)
+
+    def restore(self, snapshot):
+        """Restore a `snapshot` of this plan (the loop's own start and stop kept); raises
+        RunFailure, the system unchanged unless the message says it is broken."""
+        result = self._lib.loop_restore(self._handle, snapshot, len(snapshot), 1)
+        if result:
+            failure = self.failure()
+            if result == -2:
+                failure = RunFailure(f"{failure} (the other components were restored: the system is broken)")
+            raise failure
 
     def run(self, until):
         """Run ticks up to `until` (inclusive), or fewer: the loop returns between two
@@ -187,16 +251,27 @@ class SteppingLoop:
     def failure(self):
         """The RunFailure describing the loop's last failure."""
         failure = self._lib.loop_failure(self._handle).contents
-        plan, instance = self.plans[failure.slot], self.instances[failure.slot]
         when = f"at t={self.time_at(failure.tick):.9g} s"
-        if failure.kind == _NON_FINITE:
+        kind = failure.kind
+        if failure.slot < 0:
+            what = "out of memory" if kind == _CONSTANTS["FAILED_MEMORY"] else \
+                "the master's part of the snapshot does not fit this system"
+            return RunFailure(f"the system's state: {what}")
+        plan, instance = self.plans[failure.slot], self.instances[failure.slot]
+        if kind == _CONSTANTS["NON_FINITE"]:
             name = plan.outputs[failure.position].name
             return RunFailure(f"component '{plan.name}': output '{name}' is {failure.value} {when}")
-        if failure.kind == _FAILED_STEP:
-            function, what = "fmi2DoStep", "doStep"
+        if kind == _CONSTANTS["FAILED_SAVE"] and failure.group == 0:
+            return RunFailure(f"component '{plan.name}': its FMU cannot save its state "
+                              "(no fmi2GetFMUstate/fmi2SerializeFMUstate)")
+        if kind == _CONSTANTS["FAILED_MEMORY"]:
+            return RunFailure(f"component '{plan.name}': out of memory saving its state")
+        if kind == _CONSTANTS["FAILED_START"]:
+            function, what = "fmi2Set", f"setting the start value of '{self._starts[failure.group][1]}'"
+        elif kind in _GROUP_KINDS:
+            function, what = self._groups[failure.slot][_GROUP_KINDS[kind]][failure.group]
         else:
-            kind = {_FAILED_GET: _OUTPUTS, _FAILED_SET: _INPUTS, _FAILED_RECORD: _EXTRAS}[failure.kind]
-            function, what = self._groups[failure.slot][kind][failure.group]
+            function, what = _CALLS[kind][failure.group]
         return call_failure(plan.name, what, self.time_at(failure.tick),
                             FMICallException(function, failure.status), instance.last_error())
 

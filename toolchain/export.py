@@ -25,7 +25,7 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from orchestrator import FEEDTHROUGH, InputError, build_plan, load_system, resolve_system
+from orchestrator import FEEDTHROUGH, InputError, build_plan, core_header, load_system, resolve_system
 from orchestrator.native import CompileError, compile_library
 from orchestrator.archive import write_reproducible_zip
 from toolchain.build import ROOT, SHIM_SOURCES, _dependencies, _fmi_headers, _indent, _unit_definitions, _version
@@ -33,7 +33,7 @@ from toolchain.references import LS_REF, MANIFEST, MAX_ROWS
 
 LOADER_SOURCE = Path(__file__).with_name("export_loader.c")
 STEPPING_SOURCE = ROOT / "orchestrator" / "stepping.c"
-TYPE_CODES = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
+TYPE_CODES = core_header.type_codes()
 FMI_TYPES = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}
 
 
@@ -131,7 +131,8 @@ def _plan_text(plan, exposed):
     for c in plan.components:
         offsets[c.index] = total
         total += len(c.outputs)
-    lines = ["fmurig-export 1", f"base_step {plan.base_step.hex()}", f"start_time {plan.start_time.hex()}"]
+    lines = ["fmurig-export 1", f"base_step {plan.base_step.hex()}", f"start_time {plan.start_time.hex()}",
+             f"algorithm {list(core_header.algorithms()).index(plan.algorithm)}"]
     places, extra = {}, {}
     for e in exposed:
         if e.kind == "i":
@@ -317,7 +318,8 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
                     if not item.is_dir() and not (item.filename.startswith("binaries/")
                                                   and not item.filename.startswith("binaries/linux64/")):
                         entries[f"resources/fmus/{Path(c.fmu).stem}/{item.filename}"] = inner.read(item)
-        digest = hashlib.sha256(b"".join(p.read_bytes() for p in (LOADER_SOURCE, STEPPING_SOURCE, *SHIM_SOURCES)))
+        digest = hashlib.sha256(b"".join(p.read_bytes() for p in (LOADER_SOURCE, STEPPING_SOURCE, core_header.HEADER,
+                                                            *SHIM_SOURCES)))
         for name in sorted(entries):
             digest.update(name.encode() + b"\0" + entries[name])
         guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"fmurig-export:{description.name}:{digest.hexdigest()}"))
@@ -326,7 +328,7 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
         try:
             binary = compile_library([LOADER_SOURCE, STEPPING_SOURCE], Path(temp) / f"{identifier}.so",
                                      [f'-DEXPORT_GUID="{guid}"', f"-I{_fmi_headers()}", f"-I{ROOT / 'fmucore'}",
-                                      "-ldl", "-lm", "-pthread"])
+                                      f"-I{ROOT / 'orchestrator'}", "-ldl", "-lm", "-pthread"])
         except CompileError as exc:
             raise InputError(str(exc)) from None
         entries[f"binaries/linux64/{identifier}.so"] = binary.read_bytes()

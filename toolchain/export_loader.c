@@ -1,6 +1,7 @@
 /*
  * A whole system as one FMI 2.0 co-simulation FMU: the loader compiled by `fmurig export`
- * together with the master's own tick loop (orchestrator/stepping.c).
+ * together with the master's core (orchestrator/stepping.c): the same initialization, tick
+ * loop, termination and system snapshot that `fmurig run` drives.
  *
  * The exported FMU's resources hold `plan.txt` — written by the Python planner: the
  * components, their FMUs' folders, value references, connections, step multiples, pass
@@ -46,36 +47,10 @@
 #error "EXPORT_GUID must be defined"
 #endif
 
-/* orchestrator/stepping.c */
-typedef struct Loop Loop;
-typedef struct {
-    int slot, kind, group, status, position;
-    long tick;
-    double value;
-} Failure;
-Loop *loop_new(int n_slots, int n_values, long total, double start, double h);
-void loop_slot(Loop *loop, int index, void *component, void *do_step, long m, int n_outputs,
-               int offset, int n_columns, const int *columns, int capacity);
-int loop_group(Loop *loop, int index, int which, int type, void *function, int n,
-               const unsigned *vrs, const int *places);
-void loop_passes(Loop *loop, int n, const int *order);
-int loop_write_inputs(Loop *loop, int index);
-int loop_read_outputs(Loop *loop, int index);
-int loop_run(Loop *loop, long until);
-int loop_settle(Loop *loop);
-long loop_tick(const Loop *loop);
-int loop_warned(Loop *loop);
-double *loop_values(Loop *loop);
-const Failure *loop_failure(const Loop *loop);
-void loop_clear_rows(Loop *loop, int index);
-size_t loop_state_length(const Loop *loop);
-void loop_save(const Loop *loop, double *out);
-int loop_load(Loop *loop, const double *in, size_t n);
-void loop_free(Loop *loop);
+#include "stepping.h"      /* orchestrator/: the master core */
 
 #define CHUNK 4096          /* ticks per loop_run call: the rows kept per component */
 
-enum { REAL = 0, INTEGER = 1, BOOLEAN = 2 };
 static const char *const set_names[] = {"fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean"};
 static const char *const get_names[] = {"fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean"};
 
@@ -115,7 +90,7 @@ struct Outer {
     fmi2CallbackFunctions host;
     int debug;
     double h, start, stop, plan_start;
-    int stop_defined;
+    int stop_defined, algorithm;
     int n_components, n_values;
     Component *components;
     Link *outputs, *inputs;         /* the plan's tables, as long as the plan makes them */
@@ -125,7 +100,7 @@ struct Outer {
     int *passes, n_passes, room_passes;
     Exposed *exposed;
     int n_exposed, room_exposed;
-    Loop *loop;                     /* from fmi2ExitInitializationMode on */
+    Loop *loop;                     /* the core, over the instantiated components */
     int state;                      /* fmi_states.h */
     int inputs_changed;             /* an exposed input was set since the last settle */
     char private_folder[PATH_MAX];  /* this instance's copy of the inner FMUs, or "" */
@@ -239,6 +214,8 @@ static int read_plan(Outer *o, const char *resources)
             continue;
         if (!strcmp(word, "base_step") && sscanf(line, "%*s %127s", b) == 1)
             o->h = number(b);
+        else if (!strcmp(word, "algorithm") && sscanf(line, "%*s %d", &i) == 1 && i >= 0 && i < N_ALGORITHMS)
+            o->algorithm = i;
         else if (!strcmp(word, "start_time") && sscanf(line, "%*s %127s", b) == 1)
             o->start = o->plan_start = number(b);
         else if (!strcmp(word, "components") && !o->components
@@ -577,6 +554,51 @@ static int load_component(Outer *o, Component *k)
     return instantiate_component(o, k);
 }
 
+/* The core over the instantiated components: slots, lifecycle functions, call groups. */
+static int build_loop(Outer *o, const char *function)
+{
+    int most = o->n_out > o->n_in ? o->n_out : o->n_in;
+    unsigned *vrs = malloc((size_t)(most > 0 ? most : 1) * sizeof *vrs);
+    int *places = malloc((size_t)(most > 0 ? most : 1) * sizeof *places);
+    o->loop = vrs && places ? loop_new(o->n_components, o->n_values, o->h, o->algorithm) : NULL;
+    int offset = 0;
+    for (int i = 0; o->loop && i < o->n_components; i++) {
+        Component *k = &o->components[i];
+        loop_slot(o->loop, i, k->instance, k->do_step, k->m, k->feedthrough, k->n_outputs, offset, 0, NULL, CHUNK);
+        void *const functions[N_FUNCTIONS] = {
+            [FN_SETUP_EXPERIMENT] = k->SetupExperiment, [FN_ENTER_INITIALIZATION_MODE] = k->EnterInitializationMode,
+            [FN_EXIT_INITIALIZATION_MODE] = k->ExitInitializationMode, [FN_TERMINATE] = k->Terminate,
+            [FN_SET_REAL] = k->set[REAL], [FN_SET_INTEGER] = k->set[INTEGER], [FN_SET_BOOLEAN] = k->set[BOOLEAN],
+            [FN_GET_FMU_STATE] = k->GetFMUstate, [FN_SET_FMU_STATE] = k->SetFMUstate,
+            [FN_FREE_FMU_STATE] = k->FreeFMUstate, [FN_SERIALIZED_FMU_STATE_SIZE] = k->SerializedFMUstateSize,
+            [FN_SERIALIZE_FMU_STATE] = k->SerializeFMUstate, [FN_DESERIALIZE_FMU_STATE] = k->DeSerializeFMUstate};
+        loop_functions(o->loop, i, functions);
+        offset += k->n_outputs;
+        for (int which = 0; which <= 1; which++) {
+            const Link *links = which == 0 ? o->outputs : o->inputs;
+            int n_links = which == 0 ? o->n_out : o->n_in;
+            for (int t = REAL; t <= BOOLEAN; t++) {
+                int n = 0;
+                for (int l = 0; l < n_links; l++)
+                    if (links[l].component == i && links[l].type == t) {
+                        vrs[n] = links[l].vr;
+                        places[n++] = links[l].place;
+                    }
+                if (n)
+                    loop_group(o->loop, i, which, t, which == 0 ? k->get[t] : k->set[t], n, vrs, places);
+            }
+        }
+    }
+    free(vrs);
+    free(places);
+    if (!o->loop) {
+        say(o, fmi2Error, "%s: out of memory", function);
+        return 0;
+    }
+    loop_passes(o->loop, o->n_passes, o->passes);
+    return 1;
+}
+
 /* -- the FMI functions ---------------------------------------------------------------- */
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
@@ -645,7 +667,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         int loaded = 1;
         for (int i = 0; loaded && i < o->n_components; i++)
             loaded = load_component(o, &o->components[i]);
-        if (loaded)
+        if (loaded && build_loop(o, "fmi2Instantiate"))
             return o;
     }
     release(o);
@@ -690,20 +712,32 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolerance_defined, f
 static fmi2Status failed(Outer *o, const char *what)
 {
     const Failure *f = loop_failure(o->loop);
+    if (f->slot < 0) {
+        say(o, fmi2Error, "%s: %s", what, f->kind == FAILED_MEMORY ? "out of memory"
+            : "the master's part of the state is malformed or does not fit this system");
+        return fmi2Error;
+    }
     const char *component = o->components[f->slot].name;
     double t = o->start + f->tick * o->h;
-    if (f->kind == 4) {   /* NON_FINITE: name the output, as the master does */
+    if (f->kind == NON_FINITE) {   /* name the output, as the master does */
         const char *output = "?";
         for (int l = 0; l < o->n_out; l++)
             if (o->outputs[l].component == f->slot && o->outputs[l].place == f->position)
                 output = o->outputs[l].name;
         say(o, fmi2Error, "%s: component '%s': output '%s' is %g at t=%.9g s", what, component, output,
             f->value, t);
+    } else if (f->kind == FAILED_SAVE && f->group == 0) {
+        say(o, fmi2Error, "%s: component '%s' has no FMU state functions", what, component);
     } else {
-        static const char *const calls[] = {"a call", "fmi2Get (outputs)", "fmi2Set (inputs)", "fmi2DoStep",
-                                            "a call", "fmi2Get (recorded)"};
-        say(o, fmi2Error, "%s: component '%s': %s failed at t=%.9g s (status %d)", what, component,
-            calls[f->kind > 0 && f->kind < 6 ? f->kind : 0], t, f->status);
+        static const char *const calls[] = {
+            [FAILED_GET] = "fmi2Get (outputs)", [FAILED_SET] = "fmi2Set (inputs)", [FAILED_STEP] = "fmi2DoStep",
+            [FAILED_RECORD] = "fmi2Get (recorded)", [FAILED_SETUP] = "fmi2SetupExperiment",
+            [FAILED_ENTER] = "fmi2EnterInitializationMode", [FAILED_START] = "fmi2Set (a start value)",
+            [FAILED_EXIT] = "fmi2ExitInitializationMode", [FAILED_SAVE] = "saving its FMU state",
+            [FAILED_RESTORE] = "restoring its FMU state", [FAILED_MEMORY] = "allocating memory"};
+        const char *call = f->kind > 0 && f->kind <= FAILED_MEMORY && calls[f->kind] ? calls[f->kind] : "a call";
+        say(o, fmi2Error, "%s: component '%s': %s failed at t=%.9g s (status %d)", what, component, call, t,
+            f->status);
     }
     return fmi2Error;
 }
@@ -713,146 +747,43 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     Outer *o = c;
     if (!allowed(o, "fmi2EnterInitializationMode", MASK_fmi2EnterInitializationMode))
         return fmi2Error;
-    fmi2Status worst = fmi2OK;
-    for (int i = 0; i < o->n_components; i++) {
-        Component *k = &o->components[i];
-        fmi2Status setup = k->SetupExperiment(k->instance, fmi2False, 0.0, o->start, o->stop_defined, o->stop);
-        fmi2Status enter = setup > fmi2Warning ? setup : k->EnterInitializationMode(k->instance);
-        if (enter > fmi2Warning) {
-            say(o, fmi2Error, "fmi2EnterInitializationMode: component '%s' refused it", k->name);
-            return settle_state(o, fmi2Error);
-        }
-        worst = setup > worst ? setup : enter > worst ? enter : worst;
-    }
+    if (loop_enter_initialization(o->loop, o->start, o->stop_defined, o->stop))
+        return settle_state(o, failed(o, "fmi2EnterInitializationMode"));
     o->state = INITIALIZATION_MODE;
-    return worst;
+    return loop_warned(o->loop) ? fmi2Warning : fmi2OK;   /* the worst inner status */
 }
 
-static fmi2Status set_start(Component *k, int type, unsigned vr, double value)
+/* The plan's start values (a parameter set on this FMU wins) and the exposed inputs' values
+   as the start values of the inputs they feed, as `fmurig run` sets start values: the
+   first outputs already see them; then the core's initialization. */
+static fmi2Status initialize(Outer *o)
 {
-    fmi2Real real = value;
-    fmi2Integer integer = (fmi2Integer)value;
-    fmi2Boolean boolean = value != 0.0;
-    void *v = type == REAL ? (void *)&real : type == INTEGER ? (void *)&integer : (void *)&boolean;
-    return ((fmi2Status(*)(fmi2Component, const fmi2ValueReference *, size_t, const void *))k->set[type])(
-        k->instance, &vr, 1, v);
-}
-
-static int build_loop(Outer *o)
-{
-    long total = o->stop_defined ? lround((o->stop - o->start) / o->h) : LONG_MAX / 4;
-    int most = o->n_out > o->n_in ? o->n_out : o->n_in;
-    unsigned *vrs = malloc((size_t)(most > 0 ? most : 1) * sizeof *vrs);
-    int *places = malloc((size_t)(most > 0 ? most : 1) * sizeof *places);
-    o->loop = vrs && places ? loop_new(o->n_components, o->n_values, total, o->start, o->h) : NULL;
-    int offset = 0;
-    for (int i = 0; o->loop && i < o->n_components; i++) {
-        Component *k = &o->components[i];
-        loop_slot(o->loop, i, k->instance, k->do_step, k->m, k->n_outputs, offset, 0, NULL, CHUNK);
-        offset += k->n_outputs;
-        for (int which = 0; which <= 1; which++) {
-            const Link *links = which == 0 ? o->outputs : o->inputs;
-            int n_links = which == 0 ? o->n_out : o->n_in;
-            for (int t = REAL; t <= BOOLEAN; t++) {
-                int n = 0;
-                for (int l = 0; l < n_links; l++)
-                    if (links[l].component == i && links[l].type == t) {
-                        vrs[n] = links[l].vr;
-                        places[n++] = links[l].place;
-                    }
-                if (n)
-                    loop_group(o->loop, i, which, t, which == 0 ? k->get[t] : k->set[t], n, vrs, places);
-            }
+    int ok = 1;
+    for (int s = 0; ok && s < o->n_starts; s++) {
+        const Start *st = &o->starts[s];
+        double value = st->value;
+        for (int e = 0; e < o->n_exposed; e++)
+            if (o->exposed[e].kind == 'p' && o->exposed[e].component == st->component && o->exposed[e].inner == st->vr)
+                value = o->exposed[e].value;
+        ok = loop_start(o->loop, st->component, st->type, st->vr, value, NULL) >= 0;
+    }
+    for (int l = 0; ok && l < o->n_in; l++)
+        for (int e = 0; ok && e < o->n_exposed; e++) {
+            const Link *in = &o->inputs[l];
+            if (o->exposed[e].kind == 'i' && o->exposed[e].place == in->place)
+                ok = loop_start(o->loop, in->component, in->type, in->vr, o->exposed[e].value, NULL) >= 0;
         }
-    }
-    free(vrs);
-    free(places);
-    if (!o->loop) {
+    if (!ok) {
         say(o, fmi2Error, "fmi2ExitInitializationMode: out of memory");
-        return 0;
+        return fmi2Error;
     }
-    loop_passes(o->loop, o->n_passes, o->passes);
     double *values = loop_values(o->loop);
     for (int e = 0; e < o->n_exposed; e++)
         if (o->exposed[e].kind == 'i')
             values[o->exposed[e].place] = o->exposed[e].value;
-    return 1;
-}
-
-static fmi2Status initialize(Outer *o)
-{
-    int warned = 0;
-    for (int s = 0; s < o->n_starts; s++) {
-        const Start *st = &o->starts[s];
-        double value = st->value;
-        for (int e = 0; e < o->n_exposed; e++)   /* a parameter set on this FMU wins */
-            if (o->exposed[e].kind == 'p' && o->exposed[e].component == st->component && o->exposed[e].inner == st->vr)
-                value = o->exposed[e].value;
-        fmi2Status status = set_start(&o->components[st->component], st->type, st->vr, value);
-        warned |= status == fmi2Warning;
-        if (status > fmi2Warning) {
-            say(o, fmi2Error, "fmi2ExitInitializationMode: component '%s' refused a start value (vr %u)",
-                o->components[st->component].name, st->vr);
-            return fmi2Error;
-        }
-    }
-    /* an exposed input's value in initialization mode is the start value of the inputs
-       it feeds, as `fmurig run` sets start values: the first outputs already see it */
-    for (int l = 0; l < o->n_in; l++)
-        for (int e = 0; e < o->n_exposed; e++) {
-            const Link *in = &o->inputs[l];
-            if (o->exposed[e].kind != 'i' || o->exposed[e].place != in->place)
-                continue;
-            fmi2Status status = set_start(&o->components[in->component], in->type, in->vr, o->exposed[e].value);
-            warned |= status == fmi2Warning;
-            if (status > fmi2Warning) {
-                say(o, fmi2Error, "fmi2ExitInitializationMode: component '%s' refused the value of an exposed "
-                    "input (vr %u)", o->components[in->component].name, in->vr);
-                return fmi2Error;
-            }
-        }
-    if (!build_loop(o))
-        return fmi2Error;
-    for (int i = 0; i < o->n_components; i++)
-        if (!o->components[i].feedthrough && loop_read_outputs(o->loop, i))
-            return failed(o, "fmi2ExitInitializationMode");
-    /* the feedthrough components in pass order, or (no pass order) swept once per component */
-    int n = 0;
-    size_t most = o->n_passes ? (size_t)o->n_passes : (size_t)o->n_components * (size_t)o->n_components;
-    int *order = malloc((most ? most : 1) * sizeof *order);
-    if (!order) {
-        say(o, fmi2Error, "fmi2ExitInitializationMode: out of memory");
-        return fmi2Error;
-    }
-    if (o->n_passes)
-        for (int p = 0; p < o->n_passes; p++)
-            order[n++] = o->passes[p];
-    else
-        for (int r = 0; r < o->n_components; r++)
-            for (int i = 0; i < o->n_components; i++)
-                if (o->components[i].feedthrough)
-                    order[n++] = i;
-    for (int p = 0; p < n; p++)
-        if (loop_write_inputs(o->loop, order[p]) || loop_read_outputs(o->loop, order[p])) {
-            free(order);
-            return failed(o, "fmi2ExitInitializationMode");
-        }
-    free(order);
-    for (int i = 0; i < o->n_components; i++) {
-        Component *k = &o->components[i];
-        if (loop_write_inputs(o->loop, i))
-            return failed(o, "fmi2ExitInitializationMode");
-        fmi2Status status = k->ExitInitializationMode(k->instance);
-        warned |= status == fmi2Warning;
-        if (status > fmi2Warning) {
-            say(o, fmi2Error, "fmi2ExitInitializationMode: component '%s' refused it", k->name);
-            return fmi2Error;
-        }
-    }
-    for (int i = 0; i < o->n_components; i++)
-        if (loop_read_outputs(o->loop, i))
-            return failed(o, "fmi2ExitInitializationMode");
-    return loop_warned(o->loop) || warned ? fmi2Warning : fmi2OK;   /* the worst inner status */
+    if (loop_exit_initialization(o->loop))
+        return failed(o, "fmi2ExitInitializationMode");
+    return loop_warned(o->loop) ? fmi2Warning : fmi2OK;   /* the worst inner status */
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
@@ -952,7 +883,14 @@ static fmi2Status run_step(Outer *o, fmi2Real t, fmi2Real step)
     return loop_warned(o->loop) ? fmi2Warning : fmi2OK;   /* the worst inner status */
 }
 
-/* Exposed variables: inputs and outputs live in the loop's values, parameters are kept. */
+/* Past fmi2ExitInitializationMode: the loop's values are the system's. */
+static int initialized(const Outer *o)
+{
+    return !(o->state & (INSTANTIATED | INITIALIZATION_MODE));
+}
+
+/* Exposed variables: inputs and outputs live in the loop's values (once initialized),
+   parameters are kept. */
 static Exposed *exposed(Outer *o, fmi2ValueReference vr, int type)
 {
     for (int e = 0; e < o->n_exposed; e++)
@@ -977,13 +915,13 @@ static fmi2Status set_values(Outer *o, int type, const fmi2ValueReference vr[], 
         Exposed *x = exposed(o, vr[i], type);
         double value = type == REAL ? ((const fmi2Real *)v)[i] : type == INTEGER ? ((const fmi2Integer *)v)[i]
                                                                                  : ((const fmi2Boolean *)v)[i] != 0;
-        if (!x || x->kind == 'o' || (x->kind == 'p' && o->loop)) {
+        if (!x || x->kind == 'o' || (x->kind == 'p' && initialized(o))) {
             say(o, fmi2Error, "%s: value reference %u cannot be set%s", set_names[type], vr[i],
                 x && x->kind == 'p' ? " after initialization (a fixed parameter)" : "");
             return settle_state(o, fmi2Error);
         }
         x->value = value;
-        if (x->kind == 'i' && o->loop) {
+        if (x->kind == 'i' && initialized(o)) {
             loop_values(o->loop)[x->place] = value;
             o->inputs_changed = o->n_passes > 0;   /* only the feedthrough pass reads it now */
         }
@@ -995,7 +933,7 @@ static fmi2Status get_values(Outer *o, int type, const fmi2ValueReference vr[], 
 {
     if (!allowed(o, get_names[type], MASK_fmi2GetValues) || !arguments_given(o, get_names[type], n, vr, v))
         return fmi2Error;
-    if (o->inputs_changed && o->loop && o->state == STEP_COMPLETE) {
+    if (o->inputs_changed && o->state == STEP_COMPLETE) {
         int held = hold_python();
         int failure = settle(o);
         release_python(held);
@@ -1008,7 +946,7 @@ static fmi2Status get_values(Outer *o, int type, const fmi2ValueReference vr[], 
             say(o, fmi2Error, "%s: no variable with value reference %u", get_names[type], vr[i]);
             return settle_state(o, fmi2Error);
         }
-        double value = (x->kind == 'p' || !o->loop) ? x->value : loop_values(o->loop)[x->place];
+        double value = (x->kind == 'p' || !initialized(o)) ? x->value : loop_values(o->loop)[x->place];
         if (type == REAL)
             ((fmi2Real *)v)[i] = value;
         else if (type == INTEGER)
@@ -1037,11 +975,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
     Outer *o = c;
     if (!allowed(o, "fmi2Terminate", MASK_fmi2Terminate))
         return fmi2Error;
-    fmi2Status worst = fmi2OK;
-    for (int i = 0; i < o->n_components; i++) {
-        fmi2Status s = o->components[i].Terminate(o->components[i].instance);
-        worst = s > worst ? s : worst;
-    }
+    fmi2Status worst = (fmi2Status)loop_terminate(o->loop);
     if (worst <= fmi2Warning)
         o->state = TERMINATED;
     return settle_state(o, worst);
@@ -1067,6 +1001,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     }
     for (int i = 0; ok && i < o->n_components; i++)
         ok = instantiate_component(o, &o->components[i]);
+    ok = ok && build_loop(o, "fmi2Reset");
     release_python(held);
     for (int e = 0; e < o->n_exposed; e++)
         o->exposed[e].value = o->exposed[e].initial;
@@ -1127,42 +1062,11 @@ static void put_double(Buffer *b, double value)
     put_u64(b, bits);
 }
 
-static int has_state_functions(const Component *k)
-{
-    return k->GetFMUstate && k->SetFMUstate && k->FreeFMUstate && k->SerializedFMUstateSize
-           && k->SerializeFMUstate && k->DeSerializeFMUstate;
-}
-
-/* Payload: n_components, then each inner FMU's serialized state (length, bytes); the
-   exposed values; start, stop, whether a stop is set, whether inputs changed since the
-   last settle; whether the loop exists and, if so, its state (loop_save). */
+/* Payload: the exposed values; start, stop, whether a stop is set, whether inputs changed
+   since the last settle; then the core's snapshot of the system (every inner FMU's
+   serialized state and the master's own: loop_snapshot). */
 static int take_state(Outer *o, Buffer *b)
 {
-    put_u64(b, (uint64_t)o->n_components);
-    for (int i = 0; i < o->n_components; i++) {
-        Component *k = &o->components[i];
-        fmi2FMUstate inner = NULL;
-        size_t n = 0;
-        if (!has_state_functions(k)) {
-            say(o, fmi2Error, "fmi2GetFMUstate: component '%s' has no FMU state functions", k->name);
-            return 0;
-        }
-        int ok = k->GetFMUstate(k->instance, &inner) <= fmi2Warning
-                 && k->SerializedFMUstateSize(k->instance, inner, &n) <= fmi2Warning;
-        unsigned char *bytes = ok ? malloc(n ? n : 1) : NULL;
-        ok = bytes && k->SerializeFMUstate(k->instance, inner, (fmi2Byte *)bytes, n) <= fmi2Warning;
-        if (inner)
-            k->FreeFMUstate(k->instance, &inner);
-        if (ok) {
-            put_u64(b, n);
-            put(b, bytes, n);
-        }
-        free(bytes);
-        if (!ok) {
-            say(o, fmi2Error, "fmi2GetFMUstate: component '%s' could not save its state", k->name);
-            return 0;
-        }
-    }
     put_u64(b, (uint64_t)o->n_exposed);
     for (int e = 0; e < o->n_exposed; e++)
         put_double(b, o->exposed[e].value);
@@ -1170,18 +1074,15 @@ static int take_state(Outer *o, Buffer *b)
     put_double(b, o->stop);
     put_u64(b, (uint64_t)o->stop_defined);
     put_u64(b, (uint64_t)o->inputs_changed);
-    put_u64(b, o->loop ? 1 : 0);
-    if (o->loop) {
-        size_t n = loop_state_length(o->loop);
-        double *values = malloc(n * sizeof *values);
-        if (!values)
-            return 0;
-        loop_save(o->loop, values);
-        put_u64(b, n);
-        for (size_t i = 0; i < n; i++)
-            put_double(b, values[i]);
-        free(values);
+    size_t n = 0;
+    unsigned char *snapshot = loop_snapshot(o->loop, &n);
+    if (!snapshot) {
+        failed(o, "fmi2GetFMUstate");
+        return 0;
     }
+    put_u64(b, n);
+    put(b, snapshot, n);
+    loop_free_snapshot(snapshot);
     return b->ok;
 }
 
@@ -1207,72 +1108,41 @@ static double get_double(Reader *r)
     return value;
 }
 
+/* A state refused (malformed, of another system, or refused by an inner FMU before any
+   changed) changes nothing: fmi2Error; one an inner FMU fails to set after others did
+   leaves the system broken: fmi2Error and the `error` state. */
 static fmi2Status give_state(Outer *o, const SavedState *from)
 {
     Reader r = {from->bytes, from->size, 1};
-    if (get_u64(&r) != (uint64_t)o->n_components || !r.ok) {
+    uint64_t n_exposed = get_u64(&r);
+    if (!r.ok || n_exposed != (uint64_t)o->n_exposed || n_exposed > r.left / 8) {
         say(o, fmi2Error, "fmi2SetFMUstate: the state is not one of this system");
         return fmi2Error;
     }
-    fmi2FMUstate *inner = calloc((size_t)o->n_components, sizeof *inner);
-    int ok = inner != NULL;
-    /* every inner state is read first: a state refused changes nothing */
-    for (int i = 0; ok && i < o->n_components; i++) {
-        Component *k = &o->components[i];
-        uint64_t n = get_u64(&r);
-        ok = r.ok && n <= r.left && has_state_functions(k)
-             && k->DeSerializeFMUstate(k->instance, (const fmi2Byte *)r.at, (size_t)n, &inner[i]) <= fmi2Warning;
-        if (!ok)
-            say(o, fmi2Error, "fmi2SetFMUstate: component '%s' refused its part of the state", k->name);
-        if (r.ok && n <= r.left) {
-            r.at += n;
-            r.left -= n;
-        }
-    }
-    uint64_t n_exposed = ok ? get_u64(&r) : 0;
-    double *values = ok && n_exposed == (uint64_t)o->n_exposed
-                         ? malloc((size_t)(n_exposed ? n_exposed : 1) * sizeof *values) : NULL;
+    double *values = malloc((size_t)(n_exposed ? n_exposed : 1) * sizeof *values);
     for (uint64_t e = 0; values && e < n_exposed; e++)
         values[e] = get_double(&r);
     double start = get_double(&r), stop = get_double(&r);
-    uint64_t stop_defined = get_u64(&r), inputs_changed = get_u64(&r), has_loop = get_u64(&r);
-    uint64_t n_loop = has_loop ? get_u64(&r) : 0;
-    double *loop_state = r.ok && n_loop <= r.left / 8 ? malloc((size_t)(n_loop ? n_loop : 1) * sizeof *loop_state) : NULL;
-    for (uint64_t i = 0; loop_state && i < n_loop; i++)
-        loop_state[i] = get_double(&r);
-    if (ok && (!values || !loop_state || !r.ok || r.left || !isfinite(start) || has_loop > 1)) {
+    uint64_t stop_defined = get_u64(&r), inputs_changed = get_u64(&r), n = get_u64(&r);
+    if (!values || !r.ok || n != r.left || !isfinite(start)) {
+        free(values);
         say(o, fmi2Error, "fmi2SetFMUstate: the system's part of the state is malformed");
-        ok = 0;
+        return fmi2Error;
     }
-    for (int i = 0; ok && i < o->n_components; i++) {
-        Component *k = &o->components[i];
-        if (k->SetFMUstate(k->instance, inner[i]) > fmi2Warning) {
-            say(o, fmi2Error, "fmi2SetFMUstate: component '%s' could not restore its state", k->name);
-            ok = -1;
-        }
-    }
-    if (ok == 1) {
+    int result = loop_restore(o->loop, r.at, (size_t)n, 0);
+    if (result == 0) {
         for (int e = 0; e < o->n_exposed; e++)
             o->exposed[e].value = values[e];
         o->start = start;
         o->stop = stop;
         o->stop_defined = stop_defined != 0;
         o->inputs_changed = inputs_changed != 0;
-        if (o->loop)
-            loop_free(o->loop);
-        o->loop = NULL;
-        if (has_loop && (!build_loop(o) || loop_load(o->loop, loop_state, (size_t)n_loop))) {
-            say(o, fmi2Error, "fmi2SetFMUstate: the master's part of the state does not fit this system");
-            ok = -1;
-        }
     }
-    for (int i = 0; inner && i < o->n_components; i++)
-        if (inner[i])
-            o->components[i].FreeFMUstate(o->components[i].instance, &inner[i]);
-    free(inner);
     free(values);
-    free(loop_state);
-    return ok == 1 ? fmi2OK : ok == 0 ? fmi2Error : settle_state(o, fmi2Error);
+    if (result == 0)
+        return fmi2OK;
+    failed(o, "fmi2SetFMUstate");
+    return result == -1 ? fmi2Error : settle_state(o, fmi2Error);
 }
 
 static double system_time(const Outer *o)
