@@ -1,5 +1,6 @@
 """The Python API of the orchestrator; `fmurig run` is its command-line mirror."""
 import json
+import math
 import os
 import platform
 import sys
@@ -9,6 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from orchestrator import ssp
+from orchestrator.checkpoints import file_name, read_checkpoint, write_checkpoint
 from orchestrator.errors import InputError, RunFailure, RunInterrupted
 from orchestrator.files import plain_name
 from orchestrator.interrupts import DeferredSignals, remove_on_forced_stop
@@ -86,9 +88,16 @@ def _seeds(plan):
     return seeds
 
 
-def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEEDTHROUGH,
-        output=None, format="csv", record=(), progress=None, step_sizes=()):
+def run(system, parameter_set=None, stop_time=None, overrides=None, algorithm=FEEDTHROUGH,
+        output=None, format="csv", record=(), progress=None, step_sizes=None, checkpoint_at=(), resume=None):
     """Run `system` and return its `RunResult`.
+
+    `overrides` maps 'COMPONENT.VARIABLE' to a start value, `step_sizes` a component to its
+    communication step [s]. `checkpoint_at`: times [s] at which the whole system is saved
+    into `<output>/checkpoints/<T>`; `resume`: a checkpoint file to continue from (its
+    archive, parameter set, overrides, step sizes, records and algorithm are the run's;
+    `system` may be None, and only `stop_time`, `output`, `format` and `checkpoint_at` are
+    taken), writing tables from the checkpoint's time on.
 
     Raises `InputError` for malformed input (nothing is instantiated, nothing written),
     `RunFailure` when the run stops early (what was recorded is on disk, and run.json
@@ -100,27 +109,83 @@ def run(system, parameter_set=None, stop_time=None, overrides=(), algorithm=FEED
     """
     if format not in FORMATS:
         raise InputError(f"--format '{format}': choose one of {', '.join(FORMATS)}")
+    checkpoint = read_checkpoint(resume) if resume is not None else None
+    if checkpoint is not None:
+        system = system if system is not None else checkpoint.header["archive"]
+        header = checkpoint.header
+        parameter_set, overrides, algorithm = header["parameter_set"], header["overrides"], header["algorithm"]
+        record, step_sizes = header["record"], header["step_sizes"]
+        stop_time = stop_time if stop_time is not None else header["stop_time"]
     path = resolve_system(system)
     # from here on a signal is noted, and answered at the next safe point
     with DeferredSignals() as signals, tempfile.TemporaryDirectory(prefix="fmurig_run_") as workdir:
         remove_on_forced_stop(workdir)
         try:
             output = _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output,
-                          format, record, progress, step_sizes)
+                          format, record, progress, step_sizes, checkpoint_at, checkpoint)
         finally:
             remove_on_forced_stop(workdir, keep=False)
     return RunResult(output)
 
 
+def _tick(plan, time, what):
+    """The tick at `time`, a whole number of base steps after the start, before the stop."""
+    if not math.isfinite(time):
+        raise InputError(f"{what} {time:g}: not a finite time")
+    span = (time - plan.start_time) / plan.base_step
+    tick = round(span)
+    if abs(span - tick) > 1e-9 * max(1.0, abs(span)):
+        raise InputError(f"{what} {time:g}: not a whole number of base steps ({plan.base_step:g} s) after "
+                         f"the start {plan.start_time:g} s")
+    if not 0 < tick < plan.total_ticks:
+        raise InputError(f"{what} {time:g}: not between the start {plan.start_time:g} s and the stop "
+                         f"{plan.stop_time:g} s")
+    return tick
+
+
+def _check_resumable(plan, checkpoint, description):
+    """A checkpoint of this archive and plan, at a tick this run reaches."""
+    header = checkpoint.header
+    if header["archive_sha256"] != description.sha256:
+        raise InputError(f"--resume {checkpoint.path}: a checkpoint of {header['system']} (archive SHA-256 "
+                         f"{header['archive_sha256'][:12]}…), not of {description.path} ({description.sha256[:12]}…)")
+    components = [{"name": c.name, "guid": c.model.guid} for c in plan.components]
+    if header["components"] != components or header["base_step"] != plan.base_step \
+            or header["start_time"] != plan.start_time or header["tick"] != _tick(plan, header["time"], "--resume at"):
+        raise InputError(f"--resume {checkpoint.path}: its components, base step or times are not this "
+                         "system's")
+
+
+def _checkpointing(plan, times, output, given):
+    """(ticks, on_checkpoint) of `checkpoint_at`, every component able to save its state."""
+    ticks = {_tick(plan, float(time), "--checkpoint-at"): float(time) for time in times}
+    if ticks:
+        for component in plan.components:
+            cs = component.model.coSimulation
+            if not (cs.canGetAndSetFMUstate and cs.canSerializeFMUstate):
+                raise InputError(f"--checkpoint-at: component '{component.name}' ({component.fmu.name}) cannot "
+                                 "save its state (canGetAndSetFMUstate and canSerializeFMUstate are not both true)")
+
+    def on_checkpoint(tick, snapshot):
+        time = plan.start_time + tick * plan.base_step
+        header = dict(given, time=time, tick=tick,
+                      components=[{"name": c.name, "guid": c.model.guid} for c in plan.components])
+        write_checkpoint(output / "checkpoints" / file_name(ticks.get(tick, time)), header, snapshot)
+
+    return sorted(ticks), on_checkpoint
+
+
 def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output, format, record,
-         progress, step_sizes):
+         progress, step_sizes, checkpoint_at=(), checkpoint=None):
     description = ssp.load(path, workdir)
     plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
+    if checkpoint is not None:
+        _check_resumable(plan, checkpoint, description)
+        if checkpoint.tick >= plan.total_ticks:
+            raise InputError(f"--stop-time {plan.stop_time:g}: not after the checkpoint's time {checkpoint.time:g} s")
     if signals.signal is not None:
         raise RunInterrupted(f"interrupted by {signals.name} before the run started", signals.signal)
     output = Path(output) if output is not None else RESULTS / description.name
-    recorder = Recorder(output, plan.components, format)
-    master = Master(plan, recorder, progress, signals)
     metadata = {
         "system": description.name, "archive": str(path), "archive_sha256": description.sha256,
         "parameter_set": plan.parameter_set, "overrides": plan.overrides,
@@ -130,6 +195,16 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format,
         "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+    if checkpoint is not None:
+        metadata["resumed_from"] = {"checkpoint": str(checkpoint.path), "time": checkpoint.time}
+    given = {key: metadata[key] for key in ("system", "archive", "archive_sha256", "overrides", "seeds",
+                                            "algorithm", "base_step", "start_time", "stop_time")}
+    given.update(archive=str(Path(path).resolve()), parameter_set=parameter_set, record=list(record),
+                 step_sizes=dict(step_sizes or {}))
+    ticks, on_checkpoint = _checkpointing(plan, [t for t in checkpoint_at if checkpoint is None
+                                                 or t > checkpoint.time], output, given)
+    recorder = Recorder(output, plan.components, format)
+    master = Master(plan, recorder, progress, signals, ticks, on_checkpoint, checkpoint)
     finished = []   # the run's outcome, once its tables are closed and run.json written
 
     def finish(failure, close_tables=True):

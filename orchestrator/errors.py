@@ -25,3 +25,8 @@ class RunInterrupted(RunFailure):
     def __init__(self, message, signal):
         super().__init__(message)
         self.signal = signal
+
+
+class CheckpointRefused(InputError, RunFailure):
+    """A checkpoint whose FMU states the components refuse when the run resumes from it
+    (found only once they are instantiated): a run that failed, and input that was bad."""

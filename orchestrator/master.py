@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from orchestrator.archive import extract_zip
-from orchestrator.errors import RunFailure, RunInterrupted
+from orchestrator.errors import CheckpointRefused, RunFailure, RunInterrupted
 from orchestrator.fmi import FmuInstance
 from orchestrator.interrupts import remove_on_forced_stop
 from orchestrator.recording import BLOCK_ROWS
@@ -65,7 +65,7 @@ class Master:
 
     `checkpoints`: ticks before which `on_checkpoint(tick, snapshot)` is called with the
     whole system's state (the rows up to the tick before are with the recorder);
-    `resume`: a snapshot of this plan to continue from, restored after initialization.
+    `resume`: a `Checkpoint` of this plan to continue from, restored after initialization.
     """
 
     CHUNK = BLOCK_ROWS
@@ -102,7 +102,10 @@ class Master:
     def _initialize(self):
         self.loop.initialize(self.plan.start_time, self.plan.stop_time)
         if self.resume is not None:
-            self.loop.restore(self.resume)
+            try:
+                self.loop.restore(self.resume.snapshot)
+            except RunFailure as exc:
+                raise CheckpointRefused(f"--resume {self.resume.path}: the checkpoint does not restore: {exc}") from None
             self.ticks_done = self.loop.tick - 1
             self.time = self.loop.time_at(self.ticks_done)
 

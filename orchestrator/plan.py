@@ -6,6 +6,7 @@ connection, an input driven twice, step hints that are not multiples of the base
 parameters that do not exist, and algebraic loops through direct feedthrough (docs/master_timing.md).
 """
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -176,10 +177,22 @@ def _feedthrough_passes(components):
     return order
 
 
-def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
-               stop_time=None, record=(), step_sizes=()):
-    """Validate `system` and the run's options; returns the `Plan`. `step_sizes` are
-    'component=seconds' texts replacing components' step size hints."""
+def _mapping(value, what):
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{what} must be a mapping, not {type(value).__name__}")
+    return value
+
+
+def build_plan(system, parameter_set=None, overrides=None, algorithm=FEEDTHROUGH,
+               stop_time=None, record=(), step_sizes=None):
+    """Validate `system` and the run's options; returns the `Plan`.
+
+    `overrides` maps 'COMPONENT.VARIABLE' to a start value (a number, bool or str of the
+    variable's type, or the text of one as the command line gives it); `step_sizes` maps
+    a component to the seconds replacing its step size hint."""
+    overrides, step_sizes = _mapping(overrides, "overrides"), _mapping(step_sizes, "step_sizes")
     if algorithm not in ALGORITHMS:
         raise InputError(f"--algorithm '{algorithm}': choose one of {', '.join(ALGORITHMS)}")
     if system.base_step is None:
@@ -207,8 +220,9 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         raise InputError(f"stop time {stop:g} s is not a whole number of base steps "
                          f"({system.base_step:g} s) after the start")
     hints = {}
-    for text in step_sizes:
-        component, seconds = parse_step_size(text)
+    for component, seconds in step_sizes.items():
+        text = f"{component}={seconds}"
+        seconds = parse_step_size(text)[1]
         if component not in system.components:
             raise InputError(f"--step-size '{text}': unknown component '{component}'")
         hints[component] = seconds
@@ -282,8 +296,9 @@ def build_plan(system, parameter_set=None, overrides=(), algorithm=FEEDTHROUGH,
         by_name[component].start_values[name] = bound_value(by_name[component], variable, value,
                                                             f"{what}: {component}.{name}")
     parsed_overrides = {}
-    for text in overrides:
-        component, name, value = parse_override(text)
+    for target, value in overrides.items():
+        text = f"{target}={value}"
+        component, name, _ = parse_override(text)
         if component not in by_name:
             raise InputError(f"--set '{text}': unknown component '{component}'")
         variable = settable(by_name[component], name, f"--set '{text}'")

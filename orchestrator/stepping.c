@@ -652,7 +652,7 @@ unsigned char *loop_snapshot(Loop *loop, size_t *n)
     return b.bytes;
 }
 
-void loop_free_snapshot(unsigned char *bytes)
+void loop_free_snapshot(void *bytes)
 {
     free(bytes);
 }

@@ -76,7 +76,7 @@ void loop_clear_rows(Loop *loop, int index);
 /* -- the whole system's state between two ticks ---------------------------------------- */
 unsigned char *loop_snapshot(Loop *loop, size_t *n);
 int loop_restore(Loop *loop, const unsigned char *bytes, size_t n, int keep_span);
-void loop_free_snapshot(unsigned char *bytes);
+void loop_free_snapshot(void *bytes);
 void loop_free(Loop *loop);
 
 extern volatile int stepping_stop_requested;

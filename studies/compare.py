@@ -33,18 +33,18 @@ def metrics(result):
             "energy_J": float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))}
 
 
-def _run(system, parameter_set, stop_time, output, algorithm="feedthrough", latency=0.0, overrides=()):
+def _run(system, parameter_set, stop_time, output, algorithm="feedthrough", latency=0.0, overrides=None):
     import orchestrator
 
-    settings = list(overrides) + ([f"Camera.extra_latency={latency!r}"] if latency else [])
+    settings = {**(overrides or {}), **({"Camera.extra_latency": latency} if latency else {})}
     return orchestrator.run(system, parameter_set=parameter_set, stop_time=stop_time, algorithm=algorithm,
                             overrides=settings, record=["PanTilt.u1", "PanTilt.u2"], output=output)
 
 
 def compare(parameter_set="ship", stop_time=None, output=None, systems=None, log=print,
-            algorithm="feedthrough", latency=0.0, overrides=()):
+            algorithm="feedthrough", latency=0.0, overrides=None):
     """Run each system (names of built systems or archive paths) under one condition;
-    returns ({system name: metrics}, table path, figure path). `overrides` ('COMP.VAR=value')
+    returns ({system name: metrics}, table path, figure path). `overrides` ({'COMP.VAR': value})
     and `latency` (the camera's extra latency [s]) apply to every system."""
     from orchestrator import RESULTS
 
@@ -77,7 +77,7 @@ def format_table(table):
 
 
 def robustness(parameter_set="ship", stop_time=None, output=None, systems=None, log=print,
-               algorithms=("feedthrough",), latencies=(0.0,), overrides=()):
+               algorithms=("feedthrough",), latencies=(0.0,), overrides=None):
     """Every system under every (algorithm, latency); returns ({(algorithm, latency):
     {system: metrics}}, table path)."""
     from orchestrator import RESULTS

@@ -51,12 +51,12 @@ class Reproduction:
         self.output, self.log = Path(output), log
         self.rows = []
 
-    def run(self, label, system, parameter_set, stop_time, overrides=()):
+    def run(self, label, system, parameter_set, stop_time, overrides=None):
         import orchestrator
 
         self.log(f"running {label}")
         return orchestrator.run(system, parameter_set=parameter_set, stop_time=stop_time,
-                                overrides=list(overrides), output=self.output / "runs" / label)
+                                overrides=overrides, output=self.output / "runs" / label)
 
     def row(self, figure, case, **values):
         self.rows.append({"figure": figure, "case": case, **values})
@@ -85,8 +85,8 @@ def _figure(path, title, panels):
 
 
 def _inertia_figures(rep, figures):
-    laws = (("pd", "quadrotor_double_integrator_pid", ("roll.ki=0",), "Fig. 4.8: PD", "fig_4_8_pd_inertia"),
-            ("lyapunov", "quadrotor_double_integrator_lyapunov", ("roll.ki=0",),
+    laws = (("pd", "quadrotor_double_integrator_pid", {"roll.ki": 0.0}, "Fig. 4.8: PD", "fig_4_8_pd_inertia"),
+            ("lyapunov", "quadrotor_double_integrator_lyapunov", {"roll.ki": 0.0},
              "Fig. 5.7: Lyapunov", "fig_5_7_lyapunov_inertia"),
             ("pid", "quadrotor_double_integrator_pid", (), "PID", None))
     for law, system, overrides, title, name in laws:
@@ -115,7 +115,7 @@ def _inertia_figures(rep, figures):
 def _disturbance_figures(rep, figures):
     d_over_kp = DISTURBANCE / KP
     comparison = []
-    for law, overrides in (("pd", ("roll.ki=0",)), ("pid", ())):
+    for law, overrides in (("pd", {"roll.ki": 0.0}), ("pid", None)):
         result = rep.run(f"{law}_disturbance", "quadrotor_double_integrator_pid", "disturbance", 60.0, overrides)
         plant = result["Plant"]
         error = 1.0 - plant["phi"]

@@ -49,17 +49,16 @@ def experiment_overrides(description, controller, axis, kp, offset):
     """Overrides for one trial: P gain on `axis`, the other axis off, base and target still."""
     own, other = AXIS_SUFFIX[axis], AXIS_SUFFIX["el" if axis == "az" else "az"]
     kp, offset = float(kp), float(offset)
-    sets = [f"{controller}.kp{own}={kp!r}", f"{controller}.ki{own}=0", f"{controller}.kd{own}=0",
-            f"{controller}.kp{other}=0", f"{controller}.ki{other}=0", f"{controller}.kd{other}=0"]
+    sets = {f"{controller}.kp{own}": kp, f"{controller}.ki{own}": 0.0, f"{controller}.kd{own}": 0.0,
+            f"{controller}.kp{other}": 0.0, f"{controller}.ki{other}": 0.0, f"{controller}.kd{other}": 0.0}
     names = description.components
     if "PanTilt" in names:
         for prefix in ("base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw"):
-            sets += [f"PanTilt.{prefix}_amp=0", f"PanTilt.{prefix}_rate=0", f"PanTilt.{prefix}_step_amp=0"]
-        sets.append(f"PanTilt.{'alpha' if axis == 'az' else 'beta'}_0={offset!r}")
+            sets.update({f"PanTilt.{prefix}_{name}": 0.0 for name in ("amp", "rate", "step_amp")})
+        sets[f"PanTilt.{'alpha' if axis == 'az' else 'beta'}_0"] = offset
     if "Target" in names:
         for coordinate in "xyz":
-            sets += [f"Target.{coordinate}_amp=0", f"Target.{coordinate}_rate=0",
-                     f"Target.{coordinate}_step_amp=0"]
+            sets.update({f"Target.{coordinate}_{name}": 0.0 for name in ("amp", "rate", "step_amp")})
     return sets
 
 

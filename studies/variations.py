@@ -123,16 +123,17 @@ class RunSpec:
     index: int
     seed: int
     values: dict          # target → value
-    overrides: tuple      # 'comp.var=value'
-    step_sizes: tuple     # 'comp=seconds'
+    overrides: dict       # 'comp.var' → value
+    step_sizes: dict      # 'comp' → seconds
 
 
 def run_seed(sweep_seed, index):
     return int(np.random.SeedSequence([sweep_seed, index]).generate_state(1)[0])
 
 
-def _text(value):
-    return repr(value) if isinstance(value, float) else str(value)
+def _plain(value):
+    """A Python value of a sweep's value (numpy scalars become float, int or bool)."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def run_specs(variations, samples, sweep_seed, seeded_components):
@@ -157,14 +158,14 @@ def run_specs(variations, samples, sweep_seed, seeded_components):
             for variation in drawn:
                 value = variation.draw(rng)
                 values.update({t: value for t in variation.targets})
-            overrides = [f"{t}={_text(v)}" for t, v in values.items() if "@" not in t]
-            steps = [f"{t.split('@')[0]}={_text(v)}" for t, v in values.items() if "@" in t]
+            overrides = {t: _plain(v) for t, v in values.items() if "@" not in t}
+            steps = {t.split("@")[0]: _plain(v) for t, v in values.items() if "@" in t}
             explicit = {t.split(".")[0] for t in values if t.endswith(".seed")}
             for k, component in enumerate(seeded_components):
                 if component not in explicit:
                     component_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0] >> 1)
-                    overrides.append(f"{component}.seed={component_seed}")
-            specs.append(RunSpec(index, seed, values, tuple(overrides), tuple(steps)))
+                    overrides[f"{component}.seed"] = component_seed
+            specs.append(RunSpec(index, seed, values, overrides, steps))
     return specs
 
 

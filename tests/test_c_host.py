@@ -201,6 +201,7 @@ def test_an_unusable_fmurig_python_wins_and_is_reported(unpacked, tmp_path):
         assert "built the FMU" not in message, "no fall-through past FMURIG_PYTHON"
 
 
+@pytest.mark.serial   # the 30 s case holds the Python start lock the 1.5 s case waits for
 @pytest.mark.parametrize("timeout, waited", [("1.5", 1.5), (None, 30.0)])
 def test_a_fmurig_python_that_never_answers_is_given_up(unpacked, tmp_path, timeout, waited):
     """A 'python' that hangs: fmi2Instantiate returns NULL after FMURIG_PYTHON_TIMEOUT

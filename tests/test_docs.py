@@ -81,7 +81,8 @@ def test_fmurig_version_and_every_default_shown_in_help(capsys):
     import argparse
     from importlib.metadata import version
 
-    from fmurig.cli import main, parser
+    from fmurig.arguments import parser
+    from fmurig.cli import main
 
     with pytest.raises(SystemExit) as exited:
         main(["--version"])

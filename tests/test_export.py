@@ -54,7 +54,7 @@ def test_an_exported_system_can_be_driven_through_its_open_inputs(fmu_dir, tmp_p
     assert {"Target.x_shift", "Target.y_shift", "Target.z_shift"} <= set(inputs)
     assert all(float(inputs[n].start) == 0.0 for n in inputs if n.startswith("Target."))
     shifted = simulate_fmu(str(fmu), stop_time=STOP, output_interval=0.001, start_values={"Target.x_shift": 1.5})
-    run = _reference(fmu_dir, tmp_path, "pantilt_gyro_fuzzy", overrides=["Target.x_shift=1.5"])
+    run = _reference(fmu_dir, tmp_path, "pantilt_gyro_fuzzy", overrides={"Target.x_shift": 1.5})
     _assert_equal({name: shifted[name] for name in shifted.dtype.names}, run)
     still = _reference(fmu_dir, tmp_path / "still", "pantilt_gyro_fuzzy")
     assert not np.array_equal(run["PanTilt"]["alpha"], still["PanTilt"]["alpha"]), "the shift moves the gimbal"
@@ -100,7 +100,7 @@ def test_two_instances_with_different_parameters_each_equal_their_own_run(fmu_di
     results = [fmi_host.parse_rows(host, slot, unpacked, outputs) for slot in (0, 1)]
     assert not np.array_equal(results[0]["Plant.phi"], results[1]["Plant.phi"])
     for slot, noise in enumerate((0.05, 0.2)):
-        run = _reference(fmu_dir, tmp_path / f"noise{slot}", system, overrides=[f"IMU.noise_level={noise}"])
+        run = _reference(fmu_dir, tmp_path / f"noise{slot}", system, overrides={"IMU.noise_level": noise})
         index = np.searchsorted(np.asarray(results[slot]["time"]), run["Plant"]["time"] - 1e-12)
         for column in ("phi", "theta"):
             assert np.array_equal(np.asarray(results[slot][f"Plant.{column}"])[index], run["Plant"][column])

@@ -55,13 +55,13 @@ def test_same_seed_same_archive_gives_byte_identical_results(fmu_dir, tmp_path):
         for name in files:
             assert (runs[0].output / name).read_bytes() == (runs[1].output / name).read_bytes(), name
     other = orchestrator.run(archive, parameter_set="noisy", stop_time=0.3,
-                             overrides=["Camera.seed=8"], output=tmp_path / "other")
+                             overrides={"Camera.seed": 8}, output=tmp_path / "other")
     assert (other.output / "Camera.csv").read_bytes() != (runs[0].output.parent / "csv0" / "Camera.csv").read_bytes()
 
 
 def test_results_layout_and_metadata(fmu_dir, tmp_path):
     result = orchestrator.run(fmu_dir / "pantilt_sensors.ssp", parameter_set="ship", stop_time=0.2,
-                              overrides=["PanTilt.tc1=0.002"], record=["PanTilt.i1_0"],
+                              overrides={"PanTilt.tc1": 0.002}, record=["PanTilt.i1_0"],
                               output=tmp_path / "out")
     header = (tmp_path / "out" / "PanTilt.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "time" and "los_x" in header and header[-1] == "i1_0"

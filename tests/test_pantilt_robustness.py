@@ -17,7 +17,7 @@ THESIS = {"M2": 4 * DELTA / 0.3, "M3": 0.3 / (8 * DELTA)}
 
 
 def _pointing(fmu_dir, tmp_path, system, parameter_set, algorithm="feedthrough", latency=0.0, stop=STOP):
-    overrides = [f"Camera.extra_latency={latency}"] if latency else []
+    overrides = {"Camera.extra_latency": latency} if latency else {}
     result = orchestrator.run(fmu_dir / f"{system}.ssp", parameter_set=parameter_set, stop_time=stop,
                               algorithm=algorithm, overrides=overrides,
                               output=tmp_path / f"{system}-{parameter_set}-{algorithm}-{latency}")

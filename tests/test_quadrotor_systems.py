@@ -7,11 +7,11 @@ import orchestrator
 
 PLANTS = ("identified", "rig")
 SETS = ("nominal", "inertia_minus_40", "inertia_plus_40", "disturbance")
-CONSTANT_REFERENCES = ("ref_roll.offset=0.2", "ref_roll.step_amp=0",
-                       "ref_pitch.offset=-0.1", "ref_pitch.step_amp=0")
+CONSTANT_REFERENCES = {"ref_roll.offset": 0.2, "ref_roll.step_amp": 0.0,
+                       "ref_pitch.offset": -0.1, "ref_pitch.step_amp": 0.0}
 
 
-def _run(fmu_dir, tmp_path, system, parameter_set="nominal", overrides=(), stop_time=None):
+def _run(fmu_dir, tmp_path, system, parameter_set="nominal", overrides=None, stop_time=None):
     return orchestrator.run(fmu_dir / f"{system}.ssp", parameter_set=parameter_set, stop_time=stop_time,
                             overrides=overrides, output=tmp_path / f"{system}-{parameter_set}")
 

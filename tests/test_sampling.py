@@ -184,15 +184,15 @@ def test_a_sensor_at_an_instant_shows_the_inputs_set_there(fmu_dir):
 # -- the master: a component's step is its sample period ---------------------------------
 def test_a_step_size_sets_the_sample_period_and_a_sample_period_sets_the_step(fmu_dir, tmp_path):
     system = ssp.load(fmu_dir / "pantilt_vision_pid.ssp", tmp_path)
-    plan = build_plan(system, stop_time=0.2, step_sizes=["Camera=0.02", "VisionPID=0.02"])
+    plan = build_plan(system, stop_time=0.2, step_sizes={"Camera": 0.02, "VisionPID": 0.02})
     camera = next(c for c in plan.components if c.name == "Camera")
     assert camera.step_multiple == 20 and camera.start_values["sample_period"] == 0.02
-    plan = build_plan(system, stop_time=0.2, overrides=["Camera.sample_period=0.008"])
+    plan = build_plan(system, stop_time=0.2, overrides={"Camera.sample_period": 0.008})
     camera = next(c for c in plan.components if c.name == "Camera")
     assert camera.step_multiple == 8
     with pytest.raises(InputError, match=r"component 'Camera': sample_period 0.0015 s is not a "
                                          r"multiple of the base step 0.001 s"):
-        build_plan(system, stop_time=0.2, overrides=["Camera.sample_period=0.0015"])
+        build_plan(system, stop_time=0.2, overrides={"Camera.sample_period": 0.0015})
 
 
 def test_every_shipped_hint_is_the_fmus_own_period(fmu_dir, tmp_path):

@@ -46,7 +46,7 @@ def test_run_seeds_depend_on_the_sweep_seed_and_the_index_alone():
         assert spec.seed == expected == run_seed(7, spec.index)
         drawn = np.random.Generator(np.random.PCG64(expected)).uniform(0.0, 1.0)
         assert spec.values["a.y"] == drawn
-        assert f"noisy.seed={np.random.SeedSequence([expected, 0]).generate_state(1)[0] >> 1}" in spec.overrides
+        assert spec.overrides["noisy.seed"] == np.random.SeedSequence([expected, 0]).generate_state(1)[0] >> 1
     assert [s.values["a.x"] for s in specs] == [1, 1, 1, 2, 2, 2]
     other = run_specs([parse_variation("a.z=[5]")] + variations, 3, 7, [])
     assert [s.seed for s in other] == [s.seed for s in specs]
@@ -174,9 +174,9 @@ def test_bad_sweeps_name_the_culprit(fmu_dir, tmp_path):
 
 def test_step_size_override_changes_a_components_rate(fmu_dir, tmp_path):
     result = orchestrator.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, output=tmp_path / "r",
-                              step_sizes=["Camera=0.02", "VisionPID=0.02"])
+                              step_sizes={"Camera": 0.02, "VisionPID": 0.02})
     assert result.metadata["step_sizes"]["Camera"] == pytest.approx(0.02)
     assert len(result["Camera"]["time"]) == 51
     assert json.loads((tmp_path / "r" / "run.json").read_text())["step_sizes"]["PanTilt"] == pytest.approx(0.001)
     with pytest.raises(InputError, match="--step-size 'Cam=0.02': unknown component"):
-        orchestrator.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, step_sizes=["Cam=0.02"])
+        orchestrator.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, step_sizes={"Cam": 0.02})
