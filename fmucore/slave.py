@@ -6,7 +6,8 @@ Conventions it enforces (docs/README.md, "Conventions of every FMU"):
 - each output names the inputs it depends on directly; that list becomes the
   output's ``dependencies`` in ModelStructure (empty = no direct feedthrough);
 - fixed parameters are refused after initialization (FMI 2.0 §2.2.7): the call
-  logs an error and answers fmi2Error;
+  logs an error and answers fmi2Error; a tunable one is taken, and the model is built
+  again from the parameters before the next step or read (it acts at once);
 - a parameter may declare its physical `Domain` (an inertia is positive, a friction
   non-negative): a value outside it makes initialization answer fmi2Error naming the
   parameter; the build writes the bounds as the variable's min/max;
@@ -91,6 +92,7 @@ class Slave(Fmi2Slave):
         self.domains = {}
         self.dependencies = {}
         self._fixed = set()
+        self._tunable = set()
         self._parameters = []
         self._real_inputs = []
         self._real_outputs = []
@@ -107,18 +109,20 @@ class Slave(Fmi2Slave):
         _filed_slaves()[threading.get_ident()] = self
 
     # -- declarations -----------------------------------------------------
-    def parameter(self, name, start, unit, description, type="Real", domain=None):
-        """A fixed parameter; Integer parameters take no unit (FMI 2.0). `domain`: the
-        values that make physical sense (checked at initialization)."""
+    def parameter(self, name, start, unit, description, type="Real", domain=None, tunable=False):
+        """A fixed parameter (`tunable`: one a host may change between steps, for models
+        whose `build` keeps no state); Integer parameters take no unit (FMI 2.0).
+        `domain`: the values that make physical sense (checked at initialization)."""
         if domain is not None:
             if not domain.admits(start):
                 raise ValueError(f"start value {start} of '{name}' is not {domain}")
             self.domains[name] = domain
         setattr(self, name, start)
-        var = _TYPES[type](name, causality=Fmi2Causality.parameter,
-                           variability=Fmi2Variability.fixed, description=description)
+        variability = Fmi2Variability.tunable if tunable else Fmi2Variability.fixed
+        var = _TYPES[type](name, causality=Fmi2Causality.parameter, variability=variability,
+                           description=description)
         self._declare(var, unit)
-        self._fixed.add(var.value_reference)
+        (self._tunable if tunable else self._fixed).add(var.value_reference)
         self._parameters.append(name)
 
     def input(self, name, start, unit, description, type="Real"):
@@ -244,6 +248,8 @@ class Slave(Fmi2Slave):
                     self.error(f"parameter '{var.name}' is fixed and cannot be set after "
                                "initialization")
                     return
+                self._dirty = True
+            elif vr in self._tunable:
                 self._dirty = True
             var.setter(value)
 

@@ -60,7 +60,8 @@ def _run(p):
                    help="save the running system at these times [s] into OUTPUT/checkpoints/T")
     p.add_argument("--resume", metavar="CHECKPOINT",
                    help="continue a run from a checkpoint file (SYSTEM may be left out: the checkpoint names "
-                   "its archive; parameter set, --set, --step-size, --record and --algorithm come from it)")
+                   "its archive; parameter set, overrides, --step-size, --record and --algorithm come from it; "
+                   "--set then changes tunable parameters and open inputs at the checkpoint's time)")
 
 
 def _export(p):

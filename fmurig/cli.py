@@ -102,8 +102,8 @@ def _run(args):
     import orchestrator
 
     if args.resume:
-        given = [o for o, v in (("--parameter-set", args.parameter_set), ("--set", args.set),
-                                ("--step-size", args.step_size), ("--record", args.record)) if v]
+        given = [o for o, v in (("--parameter-set", args.parameter_set), ("--step-size", args.step_size),
+                                ("--record", args.record)) if v]
         if given or args.algorithm != "feedthrough":
             raise InputError(f"--resume: {', '.join(given) or '--algorithm'} cannot be given: the checkpoint fixes it")
     elif not args.system:

@@ -17,6 +17,7 @@ from orchestrator.interrupts import DeferredSignals, remove_on_forced_stop
 from orchestrator.master import Master
 from orchestrator.plan import FEEDTHROUGH, build_plan
 from orchestrator.recording import FORMATS, Recorder, read_table, write_metadata
+from orchestrator.values import changeable, parse_value
 
 RESULTS = Path("results")   # default results folder, relative to the current folder
 FORCED_STOP_WAIT = 0.5      # s a forced stop waits for rows being moved to the recorder
@@ -96,8 +97,8 @@ def run(system, parameter_set=None, stop_time=None, overrides=None, algorithm=FE
     communication step [s]. `checkpoint_at`: times [s] at which the whole system is saved
     into `<output>/checkpoints/<T>`; `resume`: a checkpoint file to continue from (its
     archive, parameter set, overrides, step sizes, records and algorithm are the run's;
-    `system` may be None, and only `stop_time`, `output`, `format` and `checkpoint_at` are
-    taken), writing tables from the checkpoint's time on.
+    `system` may be None), writing tables from the checkpoint's time on; `overrides` then
+    are changes made at that time, to tunable parameters and open inputs only.
 
     Raises `InputError` for malformed input (nothing is instantiated, nothing written),
     `RunFailure` when the run stops early (what was recorded is on disk, and run.json
@@ -113,7 +114,8 @@ def run(system, parameter_set=None, stop_time=None, overrides=None, algorithm=FE
     if checkpoint is not None:
         system = system if system is not None else checkpoint.header["archive"]
         header = checkpoint.header
-        parameter_set, overrides, algorithm = header["parameter_set"], header["overrides"], header["algorithm"]
+        changes, overrides = overrides, header["overrides"]
+        parameter_set, algorithm = header["parameter_set"], header["algorithm"]
         record, step_sizes = header["record"], header["step_sizes"]
         stop_time = stop_time if stop_time is not None else header["stop_time"]
     path = resolve_system(system)
@@ -122,7 +124,8 @@ def run(system, parameter_set=None, stop_time=None, overrides=None, algorithm=FE
         remove_on_forced_stop(workdir)
         try:
             output = _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output,
-                          format, record, progress, step_sizes, checkpoint_at, checkpoint)
+                          format, record, progress, step_sizes, checkpoint_at, checkpoint,
+                          changes if checkpoint is not None else None)
         finally:
             remove_on_forced_stop(workdir, keep=False)
     return RunResult(output)
@@ -152,8 +155,22 @@ def _check_resumable(plan, checkpoint, description):
     components = [{"name": c.name, "guid": c.model.guid} for c in plan.components]
     if header["components"] != components or header["base_step"] != plan.base_step \
             or header["start_time"] != plan.start_time or header["tick"] != _tick(plan, header["time"], "--resume at"):
-        raise InputError(f"--resume {checkpoint.path}: its components, base step or times are not this "
+        raise InputError(f"--resume {checkpoint.path}: the checkpoint's components, base step or times are not this "
                          "system's")
+
+
+def resume_changes(plan, changes):
+    """[(component plan, variable, value)] of the changes made at a checkpoint's time:
+    each a tunable parameter or an open input, its value of the variable's type."""
+    by_name, found = {c.name: c for c in plan.components}, []
+    for target, value in (changes or {}).items():
+        what = f"--set '{target}={value}'"
+        component, _, name = str(target).partition(".")
+        if component not in by_name or not name:
+            raise InputError(f"{what}: no component variable '{target}'")
+        variable = changeable(by_name[component], name, f"{what} with --resume")
+        found.append((by_name[component], variable, parse_value(variable, value, what)))
+    return found
 
 
 def _checkpointing(plan, times, output, given):
@@ -176,13 +193,14 @@ def _checkpointing(plan, times, output, given):
 
 
 def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output, format, record,
-         progress, step_sizes, checkpoint_at=(), checkpoint=None):
+         progress, step_sizes, checkpoint_at=(), checkpoint=None, changes=None):
     description = ssp.load(path, workdir)
     plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
     if checkpoint is not None:
         _check_resumable(plan, checkpoint, description)
         if checkpoint.tick >= plan.total_ticks:
             raise InputError(f"--stop-time {plan.stop_time:g}: not after the checkpoint's time {checkpoint.time:g} s")
+        changes = resume_changes(plan, changes)
     if signals.signal is not None:
         raise RunInterrupted(f"interrupted by {signals.name} before the run started", signals.signal)
     output = Path(output) if output is not None else RESULTS / description.name
@@ -196,7 +214,8 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     if checkpoint is not None:
-        metadata["resumed_from"] = {"checkpoint": str(checkpoint.path), "time": checkpoint.time}
+        metadata["resumed_from"] = {"checkpoint": str(checkpoint.path), "time": checkpoint.time,
+                                    "changes": {f"{c.name}.{v.name}": value for c, v, value in changes}}
     given = {key: metadata[key] for key in ("system", "archive", "archive_sha256", "overrides", "seeds",
                                             "algorithm", "base_step", "start_time", "stop_time")}
     given.update(archive=str(Path(path).resolve()), parameter_set=parameter_set, record=list(record),
@@ -204,7 +223,7 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
     ticks, on_checkpoint = _checkpointing(plan, [t for t in checkpoint_at if checkpoint is None
                                                  or t > checkpoint.time], output, given)
     recorder = Recorder(output, plan.components, format)
-    master = Master(plan, recorder, progress, signals, ticks, on_checkpoint, checkpoint)
+    master = Master(plan, recorder, progress, signals, ticks, on_checkpoint, checkpoint, changes)
     finished = []   # the run's outcome, once its tables are closed and run.json written
 
     def finish(failure, close_tables=True):

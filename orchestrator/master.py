@@ -22,12 +22,14 @@ import threading
 import time
 from pathlib import Path
 
+from fmpy.fmi1 import FMICallException
+
 from orchestrator.archive import extract_zip
 from orchestrator.errors import CheckpointRefused, RunFailure, RunInterrupted
 from orchestrator.fmi import FmuInstance
 from orchestrator.interrupts import remove_on_forced_stop
 from orchestrator.recording import BLOCK_ROWS
-from orchestrator.stepping import SteppingLoop
+from orchestrator.stepping import SteppingLoop, call_failure
 
 _UNPACKED = {}
 
@@ -65,17 +67,19 @@ class Master:
 
     `checkpoints`: ticks before which `on_checkpoint(tick, snapshot)` is called with the
     whole system's state (the rows up to the tick before are with the recorder);
-    `resume`: a `Checkpoint` of this plan to continue from, restored after initialization.
+    `resume`: a `Checkpoint` of this plan to continue from, restored after initialization,
+    then `changes` [(component plan, variable, value)] set.
     """
 
     CHUNK = BLOCK_ROWS
 
     def __init__(self, plan, recorder, progress=None, signals=None, checkpoints=(), on_checkpoint=None,
-                 resume=None):
+                 resume=None, changes=()):
         self.plan = plan
         self.checkpoints = sorted(checkpoints)
         self.on_checkpoint = on_checkpoint
         self.resume = resume
+        self.changes = changes
         self.recorder = recorder
         self.progress = progress
         self.signals = signals
@@ -106,6 +110,13 @@ class Master:
                 self.loop.restore(self.resume.snapshot)
             except RunFailure as exc:
                 raise CheckpointRefused(f"--resume {self.resume.path}: the checkpoint does not restore: {exc}") from None
+            for component, variable, value in self.changes:
+                instance = self.instances[component.index]
+                try:
+                    instance.set(variable.type, [variable.vr], [value])
+                except FMICallException as exc:
+                    raise call_failure(component.name, f"setting '{variable.name}' at resume", self.time, exc,
+                                       instance.last_error()) from None
             self.ticks_done = self.loop.tick - 1
             self.time = self.loop.time_at(self.ticks_done)
 

@@ -102,6 +102,20 @@ def settable(component, name, what):
     return variable
 
 
+def changeable(component, name, what):
+    """A variable a master may change after initialization (FMI 2.0.4 §4.2.4): a tunable
+    parameter, or an input no connection drives."""
+    variable = settable(component, name, what)
+    if variable.causality == "input":
+        if any(v.name == name for v, _, _ in component.inputs):
+            raise InputError(f"{what}: '{component.name}.{name}' is driven by a connection")
+        return variable
+    if variable.variability != "tunable":
+        raise InputError(f"{what}: '{component.name}.{name}' is a {variable.variability} parameter; after "
+                         "initialization FMI lets a master change only tunable parameters and inputs")
+    return variable
+
+
 def parse_override(text):
     """'component.variable=value' -> (component, variable, value text)."""
     target, sep, value = text.partition("=")

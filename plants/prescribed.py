@@ -50,15 +50,16 @@ def parameter_unit(field, unit):
     return unit
 
 
-def declare(slave, prefix, unit, what, **defaults):
-    """Declare the seven parameters of a prescribed signal `what` on an FMU."""
+def declare(slave, prefix, unit, what, tunable=False, **defaults):
+    """Declare the seven parameters of a prescribed signal `what` on an FMU (`tunable`:
+    a host may change them between steps, on an FMU whose signals are all its model)."""
     head = f"{prefix}_" if prefix else ""
     texts = {"offset": "offset", "rate": "constant rate", "amp": "sine amplitude",
              "freq": "sine frequency", "phase": "sine phase", "step_amp": "step amplitude",
              "step_time": "step time"}
     for field in FIELDS:
         slave.parameter(head + field, float(defaults.get(field, 0.0)),
-                        parameter_unit(field, unit), f"{what}: {texts[field]}")
+                        parameter_unit(field, unit), f"{what}: {texts[field]}", tunable=tunable)
 
 
 def from_attributes(owner, prefix):

@@ -135,9 +135,32 @@ def test_a_checkpoint_of_another_archive_is_refused(fmu_dir, checkpoint, tmp_pat
 
 
 def test_options_the_checkpoint_fixes_cannot_be_given_with_resume(checkpoint, tmp_path):
-    for option in (["--set", "Camera.noise_level=0.1"], ["--parameter-set", "ship"], ["--algorithm", "jacobi"]):
+    for option in (["--step-size", "Camera=0.08"], ["--parameter-set", "ship"], ["--algorithm", "jacobi"]):
         result = _fmurig("run", "--resume", checkpoint, *option, "--output", tmp_path / "o")
         assert result.returncode == 2 and "the checkpoint fixes it" in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize("change, says", [("Camera.noise_level=0.1", "is a fixed parameter"),
+                                          ("PanTilt.u1=1", "is driven by a connection"),
+                                          ("Target.x_step_amp=abc", "not a valid Real value"),
+                                          ("Target.nosuch=1", "has no variable 'nosuch'")])
+def test_only_tunable_parameters_and_open_inputs_change_at_resume(checkpoint, tmp_path, change, says):
+    result = _fmurig("run", "--resume", checkpoint, "--set", change, "--output", tmp_path / "o")
+    assert result.returncode == 2 and says in result.stderr and len(result.stderr.splitlines()) == 1, result.stderr
+
+
+def test_a_tunable_parameter_changed_at_resume_acts_from_there(fmu_dir, checkpoint, tmp_path):
+    """The target steps 1 m in x at 0.3 s: changed when resuming at 0.2 s, the run equals a
+    run that had the step from the start (it acts only after 0.2 s)."""
+    archive = fmu_dir / "pantilt_encoder_cascade.ssp"
+    straight = orchestrator.run(archive, stop_time=0.4, output=tmp_path / "straight",
+                                overrides={"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3})
+    plain = orchestrator.run(archive, stop_time=0.4, output=tmp_path / "plain")
+    changed = orchestrator.run(None, resume=checkpoint, output=tmp_path / "changed",
+                               overrides={"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3})
+    _same_tables_from(straight.output, changed.output, 0.2)
+    assert changed["Target"]["x"][-1] == pytest.approx(plain["Target"]["x"][-1] + 1.0, abs=1e-12)
+    assert changed.metadata["resumed_from"]["changes"] == {"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3}
 
 
 @pytest.mark.parametrize("times, says", [(["0.0005"], "not a whole number of base steps"),

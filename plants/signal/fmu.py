@@ -23,7 +23,7 @@ class Signal(Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         unit = type(self).unit
-        prescribed.declare(self, "", unit, "signal", amp=1.0, freq=0.2)
+        prescribed.declare(self, "", unit, "signal", tunable=True, amp=1.0, freq=0.2)
         self.time = 0.0
         self.input("u", 0.0, unit, "added to the signal from the next communication point (driven from outside)")
         self._held = 0.0

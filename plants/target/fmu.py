@@ -18,9 +18,9 @@ class Target(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        prescribed.declare(self, "x", "m", "target x in G", amp=2.0, freq=0.05)
-        prescribed.declare(self, "y", "m", "target y in G", offset=10.0)
-        prescribed.declare(self, "z", "m", "target z in G", amp=0.5, freq=0.1)
+        prescribed.declare(self, "x", "m", "target x in G", tunable=True, amp=2.0, freq=0.05)
+        prescribed.declare(self, "y", "m", "target y in G", tunable=True, offset=10.0)
+        prescribed.declare(self, "z", "m", "target z in G", tunable=True, amp=0.5, freq=0.1)
         self.time = 0.0
         for index, axis in enumerate("xyz"):
             self.input(f"{axis}_shift", 0.0, "m", f"added to the target's {axis} in G from the next communication point (driven from outside)")
