@@ -7,7 +7,8 @@ import re
 import time
 from pathlib import Path
 
-from benchmarks import export, flagship, fmu_costs, host_threads, long_run, machine, startup, sweep_speedup
+from benchmarks import (export, flagship, fmu_costs, host_threads, long_run, machine, startup, sweep_speedup,
+                        warm_start)
 
 BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop (issue 7)", flagship),
               "fmu-costs": ("Cost of one FMU step (issue 7)", fmu_costs),
@@ -15,6 +16,7 @@ BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop 
               "host-threads": ("FMU calls from a C host's worker thread (issue 21)", host_threads),
               "sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup),
               "startup": ("Start-up of the command line (issue 26)", startup),
+              "warm-start": ("Warm-start sweeps from a checkpoint (issue 26)", warm_start),
               "long-run": ("One simulated hour of the flagship (issue 7)", long_run)}
 DEFAULT = tuple(BENCHMARKS)
 HEADER = ("# Benchmark results\n\nWritten by `python -m benchmarks` (see `benchmarks/__main__.py`). "

@@ -143,6 +143,9 @@ def _sweep(p):
     p.add_argument("--workers", type=int, help="local cluster size (default: the number of cores)")
     p.add_argument("--output", help="sweep folder (default results/sweep_<system>)")
     p.add_argument("--traces", action="store_true", help="keep every run's recorded tables")
+    p.add_argument("--from-checkpoint", metavar="CHECKPOINT",
+                   help="start every run from this checkpoint of the system (fmurig run --checkpoint-at): "
+                   "only tunable parameters and open inputs vary, the metrics cover the runs from its time on")
 
 
 def _plot_sweep(p):

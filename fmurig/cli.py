@@ -196,7 +196,8 @@ def _sweep(args):
                   samples=args.samples if args.samples is not None else study.get("samples", 1),
                   seed=args.seed if args.seed is not None else study.get("seed", 0),
                   metrics=args.metrics or study.get("metrics"),
-                  stop_time=args.stop_time or study.get("stop_time"), output=args.output, traces=args.traces)
+                  stop_time=args.stop_time or study.get("stop_time"), output=args.output, traces=args.traces,
+                  from_checkpoint=args.from_checkpoint or study.get("from_checkpoint"))
     print(f"sweep of {sweep.name}: {len(sweep.runs)} runs into {sweep.output}")
     bar = {}
 

@@ -18,6 +18,7 @@ _WHERE = {
     "lock_folder": "files", "new_file": "files", "plain_name": "files", "replace_atomically": "files",
     "write_new": "files", "DeferredSignals": "interrupts", "FEEDTHROUGH": "plan", "JACOBI": "plan",
     "build_plan": "plan", "model_description": "variables", "settable": "values", "xsd_double": "values",
+    "changeable": "values", "read_checkpoint": "checkpoints",
     "read_table": "recording", "load_system": "ssp",
 }
 __all__ = sorted(_WHERE)

@@ -12,6 +12,12 @@ pointed at the same output resumes and runs only what is missing. The table is
 `<output>/sweep.parquet`: one row per run with `run`, `seed`, `status`, `message`, the
 varied values and the metrics; `traces=True` also keeps every run's recorded tables under
 `<output>/traces/run-NNNNN/`.
+
+A warm-start sweep (`from_checkpoint`) starts every run from one checkpoint of the system
+(`fmurig run --checkpoint-at`): the transient before it is simulated once. Its variations
+may only be what FMI lets a master change after initialization — tunable parameters and
+open inputs — set at the checkpoint's time; the parameter set, overrides and seeds are the
+checkpoint's, and the metrics cover the runs from the checkpoint's time on.
 """
 import hashlib
 import json
@@ -35,11 +41,11 @@ POLL_SECONDS = 0.1
 
 
 # -- one run, on a worker -------------------------------------------------------------
-def _archive_on_worker(archive, sha256):
-    """The archive as a local file: `archive` is its bytes (scattered) or a path."""
+def _archive_on_worker(archive, sha256, suffix=".ssp"):
+    """The archive (or checkpoint) as a local file: `archive` is its bytes (scattered) or a path."""
     if isinstance(archive, (str, Path)):
         return Path(archive)
-    cached = Path(tempfile.gettempdir()) / f"fmurig-sweep-{sha256}.ssp"
+    cached = Path(tempfile.gettempdir()) / f"fmurig-sweep-{sha256}{suffix}"
     if not cached.exists():
         partial = cached.with_suffix(f".{os.getpid()}.part")
         write_new(partial, archive)
@@ -47,8 +53,9 @@ def _archive_on_worker(archive, sha256):
     return cached
 
 
-def execute_run(archive, sha256, definition, spec, traces=False):
-    """Run one sweep member; returns (row, traces {component: parquet bytes} or None)."""
+def execute_run(archive, sha256, definition, spec, traces=False, checkpoint=None):
+    """Run one sweep member (from `checkpoint`, its bytes or path, if given); returns
+    (row, traces {component: parquet bytes} or None)."""
     import orchestrator
 
     metrics = [MetricSpec(m) for m in definition["metrics"]]
@@ -62,10 +69,16 @@ def execute_run(archive, sha256, definition, spec, traces=False):
         path = _archive_on_worker(archive, sha256)
         records = sorted({r for m in metrics for r in m.records})
         try:
-            result = orchestrator.run(path, parameter_set=definition["parameter_set"],
-                                      stop_time=definition["stop_time"], overrides=spec.overrides,
-                                      step_sizes=spec.step_sizes, record=records,
-                                      output=workdir / "run", format="parquet")
+            if checkpoint is not None:
+                start = definition["from_checkpoint"]
+                result = orchestrator.run(path, resume=_archive_on_worker(checkpoint, start["sha256"], ".checkpoint"),
+                                          stop_time=definition["stop_time"], overrides=spec.overrides,
+                                          output=workdir / "run", format="parquet")
+            else:
+                result = orchestrator.run(path, parameter_set=definition["parameter_set"],
+                                          stop_time=definition["stop_time"], overrides=spec.overrides,
+                                          step_sizes=spec.step_sizes, record=records,
+                                          output=workdir / "run", format="parquet")
         except RunInterrupted:
             raise   # not an outcome of the run: the sweep stops and resume runs it again
         except (InputError, RunFailure) as exc:
@@ -88,26 +101,47 @@ def execute_run(archive, sha256, definition, spec, traces=False):
 
 
 # -- the sweep ------------------------------------------------------------------------
-def _check_targets(plan, variations):
-    """Every target names a component and, for `component.variable`, a parameter or input."""
-    from orchestrator import settable
+def _check_targets(plan, variations, warm=False):
+    """Every target names a component and, for `component.variable`, a parameter or input;
+    from a checkpoint (`warm`), one FMI lets a master change after initialization."""
+    from orchestrator import changeable, settable
 
     by_name = {c.name: c for c in plan.components}
     for variation in variations:
         for target in variation.targets:
             component, _, variable = target.partition("@" if target.endswith("@step") else ".")
+            what = f"--vary '{variation.text}'"
             if component not in by_name:
-                raise InputError(f"--vary '{variation.text}': unknown component '{component}'")
+                raise InputError(f"{what}: unknown component '{component}'")
+            if target.endswith("@step") and warm:
+                raise InputError(f"{what}: a communication step cannot change from a checkpoint (it is part of "
+                                 "the checkpointed plan)")
             if not target.endswith("@step"):
-                settable(by_name[component], variable, f"--vary '{variation.text}'")
+                (changeable if warm else settable)(by_name[component], variable,
+                                                   what + (" from a checkpoint" if warm else ""))
+
+
+def _warm_start(checkpoint, sha256, parameter_set, stop_time):
+    """(parameter set, stop time) of a sweep from `checkpoint`, which must be of its archive."""
+    header = checkpoint.header
+    if header["archive_sha256"] != sha256:
+        raise InputError(f"--from-checkpoint {checkpoint.path}: a checkpoint of {header['system']}, not of the "
+                         "sweep's archive (SHA-256 differs)")
+    if parameter_set is not None and parameter_set != header["parameter_set"]:
+        raise InputError(f"--from-checkpoint {checkpoint.path}: it fixes the parameter set "
+                         f"'{header['parameter_set']}', not '{parameter_set}'")
+    stop_time = stop_time if stop_time is not None else header["stop_time"]
+    if not stop_time > checkpoint.time:
+        raise InputError(f"--stop-time {stop_time:g}: not after the checkpoint's time {checkpoint.time:g} s")
+    return header["parameter_set"], stop_time
 
 
 class Sweep:
     """A validated sweep: its definition, its runs and its output folder."""
 
     def __init__(self, system, parameter_set=None, variations=(), samples=1, seed=0, metrics=None,
-                 stop_time=None, output=None, traces=False):
-        from orchestrator import RESULTS, build_plan, load_system, resolve_system
+                 stop_time=None, output=None, traces=False, from_checkpoint=None):
+        from orchestrator import RESULTS, build_plan, load_system, read_checkpoint, resolve_system
 
         if not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
             raise InputError(f"--seed {seed}: a sweep seed is a whole number from 0 to 2**63 - 1")
@@ -117,6 +151,9 @@ class Sweep:
         data = self.archive.read_bytes()
         self.sha256 = hashlib.sha256(data).hexdigest()
         self.variations = [v if isinstance(v, Variation) else parse_variation(v) for v in variations]
+        self.checkpoint = read_checkpoint(from_checkpoint) if from_checkpoint is not None else None
+        if self.checkpoint is not None:
+            parameter_set, stop_time = _warm_start(self.checkpoint, self.sha256, parameter_set, stop_time)
         with tempfile.TemporaryDirectory(prefix="fmurig_sweep_") as workdir:
             description = load_system(self.archive, workdir)
             metrics = list(metrics) if metrics else default_metrics(description)
@@ -125,14 +162,25 @@ class Sweep:
             except ValueError as exc:
                 raise InputError(str(exc)) from None
             records = sorted({r for m in self.metrics for r in m.records})
-            base = build_plan(description, parameter_set, stop_time=stop_time, record=records)
-            _check_targets(base, self.variations)
-            seeded = [c.name for c in base.components
-                      if "seed" in c.variables and c.variables["seed"].causality == "parameter"]
+            if self.checkpoint is not None:
+                header = self.checkpoint.header
+                base = build_plan(description, parameter_set, header["overrides"], header["algorithm"], stop_time,
+                                  header["record"], header["step_sizes"])
+            else:
+                base = build_plan(description, parameter_set, stop_time=stop_time, record=records)
+            _check_targets(base, self.variations, warm=self.checkpoint is not None)
+            if self.checkpoint is not None:
+                recorded = {f"{c.name}.{v.name}" for c in base.components for v in c.recorded}
+                missing = [r for r in records if r not in recorded]
+                if missing:
+                    raise InputError(f"--from-checkpoint: the metrics need {', '.join(missing)}, which the "
+                                     "checkpointed run does not record (give it --record)")
+            seeded = [c.name for c in base.components if self.checkpoint is None
+                      and "seed" in c.variables and c.variables["seed"].causality == "parameter"]
             self.runs = run_specs(self.variations, samples, seed, seeded)
             # the first and last run's values, before any worker starts; a value the
             # variable does not admit is that run's failure, not the sweep's
-            for spec in self.runs[:1] + self.runs[-1:]:
+            for spec in self.runs[:1] + self.runs[-1:] if self.checkpoint is None else ():
                 try:
                     build_plan(description, parameter_set, spec.overrides, stop_time=stop_time,
                                step_sizes=spec.step_sizes, record=records)
@@ -143,6 +191,10 @@ class Sweep:
                            "parameter_set": parameter_set, "variations": [v.text for v in self.variations],
                            "samples": samples, "seed": seed, "metrics": [m.text for m in self.metrics],
                            "stop_time": stop_time, "traces": bool(traces), "runs": len(self.runs)}
+        if self.checkpoint is not None:
+            self.definition["from_checkpoint"] = {
+                "path": str(self.checkpoint.path), "time": self.checkpoint.time,
+                "sha256": hashlib.sha256(self.checkpoint.path.read_bytes()).hexdigest()}
         self.traces = bool(traces)
         self.output = Path(output) if output else RESULTS / f"sweep_{self.name}"
         self.columns = (["run", "seed", "status", "message"]
@@ -257,7 +309,8 @@ class Sweep:
             with DeferredSignals(force=False) as signals:
                 if scheduler == SERIAL:
                     for spec in pending:
-                        record(*execute_run(self.archive, self.sha256, self.definition, spec, self.traces))
+                        record(*execute_run(self.archive, self.sha256, self.definition, spec, self.traces,
+                                            self.checkpoint.path if self.checkpoint else None))
                         if signals.signal is not None:
                             raise RunInterrupted(f"sweep interrupted by {signals.name}", signals.signal)
                 elif pending:
@@ -284,7 +337,9 @@ class Sweep:
         try:
             log(f"dask: {len(client.scheduler_info()['workers'])} workers at {client.scheduler.address}")
             archive = client.scatter(self.archive.read_bytes(), broadcast=True)
-            futures = [client.submit(execute_run, archive, self.sha256, self.definition, spec, self.traces,
+            checkpoint = (client.scatter(self.checkpoint.path.read_bytes(), broadcast=True)
+                          if self.checkpoint else None)
+            futures = [client.submit(execute_run, archive, self.sha256, self.definition, spec, self.traces, checkpoint,
                                      key=f"fmurig-{self.sha256[:12]}-run-{spec.index}", pure=False)
                        for spec in pending]
             lost = 0

@@ -181,7 +181,7 @@ def shipped_study(name):
 
 def load_study(path):
     """A study file (TOML): system, parameter_set, vary {TARGETS: SPEC}, samples, seed,
-    metrics, stop_time. `path` may also name a shipped study (`quadrotor_inertia_pid`)."""
+    metrics, stop_time, from_checkpoint. `path` may also name a shipped study (`quadrotor_inertia_pid`)."""
     import tomllib
 
     if not Path(path).exists() and shipped_study(path) is not None:
@@ -191,7 +191,7 @@ def load_study(path):
     except (OSError, ValueError) as exc:   # TOMLDecodeError and UnicodeDecodeError are ValueErrors
         raise InputError(f"study {path}: {exc}") from None
     known = {"system": str, "parameter_set": str, "vary": dict, "samples": int, "seed": int,
-             "metrics": list, "stop_time": (int, float), "description": str}
+             "metrics": list, "stop_time": (int, float), "description": str, "from_checkpoint": str}
     unknown = set(study) - set(known)
     if unknown or "system" not in study:
         raise InputError(f"study {path}: needs 'system'" + (f"; unknown keys {', '.join(sorted(unknown))}"

@@ -188,3 +188,52 @@ def test_a_component_that_cannot_serialize_its_state_is_named_before_the_run(fmu
     assert result.returncode == 2 and "component 'ref'" in result.stderr and "cannot save its state" in result.stderr, \
         result.stderr
     assert _fmurig("run", archive, "--output", tmp_path / "p").returncode == 0
+
+
+def test_a_warm_start_sweep_gives_the_full_sweeps_rows(fmu_dir, tmp_path):
+    """Target steps at 0.5 s by a varied amplitude; from a checkpoint at 0.4 s, the sweep's
+    rows and its runs' tables after 0.4 s equal those of the sweep that runs from 0 s
+    (with the checkpointed run's seeds)."""
+    import pyarrow.parquet as pq
+
+    from studies.sweep import SERIAL, Sweep
+
+    archive = fmu_dir / "pantilt_vision_pid.ssp"
+    transient = orchestrator.run(archive, stop_time=0.401, checkpoint_at=[0.4], output=tmp_path / "transient",
+                                 overrides={"Target.x_step_time": 0.5})
+    seeds = [f"{c}.seed=[{s}]" for c, s in transient.metadata["seeds"].items()]
+    metrics = ["final:PanTilt.alpha", "final:VisionPID.u1"]
+    full = Sweep(archive, None, ["Target.x_step_amp=[0.5, 2.0]", "Target.x_step_time=[0.5]", *seeds],
+                 metrics=metrics, stop_time=0.8, output=tmp_path / "full", traces=True).run(SERIAL, log=lambda *_: None)
+    warm = Sweep(archive, None, ["Target.x_step_amp=[0.5, 2.0]"], metrics=metrics, stop_time=0.8,
+                 output=tmp_path / "warm", traces=True,
+                 from_checkpoint=tmp_path / "transient" / "checkpoints" / "0.4").run(SERIAL, log=lambda *_: None)
+    a, b = pq.read_table(full).to_pydict(), pq.read_table(warm).to_pydict()
+    assert b["status"] == ["completed", "completed"], b["message"]
+    for column in ("Target.x_step_amp", *[c for c in b if c.startswith(("PanTilt", "VisionPID"))]):
+        assert a[column] == b[column], column
+    assert len(set(a[next(c for c in a if c.startswith("PanTilt"))])) == 2   # the amplitude matters
+    for run in ("run-00000", "run-00001"):
+        tables = sorted((tmp_path / "warm" / "traces" / run).glob("*.parquet"))
+        assert [t.name for t in tables] == sorted(p.name for p in (tmp_path / "full" / "traces" / run).iterdir())
+        for table in tables:
+            mine = pq.read_table(table).to_pydict()
+            theirs = pq.read_table(tmp_path / "full" / "traces" / run / table.name).to_pydict()
+            kept = [i for i, t in enumerate(theirs["time"]) if t >= 0.4]
+            assert mine == {c: [v[i] for i in kept] for c, v in theirs.items()}, (run, table.name)
+
+
+@pytest.mark.parametrize("vary, says", [("Camera.noise_level=[0.001]", "is a fixed parameter"),
+                                        ("Camera@step=[0.08]", "cannot change from a checkpoint"),
+                                        ("PanTilt.u1=[1]", "driven by a connection")])
+def test_a_warm_start_sweep_refuses_what_cannot_change_after_initialization(fmu_dir, tmp_path, vary, says):
+    archive = fmu_dir / "pantilt_vision_pid.ssp"
+    orchestrator.run(archive, stop_time=0.2, checkpoint_at=[0.1], output=tmp_path / "t")
+    result = _fmurig("sweep", archive, "--vary", vary, "--from-checkpoint", tmp_path / "t" / "checkpoints" / "0.1",
+                     "--scheduler", "serial", "--output", tmp_path / "s")
+    assert result.returncode == 2 and says in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert not (tmp_path / "s" / "rows").exists()
+    other = _fmurig("sweep", fmu_dir / "pantilt_encoder_cascade.ssp", "--vary", "Target.x_step_amp=[1]",
+                    "--from-checkpoint", tmp_path / "t" / "checkpoints" / "0.1", "--scheduler", "serial",
+                    "--output", tmp_path / "s2")
+    assert other.returncode == 2 and "not of the sweep's archive" in other.stderr, other.stderr
