@@ -7,7 +7,8 @@
  * logging is on. This library is the FMU's binary: it forwards every FMI call to
  * the pythonfmu library shipped next to it, keeps that library's logging always
  * on, and
- *   - returns fmi2Error from any call during which the slave logged an error;
+ *   - returns fmi2Error from any call during which the slave logged an error, and
+ *     fmi2Warning from one that logged a warning and succeeded;
  *   - passes warnings and errors to the host always, other messages only when
  *     the host enabled debug logging (for the categories it named, if any).
  * The model code signals a recoverable error by logging it, never by raising.
@@ -84,7 +85,7 @@ typedef struct {
     char name[256];
     fmi2CallbackFunctions host;
     fmi2CallbackFunctions own;
-    int error_logged;
+    int error_logged, warning_logged;   /* the slave logged at that status during this call */
     int debug_logging;
     size_t n_categories;
     char categories[MAX_CATEGORIES][64];
@@ -606,6 +607,8 @@ static void relay_logger(fmi2ComponentEnvironment env, fmi2String instance,
     Wrapper *w = (Wrapper *)env;
     if (status == fmi2Error || status == fmi2Fatal)
         w->error_logged = 1;
+    else if (status == fmi2Warning)
+        w->warning_logged = 1;
     if (!w->host.logger)
         return;
     if (status == fmi2OK || status == fmi2Discard) {
@@ -917,25 +920,33 @@ static fmi2Status settle(Wrapper *w, fmi2Status status)
     return status;
 }
 
-/* A call during which the slave logged an error answers fmi2Error; an error moves the
-   instance to the error state. */
+/* A call during which the slave logged an error answers fmi2Error (and moves the instance
+   to the error state); one during which it logged a warning, and that answered fmi2OK,
+   answers fmi2Warning (FMI 2.0.4 §2.1.3: the message explains it). */
+static fmi2Status logged_status(const Wrapper *w, fmi2Status status)
+{
+    if (w->error_logged && status < fmi2Error)
+        return fmi2Error;
+    if (w->warning_logged && status == fmi2OK)
+        return fmi2Warning;
+    return status;
+}
+
 #define GUARDED(function, mask, call)                                         \
     Wrapper *w = (Wrapper *)c;                                                \
     if (!allowed(w, function, mask))                                          \
         return fmi2Error;                                                     \
     if (!arguments_given(w, function, n, vr, v))                              \
         return fmi2Error;                                                     \
-    w->error_logged = 0;                                                      \
+    w->error_logged = w->warning_logged = 0;                                                      \
     fmi2Status status = (call);                                               \
-    if (w->error_logged && status < fmi2Error)                                \
-        status = fmi2Error;                                                   \
+    status = logged_status(w, status);                                        \
     return settle(w, status);
 
 /* Run `call` guarded; on success (fmi2OK or fmi2Warning) move to `next`. */
 static fmi2Status transition(Wrapper *w, fmi2Status status, int next)
 {
-    if (w->error_logged && status < fmi2Error)
-        status = fmi2Error;
+    status = logged_status(w, status);
     if (status <= fmi2Warning)
         w->state = next;
     return settle(w, status);
@@ -1119,9 +1130,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
     w->n_categories = on == fmi2True && cats ? n : 0;
     for (size_t i = 0; i < w->n_categories; i++)
         snprintf(w->categories[i], sizeof w->categories[i], "%s", cats[i] ? cats[i] : "");
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     fmi2Status status = api.SetDebugLogging(w->inner, fmi2True, 0, NULL);
-    return settle(w, w->error_logged && status < fmi2Error ? fmi2Error : status);
+    return settle(w, logged_status(w, status));
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1)
@@ -1134,7 +1145,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fm
             "%g s not before it", t0, t1);
         return fmi2Error;
     }
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     fmi2Status status = api.SetupExperiment(w->inner, td, tol, t0, sd, t1);
     if (status <= fmi2Warning && !w->error_logged)
         w->time = t0;
@@ -1146,7 +1157,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     Wrapper *w = (Wrapper *)c;
     if (!allowed(w, "fmi2EnterInitializationMode", MASK_fmi2EnterInitializationMode))
         return fmi2Error;
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     return transition(w, api.EnterInitializationMode(w->inner), INITIALIZATION_MODE);
 }
 
@@ -1155,7 +1166,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     Wrapper *w = (Wrapper *)c;
     if (!allowed(w, "fmi2ExitInitializationMode", MASK_fmi2ExitInitializationMode))
         return fmi2Error;
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     return transition(w, api.ExitInitializationMode(w->inner), STEP_COMPLETE);
 }
 
@@ -1164,7 +1175,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
     Wrapper *w = (Wrapper *)c;
     if (!allowed(w, "fmi2Terminate", MASK_fmi2Terminate))
         return fmi2Error;
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     return transition(w, api.Terminate(w->inner), TERMINATED);
 }
 
@@ -1176,7 +1187,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     if (!allowed(w, "fmi2Reset", MASK_fmi2Reset))
         return fmi2Error;
     drop_fast_path(w);
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     fmi2Status status = api.Reset(w->inner);
     take_fast_path(w, w->name);
     w->time = 0.0;
@@ -1215,10 +1226,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
             free(into);
         return fmi2Error;
     }
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     fmi2Status status = take_state(w, into);
-    if (w->error_logged && status < fmi2Error)
-        status = fmi2Error;
+    status = logged_status(w, status);
     if (status > fmi2Warning) {
         if (!*s)
             free(into);
@@ -1239,7 +1249,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
     SavedState *from = saved_state(w, "fmi2SetFMUstate", s);
     if (!from || without_fast_path(w, "fmi2SetFMUstate"))
         return fmi2Error;
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     fmi2Status status = give_state(w, from);
     if (status <= fmi2Warning && !w->error_logged)
         w->time = from->time;
@@ -1294,10 +1304,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_pr
             w->time);
         return fmi2Error;
     }
-    w->error_logged = 0;
+    w->error_logged = w->warning_logged = 0;
     fmi2Status status = w->slave ? fast_do_step(w, t, h) : api.DoStep(w->inner, t, h, no_prior);
-    if (w->error_logged && status < fmi2Error)
-        status = fmi2Error;
+    status = logged_status(w, status);
     if (status <= fmi2Warning)
         w->time = t + h;
     else if (status == fmi2Discard)

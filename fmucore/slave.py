@@ -174,6 +174,10 @@ class Slave(Fmi2Slave):
     def error(self, message):
         self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
 
+    def warning(self, message):
+        """Log a warning: the call answers fmi2Warning (the computation goes on)."""
+        self.log(f"{self.instance_name}: {message}", Fmi2Status.warning)
+
     def exit_initialization_mode(self):
         self._initialized = True
         self._refresh()

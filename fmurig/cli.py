@@ -83,6 +83,9 @@ def _summary(result):
         last = ", ".join(f"{c}={table[c][-1]:.4g}" for c in columns[:4]) if len(table["time"]) else ""
         lines.append(f"  {component:<16} every {meta['step_sizes'][component]:g} s, "
                      f"{len(table['time'])} rows  {last}")
+    if meta.get("warnings"):
+        lines.append(f"  {len(meta['warnings'])} warning(s) from the FMUs, the first: {meta['warnings'][0]} "
+                     "(all in run.json)")
     lines.append(f"  results in {result.output}")
     return "\n".join(lines)
 

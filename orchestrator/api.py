@@ -240,6 +240,7 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         metadata.update(status=status, message=str(failure) if failure else None,
                         wall_time=getattr(master, "wall_time", None),
                         component_wall_time=master.component_seconds, ticks=master.ticks_done,
+                        warnings=master.warnings,
                         time=plan.start_time + max(master.ticks_done, 0) * plan.base_step)
         try:
             write_metadata(output, metadata)

@@ -42,6 +42,10 @@ class FmuInstance:
     def _log(self, env, instance, status, category, message):
         self.messages.append((STATUS.get(status, str(status)), message.decode(errors="replace")))
 
+    def warnings(self):
+        """The warning messages the FMU logged (the last ones kept)."""
+        return [message for status, message in self.messages if status == "warning"]
+
     def last_error(self):
         """The last error or fatal message the FMU logged, or None."""
         for status, message in reversed(self.messages):

@@ -88,6 +88,7 @@ class Master:
         self.time = plan.start_time
         self.ticks_done = -1   # the last tick run (none yet)
         self.component_seconds = {}
+        self.warnings = []     # "component: message" of the fmi2Warning answers, if any
         self.recording = threading.Lock()   # held while rows move to the recorder
 
     # -- phases -----------------------------------------------------------------
@@ -184,9 +185,14 @@ class Master:
             self.wall_time = time.perf_counter() - started
             if self.loop is not None:
                 self.component_seconds = {c.name: self.loop.seconds(c.index) for c in self.plan.components}
+                warned = self.loop.warned()
                 self.loop.terminate()
                 with self.recording:
                     self.loop.close()
+            self.warnings = [f"{c.name}: {m}" for c, i in zip(self.plan.components, self.instances)
+                             for m in i.warnings()]
+            if self.loop is not None and warned and not self.warnings:
+                self.warnings = ["a component answered fmi2Warning (without a message)"]
             for instance in self.instances:
                 if self.loop is not None:
                     instance.free()

@@ -177,6 +177,10 @@ class SteppingLoop:
     def total(self):
         return self._lib.loop_total(self._handle)
 
+    def warned(self):
+        """Whether a call answered fmi2Warning since this was last asked."""
+        return bool(self._lib.loop_warned(self._handle))
+
     def terminate(self):
         """fmi2Terminate on every component; the worst FMI status."""
         return self._lib.loop_terminate(self._handle)

@@ -59,7 +59,7 @@ def _build_test_models(base):
     shutil.copytree(ROOT / "tests" / "testmodels", root / "testmodels",
                     ignore=shutil.ignore_patterns("__pycache__"))
     dest = base / "fmus"
-    for name in ("Clock", "Sampler", "Gain", "FailAt", "Slow"):
+    for name in ("Clock", "Sampler", "Gain", "FailAt", "Slow", "WarnAt"):
         build_fmu("testmodels.timing", name, dest, root=root)
     for name in ("OuterStandIn", "InnerStandIn", "ThirdOrderLag"):
         build_fmu("testmodels.standins", name, dest, root=root)

@@ -149,3 +149,38 @@ def test_the_stepping_loop_makes_no_invalid_memory_access(fmu_dir, tmp_path):
     ours = [r for r in reports if "stepping-" in r or "binaries/linux64" in r]
     assert not ours, ours[0]
     assert len(read_table(tmp_path / "PanTilt.parquet")["time"]) == 101
+
+
+def test_warnings_of_the_fmus_reach_run_json_and_the_summary(tmp_path, test_fmu_dir):
+    """A step that logs a warning answers fmi2Warning (the status shim); the run completes,
+    run.json lists the FMU's messages and `fmurig run` says how many there were. A run
+    without warnings lists none."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.model_description import read_model_description
+
+    path = test_fmu_dir / "WarnAt.fmu"
+    md = read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path), str(tmp_path / "x")),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="w")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    assert fmu.fmi2DoStep(fmu.component, 0.0, 0.5, 1) == 0
+    assert fmu.fmi2DoStep(fmu.component, 0.5, 0.25, 1) == 1   # fmi2Warning
+    fmu.terminate()
+    fmu.freeInstance()
+
+    ssd = ssd_text("warning", [("w", "WarnAt.fmu", None, [("y", "output", "Real")])], [], base_step=0.1,
+                   stop_time=1.0)
+    archive = write_archive(tmp_path / "warning.ssp", ssd, [path])
+    result = subprocess.run([str(BIN / "fmurig"), "run", str(archive), "--output", str(tmp_path / "cli")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    meta = json.loads((tmp_path / "cli" / "run.json").read_text())
+    assert meta["status"] == "completed" and meta["warnings"]
+    assert all(w.startswith("w: ") and "past warn_time" in w for w in meta["warnings"]), meta["warnings"]
+    assert f"{len(meta['warnings'])} warning(s) from the FMUs" in result.stdout, result.stdout
+    quiet = orchestrator.run(archive, output=tmp_path / "quiet", overrides={"w.warn_time": 2.0})
+    assert quiet.metadata["warnings"] == []

@@ -91,3 +91,21 @@ class Slow(Slave):
         if current_time >= self.slow_from - 1e-12:
             time.sleep(self.step_seconds)
         self.t = current_time + step_size
+
+
+class WarnAt(Slave):
+    """`y = t`; every step that ends after `warn_time` logs a warning (the step answers
+    fmi2Warning), as a model outside its validity range would."""
+
+    description = "WarnAt: a clock whose steps after warn_time answer fmi2Warning"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=0.001)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.parameter("warn_time", 0.5, "s", "time after which each step warns")
+        self.output("y", "s", "time")
+
+    def advance(self, current_time, step_size):
+        self.y = current_time + step_size
+        if self.y > self.warn_time + 1e-12:
+            self.warning(f"t = {self.y:g} s is past warn_time")
