@@ -1,50 +1,8 @@
-"""Units: the SI base-unit exponents of every unit an fmurig FMU may declare (FMI 2.0
-§2.2.2; "factor" converts to the base units where the unit is not coherent: g, degrees),
-and the conversion of a parameter value given in another unit (an SSV `unit`) through
-the system's and the FMU's unit definitions."""
-import math
+"""Units: the conversion of a parameter value given in another unit (an SSV `unit`)
+through the system's and the FMU's unit definitions (FMI 2.0 §2.2.2; the definitions an
+fmurig FMU writes are toolchain/model_description.py's)."""
 
 from orchestrator.errors import InputError
-
-BASE_UNITS = {
-    "1": {},
-    "1/s": {"s": -1},
-    "1/(rad.s)": {"rad": -1, "s": -1},
-    "s2/rad": {"s": 2, "rad": -1},
-    "rad": {"rad": 1},
-    "1/rad": {"rad": -1},
-    "rad/V": {"rad": 1, "kg": -1, "m": -2, "s": 3, "A": 1},
-    "s/rad": {"s": 1, "rad": -1},
-    "rad/s": {"rad": 1, "s": -1},
-    "rad/s2": {"rad": 1, "s": -2},
-    "rad2": {"rad": 2},
-    "rad2/s": {"rad": 2, "s": -1},
-    "rad2/s2": {"rad": 2, "s": -2},
-    "rad2/s3": {"rad": 2, "s": -3},
-    "s": {"s": 1},
-    "Hz": {"s": -1},
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "A": {"A": 1},
-    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
-    "V/s": {"kg": 1, "m": 2, "s": -4, "A": -1},
-    "V/g": {"kg": 1, "m": 1, "s": -1, "A": -1, "factor": 1 / 9.80665},
-    "V/(deg/s)": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1, "factor": 180 / math.pi},
-    "V/rad": {"kg": 1, "m": 2, "s": -3, "A": -1, "rad": -1},
-    "V/(rad.s)": {"kg": 1, "m": 2, "s": -4, "A": -1, "rad": -1},
-    "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
-    "V.s2/rad": {"kg": 1, "m": 2, "s": -1, "A": -1, "rad": -1},
-    "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
-    "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
-    "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1},
-    "kg.m2": {"kg": 1, "m": 2},
-    "kg": {"kg": 1},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "N.m": {"kg": 1, "m": 2, "s": -2},
-    "N.m/s": {"kg": 1, "m": 2, "s": -3},
-    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
-}
 
 EXPONENTS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"

@@ -1,5 +1,6 @@
 """`fmurig reproduce quadrotor` (issue 5) and the step metrics it reports."""
 import csv
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -38,7 +39,8 @@ def test_recovery_time_of_a_decaying_exponential():
 def reproduction(fmu_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     result = subprocess.run([str(BIN / "fmurig"), "reproduce", "quadrotor", "--output", str(out)],
-                            capture_output=True, text=True, timeout=900)
+                            capture_output=True, text=True, timeout=900,
+                            env={**os.environ, "FMURIG_FMUS": str(fmu_dir)})   # the tests' build
     assert result.returncode == 0, result.stderr
     with open(out / "table.csv") as handle:
         rows = {(r["figure"], r["case"]): r for r in csv.DictReader(handle)}

@@ -104,7 +104,7 @@ def test_a_variant_that_describes_another_system_is_refused(fmu_dir, tmp_path):
 def test_every_connection_of_every_archive_joins_equal_declared_units(fmu_dir, tmp_path):
     from fmpy import read_model_description
 
-    from orchestrator.units import BASE_UNITS
+    from toolchain.model_description import BASE_UNITS
 
     SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
     joined = 0

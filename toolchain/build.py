@@ -40,8 +40,8 @@ from pythonfmu import FmuBuilder
 from orchestrator.archive import write_reproducible_zip
 from orchestrator.errors import InputError
 from orchestrator.native import CompileError, compile_library
-from orchestrator.units import BASE_UNITS
 from toolchain.documentation import index_html
+from toolchain.model_description import dependencies, fmi_headers, fmurig_version, unit_definitions, xml_bytes
 from toolchain.references import layer
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -163,21 +163,6 @@ def _bundle_tag(files, root):
 
 
 # -- model description ----------------------------------------------------------
-def _indent(tree):
-    ET.indent(tree, space="  ")
-
-
-def _unit_definitions(units):
-    node = ET.Element("UnitDefinitions")
-    for name in sorted(units):
-        if name not in BASE_UNITS:
-            raise BuildError(f"unit '{name}' has no entry in orchestrator/units.py")
-        unit = ET.SubElement(node, "Unit", name=name)
-        if BASE_UNITS[name]:
-            ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[name].items()})
-    return node
-
-
 def complete_model_description(xml_bytes, slave):
     """modelDescription.xml with units, dependencies and InitialUnknowns added."""
     root = ET.fromstring(xml_bytes)
@@ -186,7 +171,7 @@ def complete_model_description(xml_bytes, slave):
     root.attrib.pop("generationDateAndTime", None)   # a build time would make builds differ
     root.set("description", cls.description)
     root.set("author", "fmurig")
-    root.set("version", _version())
+    root.set("version", fmurig_version())
     variables = root.find("ModelVariables")
     index = {}
     for position, sv in enumerate(variables.findall("ScalarVariable"), start=1):
@@ -208,7 +193,7 @@ def complete_model_description(xml_bytes, slave):
     cosimulation.set("canSerializeFMUstate", "true")
     children = list(root)
     root.insert(children.index(cosimulation) + 1,
-                _unit_definitions(set(slave.units.values())))
+                unit_definitions(set(slave.units.values())))
     if root.find("DefaultExperiment") is None:
         raise BuildError(f"{cls.__name__} declares no default_experiment")
     parameters = [index[sv.get("name")] for sv in variables.findall("ScalarVariable")
@@ -220,31 +205,12 @@ def complete_model_description(xml_bytes, slave):
     initial = ET.SubElement(structure, "InitialUnknowns")
     for name in sorted(slave.dependencies, key=index.get):
         direct = sorted(index[d] for d in slave.dependencies[name])
-        ET.SubElement(outputs, "Unknown", _dependencies(index[name], direct))
-        ET.SubElement(initial, "Unknown", _dependencies(index[name], sorted(direct + parameters)))
-    _indent(root)
-    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
-
-
-def _dependencies(position, depends_on):
-    return {"index": str(position), "dependencies": " ".join(map(str, depends_on)),
-            "dependenciesKind": " ".join("dependent" for _ in depends_on)}
-
-
-def _version():
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        return version("fmurig")
-    except PackageNotFoundError:
-        return "0+unknown"
+        ET.SubElement(outputs, "Unknown", dependencies(index[name], direct))
+        ET.SubElement(initial, "Unknown", dependencies(index[name], sorted(direct + parameters)))
+    return xml_bytes(root)
 
 
 # -- binaries -------------------------------------------------------------------
-def _fmi_headers():
-    import fmpy
-    return Path(fmpy.__file__).parent / "c-code"
-
-
 def _c_string(text):
     return json.dumps(text, ensure_ascii=False)
 
@@ -257,7 +223,7 @@ def compile_shim(directory, guid, entry_module):
     try:
         return compile_library([SHIM_SOURCE], Path(directory) / "shim.so",
                                [f"-D{name}={_c_string(value)}" for name, value in defines.items()]
-                               + [f"-I{_fmi_headers()}", "-ldl", "-lpthread", "-lm"])
+                               + [f"-I{fmi_headers()}", "-ldl", "-lpthread", "-lm"])
     except CompileError as exc:
         raise BuildError(str(exc)) from None
 

@@ -28,7 +28,8 @@ from pathlib import Path
 from orchestrator import FEEDTHROUGH, InputError, build_plan, core_header, load_system, resolve_system
 from orchestrator.native import CompileError, compile_library
 from orchestrator.archive import write_reproducible_zip
-from toolchain.build import ROOT, SHIM_SOURCES, _dependencies, _fmi_headers, _indent, _unit_definitions, _version
+from toolchain.build import ROOT, SHIM_SOURCES
+from toolchain.model_description import dependencies, fmi_headers, fmurig_version, unit_definitions, xml_bytes
 from toolchain.references import LS_REF, MANIFEST, MAX_ROWS
 
 LOADER_SOURCE = Path(__file__).with_name("export_loader.c")
@@ -230,7 +231,7 @@ def _reaching(plan, exposed):
 def _model_description(system_name, guid, plan, exposed):
     root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=system_name, guid=guid,
                       description=f"The system {system_name} as one FMU (fmurig export: every component at its "
-                      f"own step, {plan.algorithm} semantics)", author="fmurig", version=_version(),
+                      f"own step, {plan.algorithm} semantics)", author="fmurig", version=fmurig_version(),
                       generationTool="fmurig export", variableNamingConvention="structured")
     # the system's state is its inner FMUs' serialized states and the master's own
     stateful = "true" if all(c.model.coSimulation.canGetAndSetFMUstate and c.model.coSimulation.canSerializeFMUstate
@@ -240,7 +241,7 @@ def _model_description(system_name, guid, plan, exposed):
                   canNotUseMemoryManagementFunctions="true", canGetAndSetFMUstate=stateful,
                   canSerializeFMUstate=stateful)
     units = {e.variable.unit for e in exposed if e.variable.type == "Real" and e.variable.unit}
-    root.append(_unit_definitions(units))
+    root.append(unit_definitions(units))
     ET.SubElement(root, "DefaultExperiment", startTime=repr(plan.start_time), stopTime=repr(plan.stop_time),
                   stepSize=repr(plan.base_step))
     model_variables = ET.SubElement(root, "ModelVariables")
@@ -264,11 +265,10 @@ def _model_description(system_name, guid, plan, exposed):
     for e in exposed:
         if e.kind == "o":
             direct, initial_ones = dependencies[e.name]
-            ET.SubElement(outputs, "Unknown", _dependencies(index[e.name], sorted(index[x.name] for x in direct)))
-            ET.SubElement(initial, "Unknown", _dependencies(index[e.name],
+            ET.SubElement(outputs, "Unknown", dependencies(index[e.name], sorted(index[x.name] for x in direct)))
+            ET.SubElement(initial, "Unknown", dependencies(index[e.name],
                                                             sorted(index[x.name] for x in initial_ones)))
-    _indent(root)
-    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+    return xml_bytes(root)
 
 
 def _reference_layer(path, plan, exposed, temp):
@@ -327,7 +327,7 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
         entries["modelDescription.xml"] = _model_description(identifier, guid, plan, exposed)
         try:
             binary = compile_library([LOADER_SOURCE, STEPPING_SOURCE], Path(temp) / f"{identifier}.so",
-                                     [f'-DEXPORT_GUID="{guid}"', f"-I{_fmi_headers()}", f"-I{ROOT / 'fmucore'}",
+                                     [f'-DEXPORT_GUID="{guid}"', f"-I{fmi_headers()}", f"-I{ROOT / 'fmucore'}",
                                       f"-I{ROOT / 'orchestrator'}", "-ldl", "-lm", "-pthread"])
         except CompileError as exc:
             raise InputError(str(exc)) from None

@@ -18,20 +18,16 @@ from fmpy import read_model_description
 
 from orchestrator.archive import extract_zip
 from orchestrator.native import cached_program
+from toolchain.model_description import fmi_headers
 
 HOST_SOURCE = Path(__file__).with_name("fmi_host.c")
 URI_HEADER = Path(__file__).resolve().parent.parent / "fmucore" / "file_uri.h"
 KINDS = {"Real": "r", "Integer": "i", "Enumeration": "i", "Boolean": "b"}
 
 
-def _fmi_headers():
-    import fmpy
-    return Path(fmpy.__file__).parent / "c-code"
-
-
 def host_program():
     """Path of the compiled host (cached per source)."""
-    return cached_program(HOST_SOURCE, (f"-I{_fmi_headers()}", f"-I{URI_HEADER.parent}", "-ldl", "-lm", "-pthread"),
+    return cached_program(HOST_SOURCE, (f"-I{fmi_headers()}", f"-I{URI_HEADER.parent}", "-ldl", "-lm", "-pthread"),
                           headers=(URI_HEADER,))
 
 

@@ -25,7 +25,7 @@ from fmpy import read_model_description
 from orchestrator.archive import check_xml, write_reproducible_zip
 from orchestrator.errors import InputError
 from orchestrator.ssp import NS, SSD_NAME
-from orchestrator.units import BASE_UNITS
+from toolchain.model_description import BASE_UNITS
 
 SSD = "{%s}" % NS["ssd"]
 SSV = "{%s}" % NS["ssv"]
@@ -111,7 +111,7 @@ def _with_units(root, fmu_dir):
         definitions = etree.Element(SSD + "Units")
         for name in sorted(used):
             if name not in BASE_UNITS:
-                raise InputError(f"unit '{name}' has no entry in orchestrator/units.py")
+                raise InputError(f"unit '{name}' has no entry in toolchain/model_description.py")
             unit = etree.SubElement(definitions, SSC + "Unit", name=name)
             etree.SubElement(unit, SSC + "BaseUnit", {k: repr(v) if isinstance(v, float) else str(v)
                                                       for k, v in BASE_UNITS[name].items()})

@@ -5,7 +5,7 @@ from pathlib import Path
 
 from orchestrator.archive import write_reproducible_zip
 from orchestrator.native import compile_library
-from toolchain.fmi_host import _fmi_headers
+from toolchain.model_description import fmi_headers
 
 SOURCE = Path(__file__).with_name("probe_fmu.c")
 DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
@@ -33,6 +33,6 @@ BUSY_VR, WARN_VR = 1, 2
 def probe_fmu(folder):
     """Build Probe.fmu in `folder`; returns its path."""
     folder = Path(folder)
-    binary = compile_library([SOURCE], folder / "Probe.so", [f"-I{_fmi_headers()}"])
+    binary = compile_library([SOURCE], folder / "Probe.so", [f"-I{fmi_headers()}"])
     return write_reproducible_zip(folder / "Probe.fmu", {
         "modelDescription.xml": DESCRIPTION.encode(), "binaries/linux64/Probe.so": binary.read_bytes()})

@@ -9,15 +9,17 @@ from plants.ode import IntegrationFailure
 from plants.pantilt import dynamics
 
 _STATE = ("alpha", "beta", "alpha_dot", "beta_dot", "i1", "i2")
+# the default values are dynamics.py's, stated once (its Motor and Gimbal)
+_MOTOR, _GIMBAL = dynamics.Motor(), dynamics.Gimbal()
 _MOTOR_PARAMETERS = (
-    ("R", 2.0, "Ohm", "armature resistance", POSITIVE),
-    ("L", 1e-3, "H", "armature inductance", POSITIVE),
-    ("Kt", 0.05, "N.m/A", "torque constant", POSITIVE),
-    ("Ke", 0.05, "V.s/rad", "back-EMF constant", POSITIVE),
-    ("n", 50.0, "1", "gear ratio (rotor turns per joint turn)", POSITIVE),
-    ("Jr", 1e-5, "kg.m2", "rotor inertia about its axis", NON_NEGATIVE),
-    ("b", 1e-3, "N.m.s/rad", "viscous friction at the joint", NON_NEGATIVE),
-    ("tc", 0.0, "N.m", "Coulomb friction at the joint (smoothed by omega_c)", NON_NEGATIVE),
+    ("R", "Ohm", "armature resistance", POSITIVE),
+    ("L", "H", "armature inductance", POSITIVE),
+    ("Kt", "N.m/A", "torque constant", POSITIVE),
+    ("Ke", "V.s/rad", "back-EMF constant", POSITIVE),
+    ("n", "1", "gear ratio (rotor turns per joint turn)", POSITIVE),
+    ("Jr", "kg.m2", "rotor inertia about its axis", NON_NEGATIVE),
+    ("b", "N.m.s/rad", "viscous friction at the joint", NON_NEGATIVE),
+    ("tc", "N.m", "Coulomb friction at the joint (smoothed by omega_c)", NON_NEGATIVE),
 )
 _BASE_SIGNALS = (("base_x", "m", "base point a, x in G"), ("base_y", "m", "base point a, y in G"),
                  ("base_z", "m", "base point a, z in G"), ("base_roll", "rad", "base roll φ0"),
@@ -38,19 +40,19 @@ class PanTilt(Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        for name, value in (("J1x", 1e-3), ("J1y", 1e-3), ("J1z", 4e-3)):
-            self.parameter(name, value, "kg.m2", f"yoke (body 1) principal inertia {name[-1]} about b",
-                           domain=POSITIVE)
-        for name, value in (("J2x", 2e-3), ("J2y", 1.5e-3), ("J2z", 2e-3)):
-            self.parameter(name, value, "kg.m2", f"camera body (body 2) principal inertia {name[-1]} about b",
-                           domain=POSITIVE)
+        for name in ("J1x", "J1y", "J1z"):
+            self.parameter(name, getattr(_GIMBAL, name), "kg.m2",
+                           f"yoke (body 1) principal inertia {name[-1]} about b", domain=POSITIVE)
+        for name in ("J2x", "J2y", "J2z"):
+            self.parameter(name, getattr(_GIMBAL, name), "kg.m2",
+                           f"camera body (body 2) principal inertia {name[-1]} about b", domain=POSITIVE)
         for k in (1, 2):
-            for name, value, unit, text, domain in _MOTOR_PARAMETERS:
-                self.parameter(f"{name}{k}", value, unit, f"motor {k}: {text}", domain=domain)
-        self.parameter("U_L", 12.0, "V", "supply limit: voltages are clamped to ±U_L", domain=POSITIVE)
-        self.parameter("beta_limit", math.radians(80.0), "rad", "elevation stop |β| ≤ beta_limit (< π/2)",
+            for name, unit, text, domain in _MOTOR_PARAMETERS:
+                self.parameter(f"{name}{k}", getattr(_MOTOR, name), unit, f"motor {k}: {text}", domain=domain)
+        self.parameter("U_L", _GIMBAL.U_L, "V", "supply limit: voltages are clamped to ±U_L", domain=POSITIVE)
+        self.parameter("beta_limit", _GIMBAL.beta_limit, "rad", "elevation stop |β| ≤ beta_limit (< π/2)",
                        domain=ACUTE_ANGLE)
-        self.parameter("omega_c", 0.01, "rad/s", "smoothing rate of Coulomb friction tanh(q̇/omega_c)",
+        self.parameter("omega_c", _GIMBAL.omega_c, "rad/s", "smoothing rate of Coulomb friction tanh(q̇/omega_c)",
                        domain=POSITIVE)
         for name, unit, text in (("alpha_0", "rad", "initial azimuth α"),
                                  ("beta_0", "rad", "initial elevation β"),
