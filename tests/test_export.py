@@ -22,7 +22,7 @@ SYSTEMS = ("pantilt_vision_pid", "pantilt_encoder_cascade", "pantilt_gyro_fuzzy"
 STOP = 0.2
 
 
-def _reference(fmu_dir, tmp_path, system, algorithm="feedthrough", overrides=()):
+def _reference(fmu_dir, tmp_path, system, algorithm="feedthrough", overrides=None):
     return orchestrator.run(fmu_dir / f"{system}.ssp", stop_time=STOP, algorithm=algorithm, overrides=overrides,
                             output=tmp_path / f"run-{system}-{algorithm}")
 

@@ -49,7 +49,7 @@ PROJECT_PACKAGES = ("fmucore", "plants", "controllers")
 SHIM_SOURCE = ROOT / "fmucore" / "fmi_status_shim.c"
 SHIM_SOURCES = (SHIM_SOURCE, *(ROOT / "fmucore" / name for name in
                               ("file_uri.h", "fmi_message.h", "fmi_states.h", "fmu_state.h",
-                               "fmu_state_functions.h")))
+                               "fmu_state_functions.h", "python_start.h", "fast_path.h")))
 INNER_LIBRARY = "pythonfmu-export.so"
 
 # pythonfmu 0.7.0's loader (findClass) re-runs the entry file at every instantiation
@@ -163,9 +163,9 @@ def _bundle_tag(files, root):
 
 
 # -- model description ----------------------------------------------------------
-def complete_model_description(xml_bytes, slave):
+def complete_model_description(pythonfmu_xml, slave):
     """modelDescription.xml with units, dependencies and InitialUnknowns added."""
-    root = ET.fromstring(xml_bytes)
+    root = ET.fromstring(pythonfmu_xml)
     cls = type(slave)
     root.set("guid", "")   # derived from the content once every entry is final
     root.attrib.pop("generationDateAndTime", None)   # a build time would make builds differ

@@ -261,10 +261,10 @@ def _model_description(system_name, guid, plan, exposed):
     outputs = ET.SubElement(structure, "Outputs")
     initial = ET.SubElement(structure, "InitialUnknowns")
     index = {e.name: position for position, e in enumerate(exposed, start=1)}
-    dependencies = _reaching(plan, exposed)
+    reaching = _reaching(plan, exposed)
     for e in exposed:
         if e.kind == "o":
-            direct, initial_ones = dependencies[e.name]
+            direct, initial_ones = reaching[e.name]
             ET.SubElement(outputs, "Unknown", dependencies(index[e.name], sorted(index[x.name] for x in direct)))
             ET.SubElement(initial, "Unknown", dependencies(index[e.name],
                                                             sorted(index[x.name] for x in initial_ones)))
