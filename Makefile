@@ -20,10 +20,11 @@ build: $(STAMP)
 demo: build
 	$(BIN)/fmurig demo
 
-# two processes for most tests, then the timing-sensitive ones (marked serial) alone
+# two processes for most tests, then the timing-sensitive ones (marked serial) alone; the
+# slowest are listed at the end (those over ~20 s are marked slow)
 test: build
-	$(BIN)/python -m pytest -q -n 2 -m "not serial"
-	$(BIN)/python -m pytest -q -m serial
+	$(BIN)/python -m pytest -q -n 2 -m "not serial" --durations=15
+	$(BIN)/python -m pytest -q -m serial --durations=5
 
 clean:
 	rm -rf fmus results

@@ -98,6 +98,30 @@ REDUCTIONS = {"rms": rms, "max": lambda v: float(np.max(np.abs(v))), "final": la
               "mean": lambda v: float(np.mean(v))}
 
 
+_STEP_LABELS = {"settling_time_s": "settling time [s]", "overshoot_pct": "overshoot [%]",
+                "steady_state_error": "steady-state error", "rms_error": "RMS error"}
+_REDUCTION_LABELS = {"rms": "RMS of {}", "max": "max |{}|", "final": "final {}", "mean": "mean of {}"}
+_PANTILT_LABELS = {"rms_error_rad": "RMS pointing error [rad]", "max_error_rad": "max pointing error [rad]",
+                   "in_view_fraction": "fraction of time in view", "peak_voltage_V": "peak voltage [V]",
+                   "energy_J": "electrical energy [J]"}
+
+
+def label(column):
+    """A sweep table's column as a plot label: what it measures, with its unit where the
+    metric fixes one (`Plant.phi:settling_time_s` → `Plant.phi settling time [s]`,
+    `Camera@step` → `Camera communication step [s]`)."""
+    if column in _PANTILT_LABELS:
+        return _PANTILT_LABELS[column]
+    if column.endswith("@step"):
+        return f"{column[:-len('@step')]} communication step [s]"
+    variable, _, metric = column.rpartition(":")
+    if variable and metric in _STEP_LABELS:
+        return f"{variable} {_STEP_LABELS[metric]}"
+    if variable and metric in _REDUCTION_LABELS:
+        return _REDUCTION_LABELS[metric].format(variable)
+    return column
+
+
 class MetricSpec:
     """One metric request of a sweep: 'pantilt' (the comparison metrics of `fmurig compare`),
     'step:COMP.VAR:REFCOMP.VAR' (settling, overshoot, steady-state and RMS error of a

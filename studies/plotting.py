@@ -59,6 +59,8 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
     import numpy as np
     import pyarrow.parquet as pq
 
+    from studies.metrics import label as metric_label
+
     sweep = Path(sweep)
     table_path, definition_path = sweep / "sweep.parquet", sweep / "sweep.json"
     if not table_path.is_file() or not definition_path.is_file():
@@ -98,22 +100,24 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
             for value in np.unique(groups[finite]):
                 member = finite & (groups == value)
                 centres, means, spreads = _binned(xs[member], values[member])
-                label = f"{group} = {value:g}" if group else "mean ± 1 sd"
+                label = f"{metric_label(group)} = {value:g}" if group else "mean ± 1 sd"
                 ax.errorbar(centres, means, yerr=spreads, fmt="o-", capsize=3, label=label)
             if log_y:
                 ax.set_yscale("log")
-            ax.set_xlabel(x)
-            ax.set_ylabel(column)
+            ax.set_xlabel(metric_label(x))
+            ax.set_ylabel(metric_label(column))
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
-            ax.set_title(f"{definition.get('system', sweep.name)}: {column} vs {x} ({int(ok.sum())} runs)", fontsize=10)
+            ax.set_title(f"{definition.get('system', sweep.name)}: {metric_label(column)} vs {metric_label(x)} "
+                         f"({int(ok.sum())} runs)", fontsize=10)
             name = f"{safe}_vs_{_file_safe(x)}" + (f"_by_{_file_safe(group)}" if group else "")
             written.append(_save(fig, output / f"{name}.png"))
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.hist(values[finite], bins=min(30, max(5, int(np.sqrt(finite.sum())) + 1)))
-        ax.set_xlabel(column)
+        ax.set_xlabel(metric_label(column))
         ax.set_ylabel("runs")
-        ax.set_title(f"{definition.get('system', sweep.name)}: {column} ({int(finite.sum())} runs)", fontsize=10)
+        ax.set_title(f"{definition.get('system', sweep.name)}: {metric_label(column)} ({int(finite.sum())} runs)",
+                     fontsize=10)
         written.append(_save(fig, output / f"{safe}_histogram.png"))
     return written
 

@@ -180,3 +180,14 @@ def test_step_size_override_changes_a_components_rate(fmu_dir, tmp_path):
     assert json.loads((tmp_path / "r" / "run.json").read_text())["step_sizes"]["PanTilt"] == pytest.approx(0.001)
     with pytest.raises(InputError, match="--step-size 'Cam=0.02': unknown component"):
         orchestrator.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, step_sizes={"Cam": 0.02})
+
+
+def test_sweep_plot_labels_say_what_a_column_measures():
+    from studies.metrics import label
+
+    assert label("Plant.phi:settling_time_s") == "Plant.phi settling time [s]"
+    assert label("Plant.phi:overshoot_pct") == "Plant.phi overshoot [%]"
+    assert label("PanTilt.alpha:rms") == "RMS of PanTilt.alpha"
+    assert label("Camera@step") == "Camera communication step [s]"
+    assert label("rms_error_rad") == "RMS pointing error [rad]"
+    assert label("Plant.b_hat") == "Plant.b_hat"

@@ -43,3 +43,12 @@ def test_a_wheel_in_a_fresh_venv_builds_and_runs_from_an_empty_folder(tmp_path):
     studies = _run([venv / "bin" / "python", "-c", "import ssp, pathlib; "
                     "print(len(list(pathlib.Path(ssp.__file__).parent.glob('studies/*.toml'))))"], empty, env=env)
     assert int(studies) >= 7
+    # the documentation comes with it, and runs a checkpointed system (stepping.h included)
+    docs = venv / "share" / "fmurig" / "docs"
+    assert (docs / "master_timing.md").is_file() and (docs / "README.md").is_file()
+    assert (venv / "share" / "fmurig" / "README.md").is_file()
+    _run([venv / "bin" / "fmurig", "run", "pantilt_sensors", "--stop-time", "0.1", "--checkpoint-at", "0.05"],
+         empty, env=env)
+    resumed = _run([venv / "bin" / "fmurig", "run", "--resume", "results/pantilt_sensors/checkpoints/0.05",
+                    "--output", "resumed"], empty, env=env)
+    assert "pantilt_sensors: completed" in resumed
