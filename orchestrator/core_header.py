@@ -7,6 +7,7 @@ from functools import lru_cache
 from pathlib import Path
 
 HEADER = Path(__file__).with_name("stepping.h")
+HEADERS = (HEADER, HEADER.with_name("snapshot_bytes.h"))   # every header stepping.c includes
 
 
 @lru_cache(maxsize=1)

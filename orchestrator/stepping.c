@@ -31,6 +31,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "snapshot_bytes.h"
 #include "stepping.h"
 
 #define MAX_GROUPS 3
@@ -549,43 +550,6 @@ long loop_total(const Loop *loop)
    the tick, the settled tick, the warning flag, the visible values (bits) and, per slot,
    the tick its outputs in flight become visible and those outputs (bits). Recorded rows
    are not part of it. */
-typedef struct { unsigned char *bytes; size_t n, room; int ok; } Buffer;
-
-static void put(Buffer *b, const void *data, size_t n)
-{
-    if (!b->ok)
-        return;
-    if (b->n + n > b->room) {
-        size_t room = b->room ? b->room : 4096;
-        while (room < b->n + n)
-            room *= 2;
-        unsigned char *grown = realloc(b->bytes, room);
-        if (!grown) {
-            b->ok = 0;
-            return;
-        }
-        b->bytes = grown;
-        b->room = room;
-    }
-    memcpy(b->bytes + b->n, data, n);
-    b->n += n;
-}
-
-static void put_u64(Buffer *b, uint64_t value)
-{
-    unsigned char at[8];
-    for (int i = 0; i < 8; i++)
-        at[i] = (unsigned char)(value >> (8 * i));
-    put(b, at, 8);
-}
-
-static void put_double(Buffer *b, double value)
-{
-    uint64_t bits;
-    memcpy(&bits, &value, sizeof bits);
-    put_u64(b, bits);
-}
-
 static int has_state_functions(const Slot *s)
 {
     for (int f = FN_GET_FMU_STATE; f <= FN_DESERIALIZE_FMU_STATE; f++)
@@ -655,30 +619,6 @@ unsigned char *loop_snapshot(Loop *loop, size_t *n)
 void loop_free_snapshot(void *bytes)
 {
     free(bytes);
-}
-
-typedef struct { const unsigned char *at; size_t left; int ok; } Reader;
-
-static uint64_t get_u64(Reader *r)
-{
-    if (!r->ok || r->left < 8) {
-        r->ok = 0;
-        return 0;
-    }
-    uint64_t value = 0;
-    for (int i = 0; i < 8; i++)
-        value |= (uint64_t)r->at[i] << (8 * i);
-    r->at += 8;
-    r->left -= 8;
-    return value;
-}
-
-static double get_double(Reader *r)
-{
-    uint64_t bits = get_u64(r);
-    double value;
-    memcpy(&value, &bits, sizeof value);
-    return value;
 }
 
 /* Restore a snapshot of a loop of the same plan. Every component's part is read (and

@@ -57,7 +57,7 @@ def _ctype(text, returned=False):
 
 
 def _library():
-    library = cached_library(STEPPING_SOURCE, ("-lm",), headers=(core_header.HEADER,))
+    library = cached_library(STEPPING_SOURCE, ("-lm",), headers=core_header.HEADERS)
     if not hasattr(library, "_fmurig_bound"):
         for name, (returns, parameters) in core_header.prototypes().items():
             function = getattr(library, name)

@@ -318,7 +318,7 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
                     if not item.is_dir() and not (item.filename.startswith("binaries/")
                                                   and not item.filename.startswith("binaries/linux64/")):
                         entries[f"resources/fmus/{Path(c.fmu).stem}/{item.filename}"] = inner.read(item)
-        digest = hashlib.sha256(b"".join(p.read_bytes() for p in (LOADER_SOURCE, STEPPING_SOURCE, core_header.HEADER,
+        digest = hashlib.sha256(b"".join(p.read_bytes() for p in (LOADER_SOURCE, STEPPING_SOURCE, *core_header.HEADERS,
                                                             *SHIM_SOURCES)))
         for name in sorted(entries):
             digest.update(name.encode() + b"\0" + entries[name])

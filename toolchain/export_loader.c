@@ -47,7 +47,8 @@
 #error "EXPORT_GUID must be defined"
 #endif
 
-#include "stepping.h"      /* orchestrator/: the master core */
+#include "snapshot_bytes.h"   /* orchestrator/ */
+#include "stepping.h"       /* orchestrator/: the master core */
 
 #define CHUNK 4096          /* ticks per loop_run call: the rows kept per component */
 
@@ -1026,42 +1027,6 @@ static SavedState *saved_state(Outer *o, const char *function, fmi2FMUstate s)
     return state;
 }
 
-typedef struct { unsigned char *bytes; size_t n, room; int ok; } Buffer;
-
-static void put(Buffer *b, const void *data, size_t n)
-{
-    if (!b->ok)
-        return;
-    if (b->n + n > b->room) {
-        size_t room = b->room ? b->room : 4096;
-        while (room < b->n + n)
-            room *= 2;
-        unsigned char *grown = realloc(b->bytes, room);
-        if (!grown) {
-            b->ok = 0;
-            return;
-        }
-        b->bytes = grown;
-        b->room = room;
-    }
-    memcpy(b->bytes + b->n, data, n);
-    b->n += n;
-}
-
-static void put_u64(Buffer *b, uint64_t value)
-{
-    unsigned char at[8];
-    put_le(at, value, 8);
-    put(b, at, 8);
-}
-
-static void put_double(Buffer *b, double value)
-{
-    uint64_t bits;
-    memcpy(&bits, &value, sizeof bits);
-    put_u64(b, bits);
-}
-
 /* Payload: the exposed values; start, stop, whether a stop is set, whether inputs changed
    since the last settle; then the core's snapshot of the system (every inner FMU's
    serialized state and the master's own: loop_snapshot). */
@@ -1084,28 +1049,6 @@ static int take_state(Outer *o, Buffer *b)
     put(b, snapshot, n);
     loop_free_snapshot(snapshot);
     return b->ok;
-}
-
-typedef struct { const unsigned char *at; size_t left; int ok; } Reader;
-
-static uint64_t get_u64(Reader *r)
-{
-    if (!r->ok || r->left < 8) {
-        r->ok = 0;
-        return 0;
-    }
-    uint64_t value = get_le(r->at, 8);
-    r->at += 8;
-    r->left -= 8;
-    return value;
-}
-
-static double get_double(Reader *r)
-{
-    uint64_t bits = get_u64(r);
-    double value;
-    memcpy(&value, &bits, sizeof value);
-    return value;
 }
 
 /* A state refused (malformed, of another system, or refused by an inner FMU before any
