@@ -15,12 +15,17 @@ def peak_memory(stop):
     flagship for `stop` s with recording on."""
     script = ("import orchestrator, resource, sys, tempfile\n"
               "import pyarrow.parquet as pq\n"
+              "tenths = [0]\n"
+              "def progress(done, total):   # every tenth of the run, on stderr\n"
+              "    if done * 10 // total > tenths[0]:\n"
+              "        tenths[0] = done * 10 // total\n"
+              "        print(f'  {tenths[0] * 10} % simulated', file=sys.stderr, flush=True)\n"
               "with tempfile.TemporaryDirectory() as d:\n"
               f"    orchestrator.run({SYSTEM!r}, parameter_set={PARAMETER_SET!r}, stop_time={stop!r},"
-              " output=d, format='parquet')\n"
+              " output=d, format='parquet', progress=progress)\n"
               "    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
               "    print(peak, pq.ParquetFile(d + '/PanTilt.parquet').metadata.num_rows)\n")
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, check=True)
     peak, rows = out.stdout.split()[-2:]
     return int(peak) / 1024.0, int(rows)
 

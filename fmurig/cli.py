@@ -96,7 +96,8 @@ def pairs(texts, option, separator="="):
     for text in texts or ():
         key, sep, value = text.partition(separator)
         if not sep or not key.strip() or not value.strip():
-            raise InputError(f"{option} '{text}': expected {'COMPONENT=SECONDS' if option == '--step-size' else 'COMPONENT.VARIABLE=VALUE'}")
+            raise InputError(f"{option} '{text}': expected "
+                             + ("COMPONENT=SECONDS" if option == "--step-size" else "component.variable=value"))
         found[key.strip()] = value.strip()
     return found
 

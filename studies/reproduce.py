@@ -88,7 +88,7 @@ def _inertia_figures(rep, figures):
     laws = (("pd", "quadrotor_double_integrator_pid", {"roll.ki": 0.0}, "Fig. 4.8: PD", "fig_4_8_pd_inertia"),
             ("lyapunov", "quadrotor_double_integrator_lyapunov", {"roll.ki": 0.0},
              "Fig. 5.7: Lyapunov", "fig_5_7_lyapunov_inertia"),
-            ("pid", "quadrotor_double_integrator_pid", (), "PID", None))
+            ("pid", "quadrotor_double_integrator_pid", None, "PID", None))
     for law, system, overrides, title, name in laws:
         curves = []
         for parameter_set, percent in INERTIA_SETS:
@@ -136,7 +136,7 @@ def _disturbance_figures(rep, figures):
         for parameter_set, percent in INERTIA_SETS:
             scale = {"60 %": 0.6, "100 %": 1.0, "140 %": 1.4}[percent]
             result = rep.run(f"{law}_disturbance_{parameter_set}", system, "disturbance", 30.0,
-                             [f"Plant.b_hat={1.0 / (J * scale)!r}"])
+                             {"Plant.b_hat": 1.0 / (J * scale)})
             plant = result["Plant"]
             error = 1.0 - plant["phi"]
             rep.row(title.split(":")[0], f"{law}, J at {percent}, disturbance",
@@ -156,9 +156,9 @@ def _integral_gain_figure(rep, figures):
         real = poles[np.abs(poles.imag) < 1e-9].real
         pair = poles[np.abs(poles.imag) >= 1e-9]
         step = rep.run(f"ki_{ratio:g}_step", "quadrotor_double_integrator_pid", "nominal", 3.0,
-                       [f"roll.ki={ki!r}"])["Plant"]
+                       {"roll.ki": ki})["Plant"]
         hit = rep.run(f"ki_{ratio:g}_disturbance", "quadrotor_double_integrator_pid", "disturbance", 60.0,
-                      [f"roll.ki={ki!r}"])["Plant"]
+                      {"roll.ki": ki})["Plant"]
         m = step_metrics(step["time"], step["phi"], 1.0)
         rep.row("ki trade-off", f"PID, ki = {ratio:g}·J",
                 integral_pole=float(real.min()) if len(real) else float("nan"),
