@@ -201,19 +201,25 @@ def test_an_unusable_fmurig_python_wins_and_is_reported(unpacked, tmp_path):
         assert "built the FMU" not in message, "no fall-through past FMURIG_PYTHON"
 
 
-@pytest.mark.serial   # the 30 s case holds the Python start lock the 1.5 s case waits for
+@pytest.mark.slow
 @pytest.mark.parametrize("timeout, waited", [("1.5", 1.5), (None, 30.0)])
 def test_a_fmurig_python_that_never_answers_is_given_up(unpacked, tmp_path, timeout, waited):
     """A 'python' that hangs: fmi2Instantiate returns NULL after FMURIG_PYTHON_TIMEOUT
-    (default 30 s), naming it; the hung process is stopped."""
+    (default 30 s), naming it; the hung process is stopped. The host is a copy of the C
+    host: the Python start is serialized per host executable, and the hung start must not
+    hold up the other tests' hosts."""
+    import shutil
     import time
+
+    host = tmp_path / "fmi_host"
+    shutil.copy2(fmi_host.host_program(), host)
 
     hung = tmp_path / "python3.11"
     hung.write_text(f"#!/bin/sh\necho $$ > {tmp_path}/pid\nexec sleep 600\n")
     hung.chmod(0o755)
     extra = {"FMURIG_PYTHON_TIMEOUT": timeout} if timeout else {}
     started = time.monotonic()
-    run = fmi_host.run_script(unpacked["Signal"].load(0),
+    run = fmi_host.run_script(unpacked["Signal"].load(0), program=host,
                               env=fmi_host.clean_environment(python=hung, home=tmp_path, **extra))
     took = time.monotonic() - started
     assert run.returncode == 0 and run.answers(0, "null") == ["null 0"], run.describe()
@@ -255,6 +261,7 @@ def _systems(fmu_dir, workdir):
         yield ssp.load(archive, workdir / archive.stem)
 
 
+@pytest.mark.slow
 def test_every_fmu_runs_without_numpy_with_the_shipped_parameter_sets(fmu_dir, tmp_path):
     """Each component of every shipped system, with each of its parameter sets, in the C
     host with a Python where numpy cannot be imported (a second install without numpy,

@@ -131,6 +131,7 @@ def _skfuzzy_mamdani(x, xd, level):
     return fuzz.defuzz(U, aggregated, "centroid") if aggregated.any() else 0.0
 
 
+@pytest.mark.slow
 def test_controller_equals_scikit_fuzzy_at_a_thousand_points():
     rng = np.random.default_rng(2026)
     worst = 0.0
@@ -141,6 +142,7 @@ def test_controller_equals_scikit_fuzzy_at_a_thousand_points():
     assert worst <= 1e-4
 
 
+@pytest.mark.slow
 def test_controller_equals_scikit_fuzzy_control_system():
     """The same rules through scikit-fuzzy's control-system API (slow: ~0.2 s a call)."""
     from skfuzzy import control as ctrl

@@ -17,6 +17,7 @@ NAMES = tuple(name for _, name in CATALOGUE)
 BIN = Path(sys.executable).parent
 
 
+@pytest.mark.slow
 def test_fmurig_validate_reports_zero_findings(fmu_dir):
     # a subprocess, as a user runs it: libcosim and pythonfmu share its interpreter
     result = subprocess.run([str(BIN / "fmurig"), "validate", "--dest", str(fmu_dir)],
@@ -180,6 +181,7 @@ def test_feedthrough_dependencies_are_declared_honestly(fmu_dir):
         assert all(d == [] for d in deps(controller).values()), "a sample of computation delay"
 
 
+@pytest.mark.slow
 def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
     """Reproducible builds (issue 14): a second clean build into another folder gives the
     same bytes for every FMU and system archive (GUIDs from the content, no build time,

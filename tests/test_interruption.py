@@ -53,6 +53,7 @@ def _assert_consistent(output):
     return meta
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ("csv", "parquet"))
 def test_ctrl_c_at_random_moments_leaves_consistent_tables(fmu_dir, tmp_path, fmt):
     rng = random.Random(f"ctrl-c {fmt}")

@@ -133,6 +133,7 @@ def test_cli_run_prints_a_summary_and_plot_writes_figures(fmu_dir, tmp_path):
     assert len(pngs) == 9 and all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 def test_the_stepping_loop_makes_no_invalid_memory_access(fmu_dir, tmp_path):
     """A short run of the flagship under valgrind: no report involves the C tick loop or

@@ -30,6 +30,7 @@ def _rms(t, e, start, stop=np.inf):
     return float(np.sqrt(np.mean(e[window] ** 2)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("parameter_set", ("ship", "nominal"))
 def test_type3_holds_its_accuracy_with_latency_and_under_jacobi(fmu_dir, tmp_path, parameter_set):
     limits = {("feedthrough", 0.0): 2e-3, ("feedthrough", 0.04): 2e-3, ("jacobi", 0.0): 2e-3,

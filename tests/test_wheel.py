@@ -7,7 +7,11 @@ import sys
 import sysconfig
 from pathlib import Path
 
+import pytest
+
 from toolchain.build import ROOT
+
+pytestmark = pytest.mark.slow   # over ~20 s (make test runs it too)
 
 
 def _run(command, cwd, timeout=900, env=None):

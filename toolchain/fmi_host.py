@@ -67,9 +67,9 @@ class HostRun:
         return "; ".join(parts)
 
 
-def run_script(commands, env=None, timeout=600):
-    """Run the host on `commands` (lines); returns a HostRun."""
-    result = subprocess.run([str(host_program())], input="\n".join(commands) + "\n",
+def run_script(commands, env=None, timeout=600, program=None):
+    """Run the host (`program`, a copy of it, if given) on `commands` (lines); returns a HostRun."""
+    result = subprocess.run([str(program or host_program())], input="\n".join(commands) + "\n",
                             capture_output=True, text=True, env=env, timeout=timeout)
     lines = result.stdout.splitlines()
     logs = [line for line in lines if line.startswith("log ")]
