@@ -184,12 +184,20 @@ COMMANDS = [
 ]
 
 
-def _version():
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        return version("fmurig")
-    except PackageNotFoundError:
-        return "(not installed)"
+class _Version(argparse.Action):
+    """--version, looked up only when asked (importlib.metadata costs a third of --help)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import PackageNotFoundError, version
+        try:
+            found = version("fmurig")
+        except PackageNotFoundError:
+            found = "(not installed)"
+        print(f"fmurig {found}")
+        parser.exit()
 
 
 def parser(argv=()):
@@ -198,7 +206,7 @@ def parser(argv=()):
     chosen = next((a for a in argv if not a.startswith("-")), None)
     p = argparse.ArgumentParser(prog="fmurig", description="FMI co-simulation of pan-tilt "
                                 "tracking and quadrotor attitude control")
-    p.add_argument("--version", action="version", version=f"fmurig {_version()}")
+    p.add_argument("--version", action=_Version, help="show fmurig's version and exit")
     sub = p.add_subparsers(dest="command", required=True,
                            parser_class=partial(argparse.ArgumentParser, formatter_class=_ShowDefaults))
     for name, help, arguments, run in COMMANDS:
