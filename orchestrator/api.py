@@ -149,9 +149,6 @@ def _tick(plan, time, what):
 def _check_resumable(plan, checkpoint, description):
     """A checkpoint of this archive and plan, at a tick this run reaches."""
     header = checkpoint.header
-    if header["archive_sha256"] != description.sha256:
-        raise InputError(f"--resume {checkpoint.path}: a checkpoint of {header['system']} (archive SHA-256 "
-                         f"{header['archive_sha256'][:12]}…), not of {description.path} ({description.sha256[:12]}…)")
     components = [{"name": c.name, "guid": c.model.guid} for c in plan.components]
     if header["components"] != components or header["base_step"] != plan.base_step \
             or header["start_time"] != plan.start_time or header["tick"] != _tick(plan, header["time"], "--resume at"):
@@ -194,6 +191,11 @@ def _checkpointing(plan, times, output, given):
 
 def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output, format, record,
          progress, step_sizes, checkpoint_at=(), checkpoint=None, changes=None):
+    if checkpoint is not None:   # before the archive is parsed: a checkpoint names it, the user may not have
+        sha256 = ssp.archive_sha256(path)
+        if checkpoint.header["archive_sha256"] != sha256:
+            raise InputError(f"--resume {checkpoint.path}: a checkpoint of {checkpoint.header['system']} (archive "
+                             f"SHA-256 {checkpoint.header['archive_sha256'][:12]}…), not of {path} ({sha256[:12]}…)")
     description = ssp.load(path, workdir)
     plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
     if checkpoint is not None:

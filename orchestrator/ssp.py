@@ -86,7 +86,8 @@ def _float(text, what):
     return value
 
 
-def _hash(path):
+def archive_sha256(path):
+    """The SHA-256 of an archive's bytes, or of an unpacked folder's names and files."""
     digest = hashlib.sha256()
     if path.is_file():
         digest.update(path.read_bytes())
@@ -246,7 +247,7 @@ def load(path, workdir):
     if experiment is not None and experiment.get("stopTime") is not None:
         stop = _float(experiment.get("stopTime"), "DefaultExperiment stopTime")
     name = plain_name(root.get("name") or path.stem, f"{path}: system name")
-    return SystemDescription(name=name, path=path, sha256=_hash(path),
+    return SystemDescription(name=name, path=path, sha256=archive_sha256(path),
                              base_step=base_step, start_time=start, stop_time=stop,
                              components=components, connections=connections,
                              parameter_sets=parameter_sets,

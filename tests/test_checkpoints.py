@@ -237,3 +237,21 @@ def test_a_warm_start_sweep_refuses_what_cannot_change_after_initialization(fmu_
                     "--from-checkpoint", tmp_path / "t" / "checkpoints" / "0.1", "--scheduler", "serial",
                     "--output", tmp_path / "s2")
     assert other.returncode == 2 and "not of the sweep's archive" in other.stderr, other.stderr
+
+
+def test_a_checkpoint_naming_another_file_as_its_archive_is_refused_before_it_is_read(checkpoint, tmp_path):
+    """The header names the archive; one whose SHA-256 is not the header's is refused
+    before it is parsed (a crafted checkpoint cannot make fmurig read a file as an SSP)."""
+    data = checkpoint.read_bytes()
+    at = len(MAGIC) + 8
+    length = int.from_bytes(data[len(MAGIC):at], "little")
+    header = json.loads(data[at:at + length])
+    other = tmp_path / "not_an_archive.txt"
+    other.write_text("private\n")
+    header["archive"] = str(other)
+    body = json.dumps(header).encode()
+    forged = MAGIC + len(body).to_bytes(8, "little") + body + data[at + length:-32]
+    (tmp_path / "forged").write_bytes(forged + hashlib.sha256(forged).digest())
+    result = _fmurig("run", "--resume", tmp_path / "forged", "--output", tmp_path / "o")
+    assert result.returncode == 2 and "not of" in result.stderr and str(other) in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
