@@ -95,7 +95,8 @@ static inline int state_unframe(const unsigned char *in, size_t size, const char
                  (unsigned long long)version, STATE_FORMAT);
         return 0;
     }
-    if (g > size || size - STATE_HEADER_SIZE - g < 4 + 8 + 8 + 4) {
+    /* size >= STATE_HEADER_SIZE here: compare without a subtraction that could wrap */
+    if (g > size - STATE_HEADER_SIZE || size - STATE_HEADER_SIZE - g < 4 + 8 + 8 + 4) {
         snprintf(why, why_size, "the state is truncated (%zu bytes)", size);
         return 0;
     }

@@ -4,7 +4,8 @@ Conventions it enforces (docs/README.md, "Conventions of every FMU"):
 
 - every variable is declared with a unit (Reals) and a description;
 - each output names the inputs it depends on directly; that list becomes the
-  output's ``dependencies`` in ModelStructure (empty = no direct feedthrough);
+  output's ``dependencies`` in ModelStructure (empty = no direct feedthrough), and with
+  the parameters and the inputs it reads in initialization mode, its InitialUnknowns entry;
 - fixed parameters are refused after initialization (FMI 2.0 §2.2.7): the call
   logs an error and answers fmi2Error; a tunable one is taken, and the model is built
   again from the parameters before the next step or read (it acts at once);
@@ -91,6 +92,7 @@ class Slave(Fmi2Slave):
         self.units = {}
         self.domains = {}
         self.dependencies = {}
+        self.initial_dependencies = {}
         self._fixed = set()
         self._tunable = set()
         self._parameters = []
@@ -135,8 +137,10 @@ class Slave(Fmi2Slave):
             self._real_inputs.append(name)
         self._input_names[_TYPES[type]][var.value_reference] = name
 
-    def output(self, name, unit, description, depends_on=(), getter=None, type="Real"):
-        """An output; `depends_on` lists the inputs it depends on directly."""
+    def output(self, name, unit, description, depends_on=(), getter=None, type="Real", initial_depends_on=()):
+        """An output; `depends_on` lists the inputs it depends on directly,
+        `initial_depends_on` those it depends on only in initialization mode (an input
+        that counts from the next communication point but is live while initializing)."""
         variability = Fmi2Variability.continuous if type == "Real" else Fmi2Variability.discrete
         if getter is None:
             setattr(self, name, False if type == "Boolean" else 0.0)
@@ -144,6 +148,7 @@ class Slave(Fmi2Slave):
                            description=description, getter=getter)
         self._declare(var, unit)
         self.dependencies[name] = tuple(depends_on)
+        self.initial_dependencies[name] = tuple(depends_on) + tuple(initial_depends_on)
         if type == "Real" and not depends_on:
             # state outputs are checked after each step; feedthrough outputs change with
             # the inputs, and a host reading them checks what it reads

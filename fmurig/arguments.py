@@ -20,6 +20,25 @@ class _ShowDefaults(argparse.HelpFormatter):
         return text
 
 
+def _number(text):
+    """A finite number in the XML Schema syntax (xs:double) that FMI and SSP files use, for
+    every numeric option (Python's float would also take `1_0`, `inf` or `nan`)."""
+    from orchestrator.values import xsd_double
+
+    value = xsd_double(text)
+    if value is None:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a finite number (xs:double syntax)")
+    return value
+
+
+def _seconds(text):
+    """A duration: a finite xs:double above 0."""
+    value = _number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a duration above 0 s")
+    return value
+
+
 def _algorithm_help():
     return "; ".join(f"{name}: {what}" for name, what in algorithms().items())
 
@@ -34,10 +53,15 @@ def _validate(p):
     p.add_argument("--dest", default=os.environ.get("FMURIG_FMUS") or "fmus", help="FMU folder ($FMURIG_FMUS or fmus)")
     p.add_argument("--reference", help="reference results CSV (default: the FMU's FMI-LS-REF layer)")
     p.add_argument("--inputs", help="inputs CSV for the reference run (default: the FMU's FMI-LS-REF layer)")
-    p.add_argument("--stop-time", type=float, help="stop time [s] (default: the reference's, the "
+    p.add_argument("--stop-time", type=_number, help="stop time [s] (default: the reference's, the "
                    "DefaultExperiment's, or start + 1 s)")
-    p.add_argument("--step", type=float, help="communication step [s] (default: the reference's spacing, the "
+    p.add_argument("--step", type=_seconds, help="communication step [s] (default: the reference's spacing, the "
                    "DefaultExperiment's, or 1/100 of the run)")
+    p.add_argument("--timeout", type=_seconds, default=10.0,
+                   help="seconds an fmi2 call may take before it counts as hanging (default 10)")
+    p.add_argument("--budget", type=_seconds, default=240.0,
+                   help="seconds for all the checks of one FMU; the rest are skipped after it (default 240)")
+    p.add_argument("--strict", action="store_true", help="warnings fail the FMU too (exit status, JUnit)")
     p.add_argument("--report", help="also write a Markdown report to this file")
     p.add_argument("--junit", help="also write a JUnit XML file (for CI) to this file")
 
@@ -45,7 +69,7 @@ def _validate(p):
 def _run(p):
     p.add_argument("system", nargs="?", help="a .ssp archive, an unpacked folder or a built system's name")
     p.add_argument("--parameter-set", help="parameter set of the system (default: its first, nominal)")
-    p.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's)")
+    p.add_argument("--stop-time", type=_number, help="stop time [s] (default: the system's)")
     p.add_argument("--set", action="append", metavar="COMPONENT.VARIABLE=VALUE",
                    help="override a parameter or input start value (repeatable)")
     p.add_argument("--algorithm", default=next(iter(algorithms())), choices=list(algorithms()),
@@ -56,7 +80,7 @@ def _run(p):
                    help="record a variable besides the outputs (repeatable)")
     p.add_argument("--output", help="results folder (default: results/<system>)")
     p.add_argument("--format", default="csv", choices=("csv", "parquet"), help="table format")
-    p.add_argument("--checkpoint-at", nargs="+", action="extend", type=float, metavar="T",
+    p.add_argument("--checkpoint-at", nargs="+", action="extend", type=_number, metavar="T",
                    help="save the running system at these times [s] into OUTPUT/checkpoints/T")
     p.add_argument("--resume", metavar="CHECKPOINT",
                    help="continue a run from a checkpoint file (SYSTEM may be left out: the checkpoint names "
@@ -85,14 +109,14 @@ def _plot(p):
 def _design(p):
     p.add_argument("law", nargs="?", choices=("pid", "lyapunov"),
                    help="quadrotor attitude law (omit for the pan-tilt formulas)")
-    p.add_argument("--wn", type=float, help="natural frequency [rad/s] (attitude)")
-    p.add_argument("--zeta", type=float, help="damping ratio (attitude)")
-    p.add_argument("--J", type=float, help="inertia, command per unit angular acceleration (attitude)")
-    p.add_argument("--b-hat", type=float, help="identified gain b_hat, J = 1/b_hat (attitude)")
-    p.add_argument("--kc", type=float, help="ultimate gain (Ziegler-Nichols)")
-    p.add_argument("--tc", type=float, help="ultimate period [s] (Ziegler-Nichols)")
-    p.add_argument("--rho", type=float, help="camera half-angle [rad] (fuzzy gains)")
-    p.add_argument("--outer-step", type=float, help="outer-loop step [s] (fuzzy gains)")
+    p.add_argument("--wn", type=_number, help="natural frequency [rad/s] (attitude)")
+    p.add_argument("--zeta", type=_number, help="damping ratio (attitude)")
+    p.add_argument("--J", type=_number, help="inertia, command per unit angular acceleration (attitude)")
+    p.add_argument("--b-hat", type=_number, help="identified gain b_hat, J = 1/b_hat (attitude)")
+    p.add_argument("--kc", type=_number, help="ultimate gain (Ziegler-Nichols)")
+    p.add_argument("--tc", type=_number, help="ultimate period [s] (Ziegler-Nichols)")
+    p.add_argument("--rho", type=_number, help="camera half-angle [rad] (fuzzy gains)")
+    p.add_argument("--outer-step", type=_number, help="outer-loop step [s] (fuzzy gains)")
     p.add_argument("--write", metavar="FILE.ssv", help="write the attitude gains as a parameter set")
     p.add_argument("--name", default="design", help="name of the written parameter set")
     p.add_argument("--components", nargs="+", action="extend",
@@ -106,9 +130,9 @@ def _tune(p):
     p.add_argument("--measure", help="COMPONENT.VARIABLE whose oscillation is measured "
                    "(default PanTilt.alpha or PanTilt.beta)")
     p.add_argument("--parameter-set", help="parameter set of the system (default: its first)")
-    p.add_argument("--duration", type=float, default=10.0, help="length of each trial [s]")
-    p.add_argument("--start-gain", type=float, default=1.0, help="proportional gain of the first trial")
-    p.add_argument("--offset", type=float, default=0.02, help="initial angle offset [rad]")
+    p.add_argument("--duration", type=_number, default=10.0, help="length of each trial [s]")
+    p.add_argument("--start-gain", type=_number, default=1.0, help="proportional gain of the first trial")
+    p.add_argument("--offset", type=_number, default=0.02, help="initial angle offset [rad]")
     p.add_argument("--write", metavar="FILE.ssv", help="write the gains as a parameter set")
     p.add_argument("--name", default="ziegler_nichols", help="name of the written parameter set")
     p.add_argument("--kind", default="PID", choices=("P", "PI", "PID"), help="controller the written gains are for")
@@ -116,11 +140,11 @@ def _tune(p):
 
 def _compare(p):
     p.add_argument("--parameter-set", default="ship", help="parameter set of the three systems")
-    p.add_argument("--stop-time", type=float, help="stop time [s] (default: the systems')")
+    p.add_argument("--stop-time", type=_number, help="stop time [s] (default: the systems')")
     p.add_argument("--output", help="folder for runs, table and plot (default results/compare_SET)")
     p.add_argument("--algorithm", nargs="+", action="extend", choices=list(algorithms()),
                    help="master algorithm(s) (default feedthrough); several give a robustness table")
-    p.add_argument("--latency", nargs="+", action="extend", type=float, metavar="SECONDS",
+    p.add_argument("--latency", nargs="+", action="extend", type=_number, metavar="SECONDS",
                    help="extra camera latency (Camera.extra_latency, a multiple of the 40 ms frame); "
                    "several give a robustness table")
     p.add_argument("--set", action="append", metavar="COMPONENT.VARIABLE=VALUE",
@@ -137,7 +161,7 @@ def _sweep(p):
     p.add_argument("--samples", type=int, help="runs per grid point (default 1)")
     p.add_argument("--seed", type=int, help="sweep seed (default 0)")
     p.add_argument("--metrics", nargs="+", action="extend", help="pantilt | step:COMP.VAR:REF.VAR | rms|max|final|mean:COMP.VAR")
-    p.add_argument("--stop-time", type=float, help="stop time [s] (default: the system's)")
+    p.add_argument("--stop-time", type=_number, help="stop time [s] (default: the system's)")
     p.add_argument("--scheduler", help="address of a dask.distributed scheduler, or 'serial' for "
                    "in-process (default: a local cluster)")
     p.add_argument("--workers", type=int, help="local cluster size (default: the number of cores)")

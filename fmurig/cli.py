@@ -28,16 +28,17 @@ def _validate(args):
     with tempfile.TemporaryDirectory(prefix="fmurig_validate_") as workdir:
         try:
             results = conformance.validate(paths, workdir, args.reference, args.inputs, args.stop_time, args.step,
-                                           out=lambda line: print(line, flush=True))
+                                           out=lambda line: print(line, flush=True), timeout=args.timeout,
+                                           budget=args.budget)
         except conformance.UnusableInput as exc:
             print(f"fmurig: error: {exc}", file=sys.stderr)
             return EXIT_USAGE
     if args.junit:
-        conformance.write_junit(results, args.junit)
+        conformance.write_junit(results, args.junit, args.strict)
     if args.report:
-        conformance.write_report(results, args.report)
-    print(conformance.summary(results))
-    return 1 if any(o.status == conformance.FAIL for outcomes in results.values() for o in outcomes) else 0
+        conformance.write_report(results, args.report, args.strict)
+    print(conformance.summary(results, args.strict))
+    return 1 if any(conformance.failed(outcomes, args.strict) for outcomes in results.values()) else 0
 
 
 def _export(args):

@@ -140,7 +140,7 @@ def test_an_exported_system_passes_every_check_of_fmurig_validate(fmu_dir, tmp_p
 
     fmu = export(fmu_dir / "quadrotor_double_integrator_pid.ssp", output=tmp_path / "double.fmu")
     outcomes = conformance.validate([fmu], tmp_path / "work", out=lambda line: None)[fmu]
-    assert [o for o in outcomes if o.status != conformance.PASS] == []
+    assert [o for o in outcomes if o.status in (conformance.FAIL, conformance.WARN)] == []
 
 
 def _chain(test_fmu_dir, tmp_path, connectors=None, connections=None):

@@ -23,7 +23,7 @@ def test_fmurig_validate_reports_zero_findings(fmu_dir):
     result = subprocess.run([str(BIN / "fmurig"), "validate", "--dest", str(fmu_dir)],
                             capture_output=True, text=True, timeout=1200)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert f"{len(NAMES)} of {len(NAMES)} FMUs pass every check, 0 findings" in result.stdout
+    assert f"{len(NAMES)} of {len(NAMES)} FMUs pass: 0 failed, 0 warned" in result.stdout
     assert result.stdout.count("  pass  loads in a host without Python: ") == len(NAMES)
     assert result.stdout.count("  pass  reference results: ") == len(NAMES)
 

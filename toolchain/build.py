@@ -205,8 +205,9 @@ def complete_model_description(pythonfmu_xml, slave):
     initial = ET.SubElement(structure, "InitialUnknowns")
     for name in sorted(slave.dependencies, key=index.get):
         direct = sorted(index[d] for d in slave.dependencies[name])
+        initializing = {index[d] for d in slave.initial_dependencies[name]}
         ET.SubElement(outputs, "Unknown", dependencies(index[name], direct))
-        ET.SubElement(initial, "Unknown", dependencies(index[name], sorted(direct + parameters)))
+        ET.SubElement(initial, "Unknown", dependencies(index[name], sorted(initializing | set(parameters))))
     return xml_bytes(root)
 
 

@@ -36,6 +36,17 @@
  *                                  same moment, each from a new thread of its own
  *   time S START STOP STEP main|thread   simulate without rows on this thread or on a
  *                                  new one; answers "time S SECONDS"
+ *   tolerance S TOL                fmi2SetupExperiment passes toleranceDefined and TOL
+ *   mark S TEXT                    answers "mark S TEXT" (to tell cases apart)
+ *   watchdog SECONDS               an fmi2 call that has not returned after SECONDS ends
+ *                                  the host: "hang S FUNCTION SECONDS", exit code 124
+ *
+ * Each slot loads only DIR/binaries/linux64/IDENTIFIER.so: IDENTIFIER is a plain name
+ * (no '/' and not '.' or '..'), and the library's real path must lie inside DIR's
+ * ("refused S REASON" otherwise). Nothing is of fixed size: any number of values per row
+ * and any line length. The script's end is answered "end"; an FMU that ends the process
+ * from inside a call (exit) leaves "exited S FUNCTION" as the last line, one that crashes
+ * it "crashed S FUNCTION SIGNAL".
  *
  * Answers: "ok S COMMAND", "null S" (instantiate refused), "row S t v...", "values S v...",
  * "status S FUNCTION CODE" for any call that did not return fmi2OK, "log INSTANCE
@@ -45,19 +56,27 @@
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <limits.h>
 #include <math.h>
 #include <pthread.h>
+#include <signal.h>
 #include <stdarg.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 #include "file_uri.h"   /* fmucore/ */
 
 #define SLOTS 16
-#define MAX_RECORDED 256
+
+typedef struct {
+    fmi2ValueReference *vr;
+    size_t n, capacity;
+} References;
 
 typedef struct {
     void *library;
@@ -91,13 +110,101 @@ typedef struct {
     fmi2FMUstate state;
     fmi2Byte *bytes;
     size_t n_bytes;
-    fmi2ValueReference recorded[3][MAX_RECORDED];
-    size_t n_recorded[3];
+    References recorded[3];
     struct Input { double time; int kind; fmi2ValueReference vr; double value; } *inputs;
     size_t n_inputs, next_input;
+    int tolerance_defined;
+    double tolerance;
 } Slot;
 
 static Slot slots[SLOTS];
+
+/* -- the call in progress, for the watchdog and for an FMU that exits the process ------- */
+static _Atomic(const char *) call_name;
+static atomic_int call_slot;
+static atomic_llong call_began;        /* CLOCK_MONOTONIC, ns */
+static double watchdog_seconds;
+
+static long long now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+static void enter(int s, const char *function)
+{
+    fflush(stdout);
+    atomic_store(&call_slot, s);
+    atomic_store(&call_began, now_ns());
+    atomic_store(&call_name, function);
+}
+
+static void leave(void)
+{
+    atomic_store(&call_name, (const char *)NULL);
+}
+
+/* an fmi2 call, named for the watchdog while it runs */
+#define FMI(s, function, expression)            \
+    ({                                          \
+        enter((s), (function));                 \
+        __typeof__(expression) result_ = (expression); \
+        leave();                                \
+        result_;                                \
+    })
+
+static void *watchdog(void *unused)
+{
+    (void)unused;
+    for (;;) {
+        struct timespec pause = {0, 20000000};
+        nanosleep(&pause, NULL);
+        const char *function = atomic_load(&call_name);
+        if (function && (now_ns() - atomic_load(&call_began)) * 1e-9 > watchdog_seconds) {
+            char text[256];
+            int n = snprintf(text, sizeof text, "\nhang %d %s %g\n", atomic_load(&call_slot), function,
+                             watchdog_seconds);
+            if (write(STDOUT_FILENO, text, (size_t)n) < 0)
+                _exit(125);
+            _exit(124);
+        }
+    }
+    return NULL;
+}
+
+static void exited_during_call(void)
+{
+    const char *function = atomic_load(&call_name);
+    if (function) {
+        printf("\nexited %d %s\n", atomic_load(&call_slot), function);
+        fflush(stdout);
+    }
+}
+
+/* a crash inside a call: name the call, then die of the same signal */
+static void crashed(int signal_number)
+{
+    const char *function = atomic_load(&call_name);
+    char text[256];
+    int n = snprintf(text, sizeof text, "\ncrashed %d %s %d\n", atomic_load(&call_slot),
+                     function ? function : "the host", signal_number);
+    if (write(STDOUT_FILENO, text, (size_t)n) < 0)
+        _exit(125);
+    raise(signal_number);
+}
+
+static void name_crashes(void)
+{
+    static char stack[1 << 16];
+    stack_t alternate = {.ss_sp = stack, .ss_size = sizeof stack};
+    sigaltstack(&alternate, NULL);    /* a stack overflow still gets its line */
+    struct sigaction action = {.sa_handler = crashed, .sa_flags = SA_RESETHAND | SA_ONSTACK | SA_NODEFER};
+    sigemptyset(&action.sa_mask);
+    int fatal[] = {SIGSEGV, SIGBUS, SIGABRT, SIGFPE, SIGILL};
+    for (size_t i = 0; i < sizeof fatal / sizeof *fatal; i++)
+        sigaction(fatal[i], &action, NULL);
+}
 
 static void fail(const char *format, ...)
 {
@@ -108,6 +215,14 @@ static void fail(const char *format, ...)
     fprintf(stdout, "\n");
     va_end(args);
     exit(2);
+}
+
+static void *allocate(size_t size)
+{
+    void *memory = calloc(1, size ? size : 1);
+    if (!memory)
+        fail("out of memory (%zu bytes)", size);
+    return memory;
 }
 
 static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
@@ -167,18 +282,37 @@ static Slot *instance_at(const char *word, int *s)
     if (!(slot->name = (fmi2##name##TYPE *)dlsym(slot->library, "fmi2" #name)))     \
         fail("%s has no fmi2" #name, path);
 
+/* a modelIdentifier that names a file in binaries/linux64 and nothing else */
+static int plain_name(const char *name)
+{
+    return *name && strcmp(name, ".") && strcmp(name, "..") && !strchr(name, '/') && !strchr(name, '\\');
+}
+
 static void load(int s, Slot *slot, const char *dir, const char *identifier)
 {
     if (slot->library)
         fail("slot %d is loaded", s);
-    char path[8192], folder[4096];
+    char path[8192], folder[4096], real_folder[PATH_MAX], real_path[PATH_MAX];
     if (!strncmp(dir, "file:", 5)) {
         if (!resource_folder(dir, folder, sizeof folder))
             fail("'%s' is not a file URI", dir);
         dir = folder;
     }
+    if (!plain_name(identifier)) {
+        printf("refused %d the modelIdentifier '%s' is not a plain file name\n", s, identifier);
+        return;
+    }
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, identifier);
-    slot->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!realpath(dir, real_folder) || !realpath(path, real_path)) {
+        printf("status %d dlopen 4 %s: no such file\n", s, path);
+        return;
+    }
+    size_t n = strlen(real_folder);
+    if (strncmp(real_path, real_folder, n) || real_path[n] != '/') {
+        printf("refused %d %s leads outside the FMU's folder (to %s)\n", s, path, real_path);
+        return;
+    }
+    slot->library = FMI(s, "dlopen", dlopen(real_path, RTLD_NOW | RTLD_LOCAL));
     if (!slot->library) {
         printf("status %d dlopen 4 %s\n", s, dlerror());
         return;
@@ -202,27 +336,34 @@ static void load(int s, Slot *slot, const char *dir, const char *identifier)
 
 static void print_values(Slot *slot, int s, int kind, const fmi2ValueReference *vr, size_t n)
 {
-    fmi2Real reals[MAX_RECORDED];
-    fmi2Integer integers[MAX_RECORDED];
-    fmi2Boolean booleans[MAX_RECORDED];
     if (!n)
         return;
-    if (kind == 0 && check(s, "fmi2GetReal", slot->GetReal(slot->instance, vr, n, reals)))
-        for (size_t i = 0; i < n; i++)
-            printf(" %a", reals[i]);
-    if (kind == 1 && check(s, "fmi2GetInteger", slot->GetInteger(slot->instance, vr, n, integers)))
-        for (size_t i = 0; i < n; i++)
-            printf(" %d", integers[i]);
-    if (kind == 2 && check(s, "fmi2GetBoolean", slot->GetBoolean(slot->instance, vr, n, booleans)))
-        for (size_t i = 0; i < n; i++)
-            printf(" %d", booleans[i] ? 1 : 0);
+    if (kind == 0) {
+        fmi2Real *reals = allocate(n * sizeof *reals);
+        if (check(s, "fmi2GetReal", FMI(s, "fmi2GetReal", slot->GetReal(slot->instance, vr, n, reals))))
+            for (size_t i = 0; i < n; i++)
+                printf(" %a", reals[i]);
+        free(reals);
+    } else if (kind == 1) {
+        fmi2Integer *integers = allocate(n * sizeof *integers);
+        if (check(s, "fmi2GetInteger", FMI(s, "fmi2GetInteger", slot->GetInteger(slot->instance, vr, n, integers))))
+            for (size_t i = 0; i < n; i++)
+                printf(" %d", integers[i]);
+        free(integers);
+    } else {
+        fmi2Boolean *booleans = allocate(n * sizeof *booleans);
+        if (check(s, "fmi2GetBoolean", FMI(s, "fmi2GetBoolean", slot->GetBoolean(slot->instance, vr, n, booleans))))
+            for (size_t i = 0; i < n; i++)
+                printf(" %d", booleans[i] ? 1 : 0);
+        free(booleans);
+    }
 }
 
 static void row(Slot *slot, int s, double t)
 {
     printf("row %d %a", s, t);
     for (int kind = 0; kind < 3; kind++)
-        print_values(slot, s, kind, slot->recorded[kind], slot->n_recorded[kind]);
+        print_values(slot, s, kind, slot->recorded[kind].vr, slot->recorded[kind].n);
     printf("\n");
 }
 
@@ -240,13 +381,13 @@ static int apply_inputs(Slot *slot, int s, double t)
             break;
         fmi2Status status;
         if (in->kind == 0) {
-            status = slot->SetReal(slot->instance, &in->vr, 1, &in->value);
+            status = FMI(s, "fmi2SetReal", slot->SetReal(slot->instance, &in->vr, 1, &in->value));
         } else if (in->kind == 1) {
             fmi2Integer value = (fmi2Integer)in->value;
-            status = slot->SetInteger(slot->instance, &in->vr, 1, &value);
+            status = FMI(s, "fmi2SetInteger", slot->SetInteger(slot->instance, &in->vr, 1, &value));
         } else {
             fmi2Boolean value = in->value != 0.0;
-            status = slot->SetBoolean(slot->instance, &in->vr, 1, &value);
+            status = FMI(s, "fmi2SetBoolean", slot->SetBoolean(slot->instance, &in->vr, 1, &value));
         }
         if (!check(s, in->kind == 0 ? "fmi2SetReal" : in->kind == 1 ? "fmi2SetInteger" : "fmi2SetBoolean", status))
             return 0;
@@ -257,20 +398,26 @@ static int apply_inputs(Slot *slot, int s, double t)
 static int initialize(Slot *slot, int s, double start, double stop)
 {
     slot->next_input = 0;
-    return check(s, "fmi2SetupExperiment", slot->SetupExperiment(slot->instance, fmi2False, 0.0, start, fmi2True, stop))
-           && check(s, "fmi2EnterInitializationMode", slot->EnterInitializationMode(slot->instance))
+    return check(s, "fmi2SetupExperiment",
+                 FMI(s, "fmi2SetupExperiment", slot->SetupExperiment(slot->instance, slot->tolerance_defined,
+                                                                     slot->tolerance, start, fmi2True, stop)))
+           && check(s, "fmi2EnterInitializationMode",
+                    FMI(s, "fmi2EnterInitializationMode", slot->EnterInitializationMode(slot->instance)))
            && apply_inputs(slot, s, start)
-           && check(s, "fmi2ExitInitializationMode", slot->ExitInitializationMode(slot->instance));
+           && check(s, "fmi2ExitInitializationMode",
+                    FMI(s, "fmi2ExitInitializationMode", slot->ExitInitializationMode(slot->instance)));
 }
 
 /* after fmi2Discard: whether the FMU asks to end the simulation, and when it got to */
-static int terminated(Slot *slot, double *last)
+static int terminated(Slot *slot, int s, double *last)
 {
     fmi2Boolean yes = fmi2False;
-    if (!slot->GetBooleanStatus || slot->GetBooleanStatus(slot->instance, fmi2Terminated, &yes) != fmi2OK || !yes)
+    if (!slot->GetBooleanStatus
+        || FMI(s, "fmi2GetBooleanStatus", slot->GetBooleanStatus(slot->instance, fmi2Terminated, &yes)) != fmi2OK
+        || !yes)
         return 0;
     if (slot->GetRealStatus)
-        slot->GetRealStatus(slot->instance, fmi2LastSuccessfulTime, last);
+        FMI(s, "fmi2GetRealStatus", slot->GetRealStatus(slot->instance, fmi2LastSuccessfulTime, last));
     return 1;
 }
 
@@ -286,9 +433,9 @@ static void simulate(Slot *slot, int s, double start, double stop, double step)
             next = stop;
         if (n > 1 && !apply_inputs(slot, s, t))
             return;
-        fmi2Status status = slot->DoStep(slot->instance, t, next - t, fmi2True);
+        fmi2Status status = FMI(s, "fmi2DoStep", slot->DoStep(slot->instance, t, next - t, fmi2True));
         double last = t;
-        if (status == fmi2Discard && terminated(slot, &last)) {
+        if (status == fmi2Discard && terminated(slot, s, &last)) {
             if (last > t && !close_to(last, t))
                 row(slot, s, last);     /* the values at the last successful time are valid */
             printf("terminated %d %a\n", s, last);
@@ -321,6 +468,8 @@ static void read_inputs(Slot *slot, int s, const char *path)
         if (slot->n_inputs == capacity) {
             capacity = capacity ? 2 * capacity : 64;
             slot->inputs = realloc(slot->inputs, capacity * sizeof *slot->inputs);
+            if (!slot->inputs)
+                fail("out of memory reading '%s'", path);
         }
         slot->inputs[slot->n_inputs++] = (struct Input){time, kind_of(kind), vr, value};
     }
@@ -332,7 +481,7 @@ static fmi2ValueReference reference(const char *word)
 {
     char *end;
     unsigned long vr = strtoul(word, &end, 10);
-    if (*end || !*word)
+    if (*end || !*word || vr > 0xFFFFFFFFUL)
         fail("'%s' is not a value reference", word);
     return (fmi2ValueReference)vr;
 }
@@ -346,55 +495,72 @@ static double real_number(const char *word)
     return value;
 }
 
+static void append(References *list, fmi2ValueReference vr)
+{
+    if (list->n == list->capacity) {
+        list->capacity = list->capacity ? 2 * list->capacity : 64;
+        list->vr = realloc(list->vr, list->capacity * sizeof *list->vr);
+        if (!list->vr)
+            fail("out of memory");
+    }
+    list->vr[list->n++] = vr;
+}
+
 /* -- calls with valid arguments, for the state machine's table ---------------------- */
-static fmi2Status call(Slot *slot, char **args, size_t n_args, const char *function)
+static fmi2Status call(Slot *slot, int s, char **args, size_t n_args, const char *function)
 {
     fmi2Component c = slot->instance;
     if (!strcmp(function, "fmi2SetupExperiment"))
-        return slot->SetupExperiment(c, fmi2False, 0.0, n_args ? real_number(args[0]) : 0.0, fmi2False, 0.0);
+        return FMI(s, function, slot->SetupExperiment(c, slot->tolerance_defined, slot->tolerance,
+                                                      n_args ? real_number(args[0]) : 0.0, fmi2False, 0.0));
     if (!strcmp(function, "fmi2EnterInitializationMode"))
-        return slot->EnterInitializationMode(c);
+        return FMI(s, function, slot->EnterInitializationMode(c));
     if (!strcmp(function, "fmi2ExitInitializationMode"))
-        return slot->ExitInitializationMode(c);
+        return FMI(s, function, slot->ExitInitializationMode(c));
     if (!strcmp(function, "fmi2Terminate"))
-        return slot->Terminate(c);
+        return FMI(s, function, slot->Terminate(c));
     if (!strcmp(function, "fmi2DoStep") && n_args == 2)
-        return slot->DoStep(c, real_number(args[0]), real_number(args[1]), fmi2True);
+        return FMI(s, function, slot->DoStep(c, real_number(args[0]), real_number(args[1]), fmi2True));
     if (!strcmp(function, "fmi2GetReal")) {
         fmi2ValueReference vr = n_args ? reference(args[0]) : 0;
         fmi2Real value;
-        return slot->GetReal(c, &vr, n_args ? 1 : 0, &value);
+        return FMI(s, function, slot->GetReal(c, &vr, n_args ? 1 : 0, &value));
     }
     if (!strcmp(function, "fmi2SetReal") && n_args == 2) {
         fmi2ValueReference vr = reference(args[0]);
         fmi2Real value = real_number(args[1]);
-        return slot->SetReal(c, &vr, 1, &value);
+        return FMI(s, function, slot->SetReal(c, &vr, 1, &value));
     }
     if (!strcmp(function, "fmi2Reset") && slot->Reset)
-        return slot->Reset(c);
+        return FMI(s, function, slot->Reset(c));
     if (!strcmp(function, "fmi2SetDebugLogging") && slot->SetDebugLogging)
-        return slot->SetDebugLogging(c, fmi2False, 0, NULL);
+        return FMI(s, function, slot->SetDebugLogging(c, fmi2False, 0, NULL));
     if (!strcmp(function, "fmi2CancelStep") && slot->CancelStep)
-        return slot->CancelStep(c);
+        return FMI(s, function, slot->CancelStep(c));
     if (!strcmp(function, "fmi2GetRealStatus") && slot->GetRealStatus) {
         fmi2Real value;
-        return slot->GetRealStatus(c, fmi2LastSuccessfulTime, &value);
+        return FMI(s, function, slot->GetRealStatus(c, fmi2LastSuccessfulTime, &value));
     }
     if (!strcmp(function, "fmi2GetFMUstate") && slot->GetFMUstate)
-        return slot->GetFMUstate(c, &slot->state);
+        return FMI(s, function, slot->GetFMUstate(c, &slot->state));
     if (!strcmp(function, "fmi2SetFMUstate") && slot->SetFMUstate)
-        return slot->SetFMUstate(c, slot->state);
+        return FMI(s, function, slot->SetFMUstate(c, slot->state));
     if (!strcmp(function, "fmi2FreeFMUstate") && slot->FreeFMUstate)
-        return slot->FreeFMUstate(c, &slot->state);
+        return FMI(s, function, slot->FreeFMUstate(c, &slot->state));
     if (!strcmp(function, "fmi2SerializedFMUstateSize") && slot->SerializedFMUstateSize)
-        return slot->SerializedFMUstateSize(c, slot->state, &slot->n_bytes);
+        return FMI(s, function, slot->SerializedFMUstateSize(c, slot->state, &slot->n_bytes));
     if (!strcmp(function, "fmi2SerializeFMUstate") && slot->SerializeFMUstate) {
         free(slot->bytes);
-        slot->bytes = malloc(slot->n_bytes ? slot->n_bytes : 1);
-        return slot->SerializeFMUstate(c, slot->state, slot->bytes, slot->n_bytes);
+        slot->bytes = allocate(slot->n_bytes);
+        return FMI(s, function, slot->SerializeFMUstate(c, slot->state, slot->bytes, slot->n_bytes));
     }
-    if (!strcmp(function, "fmi2DeSerializeFMUstate") && slot->DeSerializeFMUstate)
-        return slot->DeSerializeFMUstate(c, slot->bytes, slot->n_bytes, &slot->state);
+    if (!strcmp(function, "fmi2DeSerializeFMUstate") && slot->DeSerializeFMUstate) {
+        fmi2FMUstate copy = NULL;     /* the FMU constructs a new state (the slot's is left, not freed) */
+        fmi2Status status = FMI(s, function, slot->DeSerializeFMUstate(c, slot->bytes, slot->n_bytes, &copy));
+        if (copy)
+            slot->state = copy;
+        return status;
+    }
     fail("cannot call '%s' with %zu arguments", function, n_args);
     return fmi2Fatal;
 }
@@ -403,18 +569,20 @@ static void save_state(Slot *slot, int s, const char *file)
 {
     fmi2FMUstate state = NULL;
     size_t size = 0;
-    if (!check(s, "fmi2GetFMUstate", slot->GetFMUstate(slot->instance, &state))
-        || !check(s, "fmi2SerializedFMUstateSize", slot->SerializedFMUstateSize(slot->instance, state, &size)))
+    if (!check(s, "fmi2GetFMUstate", FMI(s, "fmi2GetFMUstate", slot->GetFMUstate(slot->instance, &state)))
+        || !check(s, "fmi2SerializedFMUstateSize",
+                  FMI(s, "fmi2SerializedFMUstateSize", slot->SerializedFMUstateSize(slot->instance, state, &size))))
         return;
-    fmi2Byte *bytes = malloc(size ? size : 1);
+    fmi2Byte *bytes = allocate(size);
     FILE *out = fopen(file, "wb");
-    if (check(s, "fmi2SerializeFMUstate", slot->SerializeFMUstate(slot->instance, state, bytes, size)) && out
-        && fwrite(bytes, 1, size, out) == size)
+    if (check(s, "fmi2SerializeFMUstate",
+              FMI(s, "fmi2SerializeFMUstate", slot->SerializeFMUstate(slot->instance, state, bytes, size)))
+        && out && fwrite(bytes, 1, size, out) == size)
         printf("ok %d save\n", s);
     if (out)
         fclose(out);
     free(bytes);
-    check(s, "fmi2FreeFMUstate", slot->FreeFMUstate(slot->instance, &state));
+    check(s, "fmi2FreeFMUstate", FMI(s, "fmi2FreeFMUstate", slot->FreeFMUstate(slot->instance, &state)));
 }
 
 static void restore_state(Slot *slot, int s, const char *file)
@@ -423,16 +591,17 @@ static void restore_state(Slot *slot, int s, const char *file)
     if (!in)
         fail("cannot read %s", file);
     size_t size = 0, room = 1 << 16;
-    fmi2Byte *bytes = malloc(room);
+    fmi2Byte *bytes = allocate(room);
     for (size_t got; (got = fread(bytes + size, 1, room - size, in)) > 0;)
-        if ((size += got) == room)
-            bytes = realloc(bytes, room *= 2);
+        if ((size += got) == room && !(bytes = realloc(bytes, room *= 2)))
+            fail("out of memory reading %s", file);
     fclose(in);
     fmi2FMUstate state = NULL;
-    if (check(s, "fmi2DeSerializeFMUstate", slot->DeSerializeFMUstate(slot->instance, bytes, size, &state))) {
-        if (check(s, "fmi2SetFMUstate", slot->SetFMUstate(slot->instance, state)))
+    if (check(s, "fmi2DeSerializeFMUstate",
+              FMI(s, "fmi2DeSerializeFMUstate", slot->DeSerializeFMUstate(slot->instance, bytes, size, &state)))) {
+        if (check(s, "fmi2SetFMUstate", FMI(s, "fmi2SetFMUstate", slot->SetFMUstate(slot->instance, state))))
             printf("ok %d restore\n", s);
-        check(s, "fmi2FreeFMUstate", slot->FreeFMUstate(slot->instance, &state));
+        check(s, "fmi2FreeFMUstate", FMI(s, "fmi2FreeFMUstate", slot->FreeFMUstate(slot->instance, &state)));
     }
     free(bytes);
 }
@@ -440,6 +609,7 @@ static void restore_state(Slot *slot, int s, const char *file)
 /* -- threads ---------------------------------------------------------------------- */
 typedef struct {
     Slot *slot;
+    int s;
     const char *name, *guid, *uri;
     pthread_barrier_t *barrier;
     double start, stop, step, seconds;
@@ -449,16 +619,10 @@ static void *instantiate_job(void *argument)
 {
     Job *job = argument;
     pthread_barrier_wait(job->barrier);
-    job->slot->instance = job->slot->Instantiate(job->name, fmi2CoSimulation, job->guid, job->uri,
-                                                 &job->slot->callbacks, fmi2False, fmi2False);
+    job->slot->instance = FMI(job->s, "fmi2Instantiate",
+                              job->slot->Instantiate(job->name, fmi2CoSimulation, job->guid, job->uri,
+                                                     &job->slot->callbacks, fmi2False, fmi2False));
     return NULL;
-}
-
-static double seconds_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
 /* simulate's loop without rows */
@@ -466,19 +630,20 @@ static void *time_job(void *argument)
 {
     Job *job = argument;
     Slot *slot = job->slot;
-    double began = seconds_now(), t = job->start;
+    long long began = now_ns();
+    double t = job->start;
     job->seconds = -1.0;
-    if (!initialize(slot, 0, job->start, job->stop))
+    if (!initialize(slot, job->s, job->start, job->stop))
         return NULL;
     for (long n = 1; !(t > job->stop || close_to(t, job->stop)); n++) {
         double next = job->start + n * job->step;
         if (next > job->stop && !close_to(next, job->stop))
             next = job->stop;
-        if (slot->DoStep(slot->instance, t, next - t, fmi2True) > fmi2Warning)
+        if (FMI(job->s, "fmi2DoStep", slot->DoStep(slot->instance, t, next - t, fmi2True)) > fmi2Warning)
             return NULL;
         t = next;
     }
-    job->seconds = seconds_now() - began;
+    job->seconds = (now_ns() - began) * 1e-9;
     return NULL;
 }
 
@@ -493,22 +658,50 @@ static Slot *loaded_at(const char *word, int *s)
     return slot;
 }
 
+/* after fmi2FreeInstance nothing of the instance may be used again: its FMU state either */
+static void forget_instance(Slot *slot)
+{
+    slot->instance = NULL;
+    slot->state = NULL;
+    free(slot->bytes);
+    slot->bytes = NULL;
+    slot->n_bytes = 0;
+    for (int kind = 0; kind < 3; kind++)
+        slot->recorded[kind].n = 0;
+}
+
 int main(void)
 {
-    char line[16384];
-    while (fgets(line, sizeof line, stdin)) {
-        char *words[MAX_RECORDED + 4];
+    char *line = NULL;
+    size_t line_size = 0;
+    char **words = NULL;
+    size_t word_room = 0;
+    atexit(exited_during_call);
+    name_crashes();
+    setvbuf(stdout, NULL, _IOFBF, 1 << 16);
+    while (getline(&line, &line_size, stdin) >= 0) {
         size_t n = 0;
-        for (char *save = NULL, *w = strtok_r(line, " \t\r\n", &save); w && n < MAX_RECORDED + 4;
-             w = strtok_r(NULL, " \t\r\n", &save))
+        for (char *save = NULL, *w = strtok_r(line, " \t\r\n", &save); w; w = strtok_r(NULL, " \t\r\n", &save)) {
+            if (n == word_room && !(words = realloc(words, (word_room = word_room ? 2 * word_room : 64) * sizeof *words)))
+                fail("out of memory");
             words[n++] = w;
+        }
         if (!n || words[0][0] == '#')
             continue;
         const char *command = words[0];
         int s;
         if (n < 2)
             fail("'%s' needs a slot", command);
-        if (!strcmp(command, "load") && n == 4) {
+        if (!strcmp(command, "watchdog") && n == 2) {
+            watchdog_seconds = real_number(words[1]);
+            pthread_t thread;
+            if (!(watchdog_seconds > 0) || pthread_create(&thread, NULL, watchdog, NULL))
+                fail("watchdog: cannot watch with '%s'", words[1]);
+            pthread_detach(thread);
+            printf("ok 0 watchdog\n");
+        } else if (!strcmp(command, "mark") && n == 3) {
+            printf("mark %s %s\n", words[1], words[2]);
+        } else if (!strcmp(command, "load") && n == 4) {
             Slot *slot = slot_at(words[1], &s);
             load(s, slot, words[2], words[3]);
         } else if (!strcmp(command, "instantiate") && (n == 5 || (n == 6 && !strcmp(words[5], "log")))) {
@@ -518,28 +711,34 @@ int main(void)
             if (slot->instance)
                 fail("slot %d has an instance", s);
             slot->callbacks = (fmi2CallbackFunctions){logger, calloc, free, NULL, NULL};
-            slot->instance = slot->Instantiate(words[2], fmi2CoSimulation, words[3], words[4],
-                                               &slot->callbacks, fmi2False, n == 6 ? fmi2True : fmi2False);
+            slot->instance = FMI(s, "fmi2Instantiate",
+                                 slot->Instantiate(words[2], fmi2CoSimulation, words[3], words[4], &slot->callbacks,
+                                                   fmi2False, n == 6 ? fmi2True : fmi2False));
             printf(slot->instance ? "ok %d instantiate\n" : "null %d\n", s);
+        } else if (!strcmp(command, "tolerance") && n == 3) {
+            Slot *slot = slot_at(words[1], &s);
+            slot->tolerance_defined = fmi2True;
+            slot->tolerance = real_number(words[2]);
+            printf("ok %d tolerance\n", s);
         } else if (!strcmp(command, "set") && n == 5) {
             Slot *slot = instance_at(words[1], &s);
             fmi2ValueReference vr = reference(words[3]);
             int kind = kind_of(words[2]);
             if (kind == 0) {
                 fmi2Real v = real_number(words[4]);
-                check(s, "fmi2SetReal", slot->SetReal(slot->instance, &vr, 1, &v));
+                check(s, "fmi2SetReal", FMI(s, "fmi2SetReal", slot->SetReal(slot->instance, &vr, 1, &v)));
             } else if (kind == 1) {
                 fmi2Integer v = (fmi2Integer)strtol(words[4], NULL, 10);
-                check(s, "fmi2SetInteger", slot->SetInteger(slot->instance, &vr, 1, &v));
+                check(s, "fmi2SetInteger", FMI(s, "fmi2SetInteger", slot->SetInteger(slot->instance, &vr, 1, &v)));
             } else {
                 fmi2Boolean v = strtol(words[4], NULL, 10) ? fmi2True : fmi2False;
-                check(s, "fmi2SetBoolean", slot->SetBoolean(slot->instance, &vr, 1, &v));
+                check(s, "fmi2SetBoolean", FMI(s, "fmi2SetBoolean", slot->SetBoolean(slot->instance, &vr, 1, &v)));
             }
         } else if (!strcmp(command, "record") && n >= 3) {
             Slot *slot = slot_at(words[1], &s);
             int kind = kind_of(words[2]);
-            for (size_t i = 3; i < n && slot->n_recorded[kind] < MAX_RECORDED; i++)
-                slot->recorded[kind][slot->n_recorded[kind]++] = reference(words[i]);
+            for (size_t i = 3; i < n; i++)
+                append(&slot->recorded[kind], reference(words[i]));
         } else if (!strcmp(command, "simulate") && n == 5) {
             Slot *slot = instance_at(words[1], &s);
             simulate(slot, s, real_number(words[2]), real_number(words[3]), real_number(words[4]));
@@ -552,31 +751,31 @@ int main(void)
                 printf("ok %d initialize\n", s);
         } else if (!strcmp(command, "step") && n == 4) {
             Slot *slot = instance_at(words[1], &s);
-            if (check(s, "fmi2DoStep", slot->DoStep(slot->instance, real_number(words[2]),
-                                                   real_number(words[3]), fmi2True)))
+            if (check(s, "fmi2DoStep", FMI(s, "fmi2DoStep", slot->DoStep(slot->instance, real_number(words[2]),
+                                                                        real_number(words[3]), fmi2True))))
                 printf("ok %d step\n", s);
         } else if (!strcmp(command, "get") && n >= 4) {
             Slot *slot = instance_at(words[1], &s);
             int kind = kind_of(words[2]);
-            fmi2ValueReference vr[MAX_RECORDED];
+            References list = {0};
             for (size_t i = 3; i < n; i++)
-                vr[i - 3] = reference(words[i]);
+                append(&list, reference(words[i]));
             printf("values %d", s);
-            print_values(slot, s, kind, vr, n - 3);
+            print_values(slot, s, kind, list.vr, list.n);
             printf("\n");
+            free(list.vr);
         } else if (!strcmp(command, "terminate") && n == 2) {
             Slot *slot = instance_at(words[1], &s);
-            if (check(s, "fmi2Terminate", slot->Terminate(slot->instance)))
+            if (check(s, "fmi2Terminate", FMI(s, "fmi2Terminate", slot->Terminate(slot->instance))))
                 printf("ok %d terminate\n", s);
         } else if (!strcmp(command, "free") && n == 2) {
             Slot *slot = instance_at(words[1], &s);
-            slot->FreeInstance(slot->instance);
-            slot->instance = NULL;
-            memset(slot->n_recorded, 0, sizeof slot->n_recorded);
+            FMI(s, "fmi2FreeInstance", (slot->FreeInstance(slot->instance), 0));
+            forget_instance(slot);
             printf("ok %d free\n", s);
         } else if (!strcmp(command, "call") && n >= 3) {
             Slot *slot = instance_at(words[1], &s);
-            printf("called %d %s %d\n", s, words[2], (int)call(slot, words + 3, n - 3, words[2]));
+            printf("called %d %s %d\n", s, words[2], (int)call(slot, s, words + 3, n - 3, words[2]));
         } else if ((!strcmp(command, "save") || !strcmp(command, "restore")) && n == 3) {
             Slot *slot = instance_at(words[1], &s);
             if (!slot->GetFMUstate || !slot->SerializeFMUstate || !slot->DeSerializeFMUstate)
@@ -584,26 +783,28 @@ int main(void)
             (command[0] == 's' ? save_state : restore_state)(slot, s, words[2]);
         } else if (!strcmp(command, "together") && n >= 5 && (n - 1) % 4 == 0) {
             size_t count = (n - 1) / 4;
+            if (count > SLOTS)
+                fail("together: at most %d slots", SLOTS);
             pthread_barrier_t barrier;
             pthread_barrier_init(&barrier, NULL, (unsigned)count);
             Job jobs[SLOTS];
             pthread_t threads[SLOTS];
-            int numbers[SLOTS];
-            if (count > SLOTS)
-                fail("together: at most %d slots", SLOTS);
-            for (size_t j = 0; j < count; j++)
-                jobs[j] = (Job){loaded_at(words[1 + 4 * j], &numbers[j]), words[2 + 4 * j], words[3 + 4 * j],
-                                words[4 + 4 * j], &barrier, 0, 0, 0, 0};
+            for (size_t j = 0; j < count; j++) {
+                int number;
+                Slot *slot = loaded_at(words[1 + 4 * j], &number);
+                jobs[j] = (Job){slot, number, words[2 + 4 * j], words[3 + 4 * j], words[4 + 4 * j], &barrier, 0, 0, 0, 0};
+            }
             for (size_t j = 0; j < count; j++)
                 pthread_create(&threads[j], NULL, instantiate_job, &jobs[j]);
             for (size_t j = 0; j < count; j++)
                 pthread_join(threads[j], NULL);
             pthread_barrier_destroy(&barrier);
             for (size_t j = 0; j < count; j++)
-                printf(jobs[j].slot->instance ? "ok %d instantiate\n" : "null %d\n", numbers[j]);
+                printf(jobs[j].slot->instance ? "ok %d instantiate\n" : "null %d\n", jobs[j].s);
         } else if (!strcmp(command, "time") && n == 6 && (!strcmp(words[5], "main") || !strcmp(words[5], "thread"))) {
-            Job job = {instance_at(words[1], &s), NULL, NULL, NULL, NULL, real_number(words[2]),
-                       real_number(words[3]), real_number(words[4]), 0};
+            Slot *slot = instance_at(words[1], &s);
+            Job job = {slot, s, NULL, NULL, NULL, NULL, real_number(words[2]), real_number(words[3]),
+                       real_number(words[4]), 0};
             if (!strcmp(words[5], "main")) {
                 time_job(&job);
             } else {
@@ -616,8 +817,11 @@ int main(void)
             Slot *slot = slot_at(words[1], &s);
             if (!slot->library || slot->instance)
                 fail("slot %d: unload needs a loaded library and no instance", s);
-            if (dlclose(slot->library))
+            if (FMI(s, "dlclose", dlclose(slot->library)))
                 printf("status %d dlclose 4 %s\n", s, dlerror());
+            for (int kind = 0; kind < 3; kind++)
+                free(slot->recorded[kind].vr);
+            free(slot->inputs);
             memset(slot, 0, sizeof *slot);
             printf("ok %d unload\n", s);
         } else {
@@ -625,5 +829,9 @@ int main(void)
         }
         fflush(stdout);
     }
+    printf("end\n");
+    fflush(stdout);
+    free(line);
+    free(words);
     return 0;
 }

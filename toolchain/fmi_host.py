@@ -8,7 +8,13 @@ step), so its rows can be compared with fmpy's bit for bit; `run_script` runs an
 sequence of the host's commands (several FMUs, frees and unloads in any order).
 `clean_environment` is what a tool started from a desktop sees: no PYTHONHOME,
 PYTHONPATH or virtual environment, PATH the system's only.
+
+Every run is bounded (`run_bounded`): the child's output goes to files, not pipes, so a
+helper process an FMU leaves behind cannot hold the run open; the child runs in a session
+of its own, and everything left in that session is killed when it ends or times out.
 """
+import os
+import signal
 import subprocess
 import tempfile
 from dataclasses import dataclass, field
@@ -41,6 +47,61 @@ def clean_environment(python=None, home=None, **extra):
     return env
 
 
+OUTPUT_LIMIT = 256 << 20   # bytes of a child's output read back; the rest is cut
+
+
+@dataclass
+class Finished:
+    """A bounded child's end: exit code (negative: the signal), output, and whether it was
+    killed at its time limit."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+    timed_out: bool = False
+    cut: bool = False          # the output was longer than OUTPUT_LIMIT
+
+
+def _read_back(handle):
+    handle.seek(0)
+    return handle.read(OUTPUT_LIMIT).decode("utf-8", "replace")
+
+
+def _longer_than_limit(handle):
+    return handle.seek(0, os.SEEK_END) > OUTPUT_LIMIT
+
+
+def _kill_session(process):
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def run_bounded(command, timeout, input_text="", env=None, cwd=None):
+    """Run `command` in a session of its own with `input_text` on its standard input; its
+    output through files; killed with everything it started after `timeout` seconds."""
+    with tempfile.TemporaryFile() as stdin, tempfile.TemporaryFile() as stdout, tempfile.TemporaryFile() as stderr:
+        stdin.write(input_text.encode())
+        stdin.seek(0)
+        process = subprocess.Popen([str(c) for c in command], stdin=stdin, stdout=stdout, stderr=stderr, env=env,
+                                   cwd=cwd, start_new_session=True)
+        timed_out = False
+        try:
+            process.wait(timeout=max(timeout, 0.1))
+        except subprocess.TimeoutExpired:
+            timed_out = True
+            _kill_session(process)
+            process.wait()
+        except BaseException:
+            _kill_session(process)
+            process.wait()
+            raise
+        _kill_session(process)      # helpers the child left behind
+        return Finished(process.returncode, _read_back(stdout), _read_back(stderr), timed_out,
+                        _longer_than_limit(stdout))
+
+
 @dataclass
 class HostRun:
     """What the host printed: its exit code, every line, and the FMU's log messages."""
@@ -49,6 +110,8 @@ class HostRun:
     lines: list
     stderr: str = ""
     logs: list = field(default_factory=list)
+    timed_out: float = None       # the time limit the run was killed at, or None
+    cut: bool = False             # its output was longer than OUTPUT_LIMIT
 
     def answers(self, slot, word):
         """The lines `word slot ...` (word: ok, null, row, values, status)."""
@@ -57,24 +120,58 @@ class HostRun:
 
     def failures(self):
         """Calls that did not return fmi2OK, malformed commands and refusals."""
-        return [line for line in self.lines if line.startswith(("status ", "error ", "null "))]
+        return [line for line in self.lines if line.startswith(("status ", "error ", "null ", "refused "))]
+
+    @property
+    def finished(self):
+        """Whether the host reached the end of its script and exited normally."""
+        return self.returncode == 0 and bool(self.lines) and self.lines[-1] == "end"
+
+    def ending(self):
+        """Why the run ended before its script did — a hang, a crash, an FMU that ended the
+        process, a command the host could not carry out — naming the call; None if it finished."""
+        if self.finished:
+            return None
+        last = {word: line.split() for line in self.lines
+                for word in ("hang", "crashed", "exited", "error") if line.startswith(word + " ")}
+        if "hang" in last:
+            words = last["hang"]
+            return f"hangs in {words[2]} (no return after {float(words[3]):g} s)"
+        if "crashed" in last:
+            words = last["crashed"]
+            return f"the host process died with signal {words[3]} in {words[2]}"
+        if "exited" in last:
+            return (f"the FMU ended the host process from {last['exited'][2]} "
+                    f"(exit status {self.returncode})")
+        if self.timed_out is not None:
+            return f"the host did not finish within {self.timed_out:g} s"
+        if self.cut:
+            return f"the host's output was longer than {OUTPUT_LIMIT >> 20} MiB (cut there)"
+        if self.returncode < 0:
+            return f"the host process died with signal {-self.returncode}"
+        if "error" in last:
+            return "the host stopped: " + " ".join(last["error"][1:])
+        return f"the host process ended (exit status {self.returncode}) before the end of its script"
 
     def describe(self):
         """A short account for error messages: exit code, failures, the FMU's messages."""
         parts = [f"exit code {self.returncode}"] + self.failures() + self.logs[-5:]
+        if self.ending() and self.ending() not in parts:
+            parts.append(self.ending())
         if self.stderr.strip():
             parts.append(self.stderr.strip()[-500:])
         return "; ".join(parts)
 
 
-def run_script(commands, env=None, timeout=600, program=None):
-    """Run the host (`program`, a copy of it, if given) on `commands` (lines); returns a HostRun."""
-    result = subprocess.run([str(program or host_program())], input="\n".join(commands) + "\n",
-                            capture_output=True, text=True, env=env, timeout=timeout)
-    lines = result.stdout.splitlines()
+def run_script(commands, env=None, timeout=600, program=None, cwd=None, watchdog=None):
+    """Run the host (`program`, a copy of it, if given) on `commands` (lines), bounded by
+    `timeout` seconds (and each fmi2 call by `watchdog` seconds); returns a HostRun."""
+    script = ([f"watchdog {watchdog!r}"] if watchdog else []) + list(commands)
+    done = run_bounded([program or host_program()], timeout, "\n".join(script) + "\n", env=env, cwd=cwd)
+    lines = [line for line in done.stdout.splitlines() if line]
     logs = [line for line in lines if line.startswith("log ")]
-    return HostRun(result.returncode, [line for line in lines if not line.startswith("log ")],
-                   result.stderr, logs)
+    return HostRun(done.returncode, [line for line in lines if not line.startswith("log ")], done.stderr, logs,
+                   timeout if done.timed_out else None, done.cut)
 
 
 @dataclass

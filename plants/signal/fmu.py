@@ -28,7 +28,8 @@ class Signal(Slave):
         self.input("u", 0.0, unit, "added to the signal from the next communication point (driven from outside)")
         self._held = 0.0
         self.output("y", unit, "signal value at the communication point",
-                    getter=lambda: self._signal.evaluate(self.time)[0] + (self._held if self._initialized else self.u))
+                    getter=lambda: self._signal.evaluate(self.time)[0] + (self._held if self._initialized else self.u),
+                    initial_depends_on=("u",))
         self.output("y_dot", prescribed.parameter_unit("rate", unit),
                     "time derivative of the signal (the step excluded)",
                     getter=lambda: self._signal.evaluate(self.time)[1])

@@ -27,7 +27,8 @@ class Target(Slave):
         self._shifts = [0.0, 0.0, 0.0]
         for index, axis in enumerate("xyz"):
             self.output(axis, "m", f"target {axis} coordinate in G",
-                        getter=lambda i=index: self._position[i] + self._shift(i))
+                        getter=lambda i=index: self._position[i] + self._shift(i),
+                        initial_depends_on=(f"{axis}_shift",))
 
     def build(self):
         self._motion = [prescribed.from_attributes(self, axis) for axis in "xyz"]

@@ -1,6 +1,6 @@
-"""Build the conformance tests' own FMUs (models.c) with gcc: five models, each with its
+"""Build the conformance tests' own FMUs (models.c) with gcc: six models, each with its
 reference results in the FMI-LS-REF layer computed here from closed forms, and defective
-copies with one defect each."""
+or hostile copies with one defect each."""
 import math
 import subprocess
 import zipfile
@@ -16,6 +16,7 @@ LS_MANIFEST = """<?xml version="1.0" encoding="UTF-8"?>
 {inputs}</fmiReferences>
 """
 STEP = 0.1
+WIDE = 300
 TIMES = [round(n * STEP, 10) for n in range(11)]
 
 
@@ -43,17 +44,27 @@ MODELS = {
     "Countdown": (4, '    <ScalarVariable name="n" valueReference="0" causality="output" variability="discrete">'
                      '<Integer/></ScalarVariable>\n', [(1, "")], False),
     "Switch": (5, _real(0, "y", "output"), [(1, "")], False),
+    # 300 inputs and 300 outputs: more values per row than any fixed table of 256
+    "Wide": (6, "".join(_real(i, f"u{i + 1}", "input", start=0.5 * (i + 1)) for i in range(WIDE))
+             + "".join(_real(WIDE + i, f"y{i + 1}", "output") for i in range(WIDE)),
+             [(WIDE + i + 1, str(i + 1)) for i in range(WIDE)], False),
 }
-DEFECTS = {  # name: (defect number, model, what the finding must name)
-    "reset_does_nothing": (1, "Decay", "fmi2Reset"),
-    "state_not_restored": (2, "Decay", "FMU state"),
-    "negative_step_accepted": (3, "Decay", "fmi2DoStep arguments"),
-    "steps_in_any_state": (4, "Decay", "state machine"),
-    "communication_point_unchecked": (5, "Decay", "fmi2DoStep arguments"),
-    "off_the_reference": (6, "Decay", "reference results"),
-    "state_claimed_without_capability": (7, "Passthrough", "FMU state"),
-    "hidden_direct_dependency": (8, "Passthrough", "direct dependencies"),
+DEFECTS = {  # name: (defect number, model, the check that must name it, at which level)
+    "reset_does_nothing": (1, "Decay", "fmi2Reset", "fail"),
+    "state_not_restored": (2, "Decay", "FMU state", "fail"),
+    # FMI 2.0 leaves these call sequences undefined: answering fmi2OK is no defect
+    "negative_step_accepted": (3, "Decay", "fmi2DoStep arguments", "info"),
+    "steps_in_any_state": (4, "Decay", "state machine", "info"),
+    "communication_point_unchecked": (5, "Decay", "fmi2DoStep arguments", "info"),
+    "off_the_reference": (6, "Decay", "reference results", "fail"),
+    "state_claimed_without_capability": (7, "Passthrough", "FMU state", "info"),
+    "hidden_direct_dependency": (8, "Passthrough", "direct dependencies", "fail"),
+    "hidden_dependency_of_output_300": (8, "Wide", "direct dependencies", "fail"),
+    "hangs_in_do_step": (9, "Decay", "state machine", "fail"),
+    "exits_in_instantiate": (10, "Decay", "loads in a host without Python", "fail"),
+    "crashes_where_undefined": (12, "Decay", "state machine", "warn"),
 }
+HELPER = 11   # leaves a process behind that holds the host's output open
 
 
 def _inputs(t):
@@ -73,6 +84,9 @@ def references(name):
         return [("time", "y")] + [(t, 97.5) for t in TIMES], None
     if name == "Countdown":   # ends the simulation at 0.5 s
         return [("time", "n")] + [(t, round(t / 0.1)) for t in TIMES if t <= 0.5 + 1e-9], None
+    if name == "Wide":        # the inputs at their start values, fed through
+        return [("time", *(f"y{i + 1}" for i in range(WIDE)))] + [(t, *(0.5 * (i + 1) for i in range(WIDE)))
+                                                                   for t in TIMES], None
     return [("time", "y")] + [(t, 1.0 if t >= 0.3 - 1e-12 else 0.0) for t in TIMES], None
 
 
@@ -84,7 +98,8 @@ def _csv(rows):
 def model_description(name, guid, defect=0):
     number, variables, outputs, capable = MODELS[name]
     if defect == 8:
-        outputs = [(index, "") if index == 2 else (index, deps) for index, deps in outputs]
+        hidden = outputs[-1][0] if name == "Wide" else 2
+        outputs = [(index, "") if index == hidden else (index, deps) for index, deps in outputs]
     structure = "".join(f'      <Unknown index="{i}" dependencies="{d}"/>\n' for i, d in outputs)
     flag = "true" if capable else "false"
     return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiModelDescription fmiVersion="2.0" modelName="{name}" '

@@ -9,16 +9,21 @@
  *   MODEL 4 Countdown   n = number of whole 0.1 s periods; at t = 0.5 s the FMU ends the
  *                       simulation (fmi2Discard, fmi2Terminated true)
  *   MODEL 5 Switch      y = 0 before t = 0.3 s, 1 from then on (a time event inside steps)
+ *   MODEL 6 Wide        y_i = u_i for 300 Reals (direct feedthrough; no table of fixed size)
  *
  *   DEFECT 1 fmi2Reset does nothing        5 fmi2DoStep ignores the communication point
  *   DEFECT 2 fmi2SetFMUstate restores nothing  6 k is 2 % off
  *   DEFECT 3 negative steps accepted       7 fmi2GetFMUstate answers OK (capability false)
  *   DEFECT 4 fmi2DoStep in any state       8 (model description) a hidden dependency
+ *   hostile ones: 9 fmi2DoStep never returns  10 fmi2Instantiate ends the process (exit 0)
+ *   11 fmi2Instantiate leaves a helper process holding the host's output open for 10 min
+ *   12 fmi2DoStep in 'instantiated' crashes (a sequence FMI 2.0 leaves undefined)
  */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 
@@ -28,7 +33,12 @@
 
 enum { INSTANTIATED = 1, INITIALIZATION = 2, STEP_COMPLETE = 4, TERMINATED = 8 };
 #define ANY (INSTANTIATED | INITIALIZATION | STEP_COMPLETE | TERMINATED)
+#if MODEL == 6
+#define WIDE 300
+#define N (2 * WIDE)
+#else
 #define N 4
+#endif
 
 typedef struct {
     double time, x, k, x0, reals[N];
@@ -77,6 +87,9 @@ static void reset_values(Instance *m)
     m->v.x = 1.0;
 #if MODEL == 3
     m->v.reals[0] = m->resource;
+#elif MODEL == 6
+    for (int i = 0; i < WIDE; i++)
+        m->v.reals[i] = 0.5 * (i + 1);
 #endif
 }
 
@@ -86,6 +99,9 @@ static void outputs(Instance *m)
     m->v.reals[1] = m->v.reals[0];
     m->v.integers[1] = m->v.integers[0];
     m->v.booleans[1] = m->v.booleans[0];
+#elif MODEL == 6
+    for (int i = 0; i < WIDE; i++)
+        m->v.reals[WIDE + i] = m->v.reals[i];
 #elif MODEL == 4
     m->v.integers[0] = (int)floor(m->v.time / 0.1 + 1e-9);
 #elif MODEL == 5
@@ -107,6 +123,14 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
                               const fmi2CallbackFunctions *callbacks, fmi2Boolean visible, fmi2Boolean logging)
 {
     (void)visible; (void)logging;
+#if DEFECT == 10
+    exit(0);
+#elif DEFECT == 11
+    if (fork() == 0) {
+        sleep(600);
+        _exit(0);
+    }
+#endif
     if (type != fmi2CoSimulation || !guid || strcmp(guid, GUID))
         return NULL;
     Instance *m = calloc(1, sizeof *m);
@@ -238,6 +262,10 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
             m->v.k = value[i];
         else
             m->v.x0 = value[i];
+#elif MODEL == 6
+        if (vr[i] >= WIDE)
+            return fmi2Error;
+        m->v.reals[vr[i]] = value[i];
 #else
         if (vr[i] != 0)
             return fmi2Error;
@@ -376,6 +404,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_pr
     (void)no_prior;
 #if DEFECT == 4
     CHECK(ANY, "fmi2DoStep")
+#elif DEFECT == 12
+    if (c && ((Instance *)c)->state == INSTANTIATED)
+        *(volatile int *)0 = 1;
+    CHECK(STEP_COMPLETE, "fmi2DoStep")
 #else
     CHECK(STEP_COMPLETE, "fmi2DoStep")
 #endif
@@ -392,6 +424,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_pr
     }
 #endif
     double end = t + h;
+#if DEFECT == 9
+    for (volatile int spin = 1; spin;)
+        ;
+#endif
 #if MODEL == 1
     double k = DEFECT == 6 ? 1.02 * m->v.k : m->v.k;
     while (m->v.time < end - 1e-12) {
