@@ -157,6 +157,44 @@ static int start_library(const char *origin, const char *library, const char *ho
     return started;
 }
 
+static double answer_timeout(void);
+static double monotonic_seconds(void);
+static int reaped_in_time(pid_t child, double deadline, int *code);
+
+/* Py_InitializeEx aborts the whole process when the install cannot start (an os.py or an
+   encodings package that is empty or broken passes every file check): start it first in a
+   child process, which may die in the host's place. 1 if the child started it. */
+static int starts_in_a_child(const char *origin, const char *library, const char *home,
+                             int (*is_initialized)(void), void (*initialize)(int))
+{
+    pid_t child = fork();
+    if (child < 0)
+        return 1;       /* no trial possible: as before */
+    if (child == 0) {
+        int quiet = open("/dev/null", O_WRONLY);
+        if (quiet >= 0) {
+            dup2(quiet, STDOUT_FILENO);
+            dup2(quiet, STDERR_FILENO);
+        }
+        initialize(0);
+        _exit(is_initialized() ? 0 : 3);
+    }
+    const double limit = answer_timeout();
+    int code = 0;
+    if (!reaped_in_time(child, monotonic_seconds() + limit, &code)) {
+        kill(child, SIGKILL);
+        waitpid(child, NULL, 0);
+        tried("%s: %s did not start within %g s in a trial process (FMURIG_PYTHON_TIMEOUT)", origin, library, limit);
+        return 0;
+    }
+    if (code != 0) {
+        tried("%s: %s cannot start from the standard library in %s (a trial start %s)", origin, library, home,
+              WIFSIGNALED(code) ? "aborted" : "failed");
+        return 0;
+    }
+    return 1;
+}
+
 static int start_locked(const char *origin, const char *library, const char *home, int major, int minor,
                         int (*is_initialized)(void), void (*initialize)(int), void *(*save_thread)(void),
                         void *handle)
@@ -172,6 +210,11 @@ static int start_locked(const char *origin, const char *library, const char *hom
         char *saved = previous ? strdup(previous) : NULL, *saved_utf8 = previous_utf8 ? strdup(previous_utf8) : NULL;
         setenv("PYTHONHOME", home, 1);
         setenv("PYTHONUTF8", "1", 1);
+        if (!starts_in_a_child(origin, library, home, is_initialized, initialize)) {
+            restore_environment("PYTHONHOME", saved);
+            restore_environment("PYTHONUTF8", saved_utf8);
+            return 0;
+        }
         initialize(0);   /* 0: the host keeps its signal handlers */
         restore_environment("PYTHONHOME", saved);
         restore_environment("PYTHONUTF8", saved_utf8);

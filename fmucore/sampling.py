@@ -22,9 +22,10 @@ Two shapes, the thesis's timing (P3 §3.3.1; Q4 for Ts):
 """
 from math import ceil
 
-from fmucore.slave import POSITIVE, Slave
+from fmucore.slave import POSITIVE, ModelError, Slave
 
 TOLERANCE = 1e-6        # of a period: instants this close to a step's end belong to the next step
+MAX_SAMPLES_PER_STEP = 1_000_000    # a step asking for more never ends in practice: refused
 
 
 class SampleClock:
@@ -39,6 +40,9 @@ class SampleClock:
         end = (time + step - self.start) / self.period
         tolerance = TOLERANCE + 1e-12 * abs(end)     # rounding grows with the position
         first = self.next
+        if end - first > MAX_SAMPLES_PER_STEP:
+            raise ModelError(f"a step of {step:g} s holds {end - first:.3g} samples of sample_period "
+                             f"{self.period:g} s (at most {MAX_SAMPLES_PER_STEP:,})")
         self.next = max(first, ceil(end - tolerance))
         self.landed = abs(end - self.next) <= tolerance
         return self.next - first

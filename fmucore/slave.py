@@ -316,6 +316,26 @@ class Slave(Fmi2Slave):
         fields = {name: value for name, value in self.__dict__.items() if name not in self._plumbing}
         return state.capture(fields, self._state_packages())
 
+    def _refused_values(self, fields):
+        """Why the values of a state to restore are not ones fmi2SetReal would take (a
+        parameter outside its domain or not finite, a non-finite input or time, a value of
+        another type), or None."""
+        for name in self._parameters + self._real_inputs + ["time"]:
+            if name not in fields or name not in self.__dict__:
+                if name in self.__dict__:
+                    return f"'{name}' is missing"
+                continue
+            value, kind = fields[name], type(self.__dict__[name])
+            numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if kind is bool and not isinstance(value, bool) or kind is int and not numeric \
+                    or kind is float and not numeric:
+                return f"'{name}' is a {type(value).__name__}, not a {kind.__name__}"
+            if kind is float and not isfinite(value):
+                return f"'{name}' is not finite ({value})"
+            if name in self.domains and not self.domains[name].admits(value):
+                return f"parameter '{name}' = {value:g} must be {self.domains[name]}"
+        return None
+
     def restore_fmu_state(self, data):
         """Replace this instance's state by one `fmu_state` made; False (an error logged)
         if `data` is not such a state, the instance then unchanged."""
@@ -328,6 +348,10 @@ class Slave(Fmi2Slave):
             if name in self._plumbing or callable(getattr(type(self), name, None)):
                 self.error(f"fmi2SetFMUstate: '{name}' is not part of this FMU's state")
                 return False
+        refused = self._refused_values(fields)
+        if refused:
+            self.error(f"fmi2SetFMUstate: {refused}; the state is not restored")
+            return False
         for name in [n for n in self.__dict__ if n not in self._plumbing and n not in fields]:
             del self.__dict__[name]
         self.__dict__.update(fields)

@@ -1,4 +1,5 @@
 """The Python API of the orchestrator; `fmurig run` is its command-line mirror."""
+import hashlib
 import json
 import math
 import os
@@ -189,6 +190,30 @@ def _checkpointing(plan, times, output, given):
     return sorted(ticks), on_checkpoint
 
 
+def _parameter_file(plan, parameter_set):
+    """The parameter-set file a run used, by content ({name, sha256, text}), or None for a
+    set of the system: a checkpoint resumed elsewhere reads the same values."""
+    if parameter_set is None or not str(parameter_set).endswith(".ssv") or not Path(parameter_set).is_file():
+        return None
+    data = Path(parameter_set).read_bytes()
+    return {"name": Path(parameter_set).name, "sha256": hashlib.sha256(data).hexdigest(),
+            "text": data.decode("utf-8", "replace")}
+
+
+def _parameter_file_of(checkpoint, workdir):
+    """The checkpoint's own copy of its parameter-set file, written into `workdir`."""
+    copy = checkpoint.header.get("parameter_file")
+    if copy is None:
+        return checkpoint.header["parameter_set"]
+    data = copy["text"].encode("utf-8")
+    if hashlib.sha256(data).hexdigest() != copy["sha256"]:
+        raise InputError(f"--resume {checkpoint.path}: its copy of the parameter set {copy['name']} is damaged")
+    target = Path(workdir) / "parameter-set" / plain_name(copy["name"], f"--resume {checkpoint.path}: parameter set")
+    target.parent.mkdir()
+    target.write_bytes(data)
+    return str(target)
+
+
 def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output, format, record,
          progress, step_sizes, checkpoint_at=(), checkpoint=None, changes=None):
     if checkpoint is not None:   # before the archive is parsed: a checkpoint names it, the user may not have
@@ -196,6 +221,7 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         if checkpoint.header["archive_sha256"] != sha256:
             raise InputError(f"--resume {checkpoint.path}: a checkpoint of {checkpoint.header['system']} (archive "
                              f"SHA-256 {checkpoint.header['archive_sha256'][:12]}…), not of {path} ({sha256[:12]}…)")
+        parameter_set = _parameter_file_of(checkpoint, workdir)
     description = ssp.load(path, workdir)
     plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
     if checkpoint is not None:
@@ -221,7 +247,7 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
     given = {key: metadata[key] for key in ("system", "archive", "archive_sha256", "overrides", "seeds",
                                             "algorithm", "base_step", "start_time", "stop_time")}
     given.update(archive=str(Path(path).resolve()), parameter_set=parameter_set, record=list(record),
-                 step_sizes=dict(step_sizes or {}))
+                 step_sizes=dict(step_sizes or {}), parameter_file=_parameter_file(plan, parameter_set))
     ticks, on_checkpoint = _checkpointing(plan, [t for t in checkpoint_at if checkpoint is None
                                                  or t > checkpoint.time], output, given)
     recorder = Recorder(output, plan.components, format)

@@ -5,7 +5,8 @@ table names, modelIdentifiers: a *plain name* is not empty, has no '/', '\\' or 
 control character, so `folder / name` stays in `folder`. Files the tools write in an
 output folder are created anew: whatever is there under that name — a file or a symbolic
 link someone planted — is removed first, and the file is created exclusively, without
-following links, so nothing is ever written through a link to another place.
+following links, so nothing is ever written through a link to another place; the same
+holds for the folders they make inside it (`own_folder`).
 """
 import fcntl
 import os
@@ -49,6 +50,16 @@ def replace_atomically(path, data):
     partial = path.with_name(f".{path.name}.partial")
     write_new(partial, data)
     os.replace(partial, path)
+    return path
+
+
+def own_folder(path):
+    """`path` as a real folder to write in: made if missing; a link planted under its
+    name is removed (never followed) and a folder made in its place."""
+    path = Path(path)
+    if path.is_symlink():
+        path.unlink()
+    path.mkdir(parents=True, exist_ok=True)
     return path
 
 

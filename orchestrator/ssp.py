@@ -20,7 +20,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from orchestrator.archive import check_xml, check_zip, extract_zip, parse_xml, read_entry
+from orchestrator.archive import MAX_TOTAL_BYTES, check_xml, check_zip, extract_zip, parse_xml, read_entry
 from orchestrator.bindings import merged, read_bindings, schema_violations, source_path, without_binding_sources
 from orchestrator.errors import InputError
 from orchestrator.files import plain_name
@@ -87,14 +87,18 @@ def _float(text, what):
 
 
 def archive_sha256(path):
-    """The SHA-256 of an archive's bytes, or of an unpacked folder's names and files."""
+    """The SHA-256 of an archive's bytes, or of an unpacked folder's names and files; an
+    archive over the size limit of any archive (MAX_TOTAL_BYTES) is refused before it is read."""
     digest = hashlib.sha256()
-    if path.is_file():
-        digest.update(path.read_bytes())
-    else:
-        for item in sorted(p for p in path.rglob("*") if p.is_file()):
+    files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
+    if sum(item.stat().st_size for item in files) > MAX_TOTAL_BYTES:
+        raise InputError(f"{path}: larger than the limit of {MAX_TOTAL_BYTES} bytes of a system")
+    for item in files:
+        if item != path:
             digest.update(str(item.relative_to(path)).encode())
-            digest.update(item.read_bytes())
+        with open(item, "rb") as file:
+            while chunk := file.read(1 << 20):
+                digest.update(chunk)
     return digest.hexdigest()
 
 

@@ -89,14 +89,14 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
     output = _folder(Path(output) if output else sweep / "plots")
     written = []
     for column in columns:
-        values = np.array(table[column], float)[ok]
+        values = _numbers(table, column, table_path)[ok]
         finite = np.isfinite(values)
         safe = _file_safe(column)
         if x is not None:
-            xs = np.array(table[x], float)[ok]
+            xs = _numbers(table, x, table_path)[ok]
             fig, ax = plt.subplots(figsize=(7, 4))
             ax.plot(xs[finite], values[finite], ".", alpha=0.4, label="runs")
-            groups = np.array(table[group], float)[ok] if group else np.zeros(len(xs))
+            groups = _numbers(table, group, table_path)[ok] if group else np.zeros(len(xs))
             for value in np.unique(groups[finite]):
                 member = finite & (groups == value)
                 centres, means, spreads = _binned(xs[member], values[member])
@@ -120,6 +120,16 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
                      fontsize=10)
         written.append(_save(fig, output / f"{safe}_histogram.png"))
     return written
+
+
+def _numbers(table, column, where):
+    """A sweep column as floats (None as NaN), or InputError naming a column of text."""
+    import numpy as np
+
+    try:
+        return np.array([np.nan if v is None else v for v in table[column]], float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: column '{column}' is not numeric") from None
 
 
 def _check_complete(metadata, component, step, times, warn):

@@ -23,13 +23,14 @@ import hashlib
 import json
 import os
 import shutil
+import stat
 import tempfile
 import time
 from pathlib import Path
 
 
 from orchestrator import (DeferredSignals, InputError, RunFailure, RunInterrupted, ValueRefused, lock_folder,
-                          plain_name, replace_atomically, write_new)
+                          own_folder, plain_name, replace_atomically, write_new)
 from studies.metrics import MetricSpec
 from studies.variations import Variation, load_study, parse_variation, run_specs
 
@@ -41,12 +42,30 @@ POLL_SECONDS = 0.1
 
 
 # -- one run, on a worker -------------------------------------------------------------
+def _private_cache():
+    """The worker's cache of archives and checkpoints: a folder of this user's only
+    (mode 0700, not a link), so nobody else can plant a file in it."""
+    folder = Path(tempfile.gettempdir()) / f"fmurig-sweep-{os.getuid()}"
+    try:
+        os.mkdir(folder, 0o700)
+    except FileExistsError:
+        pass
+    info = os.lstat(folder)
+    if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid() or info.st_mode & 0o077:
+        raise RunFailure(f"{folder}: the sweep's cache is not a private folder of this user (a link, another "
+                         "owner, or open to others): remove it")
+    return folder
+
+
 def _archive_on_worker(archive, sha256, suffix=".ssp"):
-    """The archive (or checkpoint) as a local file: `archive` is its bytes (scattered) or a path."""
+    """The archive (or checkpoint) as a local file: `archive` is its bytes (scattered) or a
+    path. A cached copy is used only when its content has the SHA-256 `sha256`."""
     if isinstance(archive, (str, Path)):
         return Path(archive)
-    cached = Path(tempfile.gettempdir()) / f"fmurig-sweep-{sha256}{suffix}"
-    if not cached.exists():
+    cached = _private_cache() / f"{sha256}{suffix}"
+    if cached.is_symlink() or not cached.is_file() or hashlib.sha256(cached.read_bytes()).hexdigest() != sha256:
+        if hashlib.sha256(archive).hexdigest() != sha256:
+            raise RunFailure(f"the bytes sent for {suffix[1:]} {sha256[:12]}… do not have that SHA-256")
         partial = cached.with_suffix(f".{os.getpid()}.part")
         write_new(partial, archive)
         os.replace(partial, cached)
@@ -205,7 +224,7 @@ class Sweep:
     def _prepare_output(self):
         try:
             self.output.mkdir(parents=True, exist_ok=True)
-            (self.output / "rows").mkdir(exist_ok=True)
+            own_folder(self.output / "rows")
         except (FileExistsError, NotADirectoryError):
             raise InputError(f"--output {self.output}: exists and is not a folder") from None
         except OSError as exc:
@@ -250,8 +269,7 @@ class Sweep:
 
     def _save(self, row, recorded):
         if recorded:
-            folder = self.output / "traces" / f"run-{row['run']:05d}"
-            folder.mkdir(parents=True, exist_ok=True)
+            folder = own_folder(own_folder(self.output / "traces") / f"run-{row['run']:05d}")
             for component, data in recorded.items():
                 write_new(folder / f"{plain_name(component, 'recorded table')}.parquet", data)
         replace_atomically(self._row_path(row["run"]), json.dumps(row, allow_nan=True))

@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 from pathlib import Path
 
 import numpy as np
@@ -199,6 +200,25 @@ def test_an_unusable_fmurig_python_wins_and_is_reported(unpacked, tmp_path):
         message = " ".join(run.logs)
         assert f"FMURIG_PYTHON: {python}" in message and "Set FMURIG_PYTHON" in message, message
         assert "built the FMU" not in message, "no fall-through past FMURIG_PYTHON"
+
+
+def test_a_broken_python_install_is_refused_not_a_crash_of_the_host(unpacked, tmp_path):
+    """An install whose os.py and encodings are empty passes every file check, and
+    Py_InitializeEx would abort the host ("init_fs_encoding"): a trial start in a child
+    process finds it, and fmi2Instantiate returns NULL saying why (issue 33)."""
+    library = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+    minor = sys.version_info.minor
+    broken = tmp_path / "broken"
+    (broken / "lib" / f"python3.{minor}" / "encodings").mkdir(parents=True)
+    (broken / "lib" / f"python3.{minor}" / "os.py").write_text("")
+    (broken / "lib" / f"python3.{minor}" / "encodings" / "__init__.py").write_text("")
+    shutil.copy(library, broken / "lib" / library.name)
+    fmu = unpacked["Signal"]
+    run = fmi_host.run_script(fmu.load(0) + ["free 0"], timeout=120,
+                              env=fmi_host.clean_environment(python=broken / "lib" / library.name, home=tmp_path))
+    assert run.returncode == 2 and run.answers(0, "null") == ["null 0"], run.describe()    # 2: free without instance
+    message = " ".join(run.logs)
+    assert f"cannot start from the standard library in {broken}" in message, message
 
 
 @pytest.mark.slow

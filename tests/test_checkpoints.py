@@ -165,7 +165,7 @@ def test_a_tunable_parameter_changed_at_resume_acts_from_there(fmu_dir, checkpoi
 
 @pytest.mark.parametrize("times, says", [(["0.0005"], "not a whole number of base steps"),
                                          (["5"], "not between the start"), (["0"], "not between the start"),
-                                         (["nan"], "not a finite time")])
+                                         (["nan"], "not a finite number")])
 def test_checkpoint_times_off_the_base_step_or_outside_the_run_are_refused(fmu_dir, tmp_path, times, says):
     result = _fmurig("run", fmu_dir / "pantilt_encoder_cascade.ssp", "--stop-time", "0.1", "--checkpoint-at",
                      *times, "--output", tmp_path / "o")
