@@ -114,6 +114,11 @@ def _rates(components, system, hints, user_set, total_ticks):
                 value = number_or_none(start)
             if value is None:
                 raise InputError(f"component '{c.name}': {SAMPLE_PERIOD} has no start value")
+            hint = system.components[c.name].step_hint
+            if hint is not None and abs(hint - value) > 1e-9 * max(abs(hint), abs(value)):
+                raise InputError(f"component '{c.name}': the SSD's StepSizeHint {hint:g} s contradicts its "
+                                 f"{SAMPLE_PERIOD} {value:g} s, which sets its step: make them agree, or choose "
+                                 f"one with --step-size {c.name}=SECONDS")
             c.step_multiple = _step_multiple(c.name, value, system.base_step, total_ticks, SAMPLE_PERIOD)
         else:
             c.step_multiple = _step_multiple(c.name, system.components[c.name].step_hint,

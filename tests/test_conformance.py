@@ -12,7 +12,6 @@ import pytest
 from lxml import etree
 
 from conformance_fmus.corpus import DEFECTS, HELPER, MODELS, build
-from toolchain.fmi_host import host_program
 
 BIN = Path(sys.executable).parent
 
@@ -97,8 +96,20 @@ def test_a_helper_process_holding_the_output_open_neither_hangs_validate_nor_sur
     result = validate(fmu, timeout=300)
     assert time.monotonic() - began < 120
     assert result.returncode == 0, result.stdout
-    survivors = subprocess.run(["pgrep", "-f", str(host_program())], capture_output=True, text=True).stdout
-    assert survivors.strip() == ""
+    assert _alive("fmurig-helper") == [], "helpers outlived their host's session"
+
+
+def _alive(name, within=10.0):
+    """Processes named `name` that are still running (not zombies) after `within` seconds:
+    a killed process stays listed until its new parent reaps it."""
+    deadline = time.monotonic() + within
+    while True:
+        pids = subprocess.run(["pgrep", "-x", name], capture_output=True, text=True).stdout.split()
+        running = [p for p in pids if subprocess.run(["ps", "-o", "stat=", "-p", p], capture_output=True,
+                                                     text=True).stdout.strip()[:1] not in ("Z", "")]
+        if not running or time.monotonic() > deadline:
+            return running
+        time.sleep(0.2)
 
 
 def test_a_model_identifier_that_leads_outside_the_fmu_is_a_finding_and_nothing_is_loaded(corpus, tmp_path):

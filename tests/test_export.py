@@ -3,6 +3,7 @@ plain C host, exposed outputs bit-identical to `fmurig run` of the same system a
 component's communication points; two instances with different parameters each equal
 their own run; an inner error surfaces as the exported FMU's fmi2Error, component named."""
 import os
+import zipfile
 
 import numpy as np
 import pytest
@@ -434,3 +435,19 @@ second.terminate(); second.freeInstance()
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["1", "True", "0"], done.stdout
     assert list(tmp_path.glob("fmurig_system_*")) == [] and list(tmp_path.glob("fmurig_binaries_*")) == []
+
+
+def test_a_sample_period_is_chosen_at_export_not_exposed_as_settable(fmu_dir, tmp_path):
+    """A component's sample_period fixes its communication step in the exported plan: a
+    host setting it would change the FMU's clock, not its step, so it is not exposed; the
+    other parameters the parameter set sets are (issue 33)."""
+    ssd = ssd_text("pid", [("pid", "VisionPID.fmu", None, [])], [], base_step=0.01, stop_time=0.2,
+                   parameter_sets=[("fast", {"pid": [("sample_period", "Real", 0.02), ("kp1", "Real", 2.0)]})])
+    archive = write_archive(tmp_path / "pid.ssp", ssd, [fmu_dir / "VisionPID.fmu"])
+    fmu = export(archive, parameter_set="fast", output=tmp_path / "pid.fmu")
+    names = {v.name for v in read_model_description(str(fmu)).modelVariables}
+    assert "pid.kp1" in names and "pid.sample_period" not in names
+    with zipfile.ZipFile(fmu) as packed:
+        plan = packed.read("resources/plan.txt").decode().splitlines()
+    component = next(line.split() for line in plan if line.startswith("component 0 pid "))
+    assert component[5] == "2", component      # its step: 0.02 s, two base steps of 0.01 s

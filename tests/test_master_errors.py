@@ -247,3 +247,15 @@ def test_mutated_ssd_gives_success_or_a_clear_error(mutations, tmp_path_factory,
     except (InputError, RunFailure) as exc:
         message = str(exc)
         assert message.strip() and "\n" not in message and "Traceback" not in message
+
+
+def test_a_step_hint_that_contradicts_the_fmus_sample_period_is_refused(fmu_dir, tmp_path):
+    """VisionPID samples every sample_period (0.04 s) on its own clock, which sets its step:
+    an SSD hint of 0.02 s is not silently ignored (issue 33)."""
+    ssd = ssd_text("hinted", [("pid", "VisionPID.fmu", 0.02, [])], [], base_step=0.01, stop_time=0.2)
+    archive = write_archive(tmp_path / "hinted.ssp", ssd, [fmu_dir / "VisionPID.fmu"])
+    with pytest.raises(InputError, match=r"StepSizeHint 0.02 s contradicts its sample_period 0.04 s"):
+        orchestrator.run(archive, output=tmp_path / "out")
+    agreeing = write_archive(tmp_path / "agreeing.ssp", ssd.replace('value="0.02"', 'value="0.04"'),
+                             [fmu_dir / "VisionPID.fmu"])
+    assert orchestrator.run(agreeing, output=tmp_path / "ok").metadata["status"] == "completed"

@@ -28,6 +28,7 @@ from pathlib import Path
 from orchestrator import FEEDTHROUGH, InputError, build_plan, core_header, load_system, resolve_system
 from orchestrator.native import CompileError, compile_library
 from orchestrator.archive import write_reproducible_zip
+from orchestrator.plan import SAMPLE_PERIOD
 from toolchain.build import ROOT, SHIM_SOURCES
 from toolchain.model_description import dependencies, fmi_headers, fmurig_version, unit_definitions, xml_bytes
 from toolchain.references import LS_REF, MANIFEST, MAX_ROWS
@@ -170,12 +171,15 @@ def _plan_text(plan, exposed):
 
 
 def _parameters(plan, description):
-    """Everything the system's parameter sets set, as parameters `COMP.VAR` of the export."""
+    """Everything the system's parameter sets set, as parameters `COMP.VAR` of the export,
+    but a component's `sample_period`: it fixes the component's communication step in the
+    exported plan, so a host setting it would change the FMU's clock and not its step (as
+    `fmurig run --set` does): it is chosen at export, with the parameter set."""
     by_name = {c.name: c for c in plan.components}
     names = []
     for values in (description.default_values, *description.parameter_sets.values()):
         for key in values:
-            if key not in names:
+            if key not in names and key[1] != SAMPLE_PERIOD:
                 names.append(key)
     found = []
     for component, name in names:

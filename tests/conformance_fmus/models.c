@@ -23,6 +23,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <unistd.h>
 
 #include "fmi2Functions.h"
@@ -127,6 +128,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     exit(0);
 #elif DEFECT == 11
     if (fork() == 0) {
+        prctl(PR_SET_NAME, "fmurig-helper");   /* the name the test looks for */
         sleep(600);
         _exit(0);
     }
