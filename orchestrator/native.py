@@ -19,6 +19,17 @@ class CompileError(Exception):
     """The C compiler refused one of the project's sources."""
 
 
+def sanitizer_flags():
+    """The compiler flags of FMURIG_SANITIZE (e.g. `address,undefined`): every binary fmurig
+    compiles — the FMUs' shims, the exported systems' loader and core, the C host — is then
+    built with those sanitizers, for finding memory errors (docs/conformance.md). Empty
+    when unset."""
+    chosen = os.environ.get("FMURIG_SANITIZE", "").strip()
+    if not chosen:
+        return []
+    return [f"-fsanitize={chosen}", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", "-g"]
+
+
 def compile_library(sources, target, flags=(), shared=True):
     """Compile `sources` into the shared library (or, not `shared`, the program) `target`,
     replaced atomically."""
@@ -27,7 +38,7 @@ def compile_library(sources, target, flags=(), shared=True):
     partial = target.with_name(f".{target.name}.{os.getpid()}")
     kind = ["-shared", "-fPIC"] if shared else []
     command = [cc, *kind, "-O2", "-Wall", "-Werror", *map(str, sources),
-               "-o", str(partial), *flags]
+               "-o", str(partial), *flags, *sanitizer_flags()]
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode:
         partial.unlink(missing_ok=True)
@@ -54,7 +65,7 @@ _LOADED = {}
 
 def _cached(source, flags, suffix, shared, headers=()):
     digest = hashlib.sha256(b"".join(Path(p).read_bytes() for p in (source, *headers))
-                            + repr(flags).encode()).hexdigest()[:16]
+                            + repr((flags, sanitizer_flags())).encode()).hexdigest()[:16]
     target = _cache() / f"{source.stem}-{digest}{suffix}"
     if not target.exists():
         compile_library([source], target, flags, shared=shared)

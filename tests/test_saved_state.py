@@ -2,8 +2,10 @@
 restored values must satisfy what fmi2SetReal would take, and the frame reader survives a
 fuzz run under AddressSanitizer and UndefinedBehaviorSanitizer."""
 import json
+import os
 import struct
 import subprocess
+import sys
 import zlib
 from pathlib import Path
 
@@ -105,12 +107,60 @@ def test_a_sample_period_that_would_never_end_a_step_is_an_error_not_a_hang(fmu_
     assert any("samples of sample_period" in line for line in run.logs), run.logs
 
 
-def test_the_frame_reader_survives_a_fuzz_run_under_asan_and_ubsan(tmp_path):
-    """A bounded run here (20 000 inputs); longer by hand:
-    `gcc -fsanitize=address,undefined -Ifmucore tests/fuzz/state_frame.c -o f && ./f 10000000 1`,
-    or as a libFuzzer target with clang (see the file)."""
-    program = tmp_path / "state_frame"
-    subprocess.run(["gcc", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1",
-                    f"-I{ROOT / 'fmucore'}", str(FUZZ), "-o", str(program)], check=True, capture_output=True)
+SANITIZERS = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
+
+
+@pytest.mark.parametrize("target, sources, include", [
+    ("state_frame", [FUZZ], "fmucore"),
+    ("snapshot", [ROOT / "tests" / "fuzz" / "snapshot.c", ROOT / "orchestrator" / "stepping.c"], "orchestrator"),
+])
+def test_the_readers_of_saved_bytes_survive_a_fuzz_run_under_asan_and_ubsan(tmp_path, target, sources, include):
+    """The FMU-state frame reader and the master core's snapshot reader, each on 20 000
+    crafted and mutated inputs here; longer by hand (tests/fuzz/*.c say how, also as
+    libFuzzer targets)."""
+    program = tmp_path / target
+    subprocess.run(["gcc", *SANITIZERS, f"-I{ROOT / include}", *map(str, sources), "-o", str(program), "-lm",
+                    "-lpthread"], check=True, capture_output=True)
     result = subprocess.run([str(program), "20000", "7"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0 and "ok 20000 inputs" in result.stdout, result.stderr[-2000:]
+
+
+def _libasan():
+    found = subprocess.run(["gcc", "-print-file-name=libasan.so"], capture_output=True, text=True).stdout.strip()
+    return found if found.startswith("/") and Path(found).exists() else None
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(_libasan() is None, reason="gcc has no AddressSanitizer runtime here")
+def test_the_shim_the_exported_loader_and_the_core_pass_the_fmi_checks_under_asan_and_ubsan(fmu_dir, tmp_path):
+    """FMURIG_SANITIZE builds every fmurig binary with the sanitizers: a component FMU (the
+    status shim and its state functions), an exported system (the loader and the master
+    core) and the C host run the whole conformance battery — FMPy and libcosim with the
+    runtime preloaded — and crafted state frames; a memory error or undefined behaviour
+    aborts the host, which is a finding."""
+    env = dict(os.environ, FMURIG_SANITIZE="address,undefined", ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
+               UBSAN_OPTIONS="print_stacktrace=1", XDG_CACHE_HOME=str(tmp_path / "cache"))
+    python = [sys.executable, "-c"]
+    subprocess.run(python + [f"from toolchain.build import build_all; build_all({str(tmp_path)!r}, names=['Camera'])"],
+                   env=env, check=True, capture_output=True, timeout=600)
+    subprocess.run(python + ["from toolchain.export import export; export("
+                             f"{str(fmu_dir / 'quadrotor_identified_pid.ssp')!r}, output={str(tmp_path / 'q.fmu')!r}, "
+                             "reference=False)"], env=env, check=True, capture_output=True, timeout=600)
+    preloaded = dict(env, LD_PRELOAD=_libasan())
+    fmus = [tmp_path / "Camera.fmu", tmp_path / "q.fmu"]
+    result = subprocess.run([str(Path(sys.executable).parent / "fmurig"), "validate", *map(str, fmus)], env=preloaded,
+                            capture_output=True, text=True, timeout=1200)
+    assert result.returncode == 0 and "2 of 2 FMUs pass: 0 failed, 0 warned" in result.stdout, result.stdout
+    crafted = tmp_path / "crafted.bin"
+    crafted.write_bytes(b"fmurigST" + struct.pack("<II", 1, 24) + bytes(12))
+    script = ("import sys; from toolchain import fmi_host\n"
+              "for path in sys.argv[1:-1]:\n"
+              "    u = fmi_host.unpack(path, path + '.unpacked')\n"
+              "    run = fmi_host.run_script(u.load(0) + ['initialize 0 0 1', f'restore 0 {sys.argv[-1]}', "
+              "'step 0 0 0.002', 'free 0'], env=fmi_host.clean_environment(home=sys.argv[-1] + '.home'))\n"
+              "    print(run.finished, 'status 0 fmi2DeSerializeFMUstate 3' in run.lines, run.describe())\n")
+    (tmp_path / "crafted.bin.home").mkdir()
+    restored = subprocess.run(python + [script, *map(str, fmus), str(crafted)], env=env, capture_output=True,
+                              text=True, timeout=600)
+    assert restored.returncode == 0, restored.stderr[-2000:]
+    assert [line.split()[:2] for line in restored.stdout.splitlines()] == [["True", "True"]] * 2, restored.stdout

@@ -29,6 +29,7 @@ from toolchain.model_description import fmi_headers
 HOST_SOURCE = Path(__file__).with_name("fmi_host.c")
 URI_HEADER = Path(__file__).resolve().parent.parent / "fmucore" / "file_uri.h"
 KINDS = {"Real": "r", "Integer": "i", "Enumeration": "i", "Boolean": "b"}
+SANITIZER_OPTIONS = ("ASAN_OPTIONS", "UBSAN_OPTIONS", "LSAN_OPTIONS")
 
 
 def host_program():
@@ -39,8 +40,10 @@ def host_program():
 
 def clean_environment(python=None, home=None, **extra):
     """The environment of a tool started outside any Python set-up: PATH=/usr/bin:/bin,
-    HOME, and FMURIG_PYTHON when `python` is given."""
+    HOME, FMURIG_PYTHON when `python` is given (and the sanitizers' options, if set)."""
     env = {"PATH": "/usr/bin:/bin", "HOME": str(home or tempfile.gettempdir())}
+    # a sanitizer build's runtime options (FMURIG_SANITIZE): they act on sanitized binaries only
+    env.update({name: os.environ[name] for name in SANITIZER_OPTIONS if name in os.environ})
     if python is not None:
         env["FMURIG_PYTHON"] = str(python)
     env.update({k: str(v) for k, v in extra.items()})
