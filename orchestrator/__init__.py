@@ -15,7 +15,7 @@ import importlib
 _WHERE = {
     "RESULTS": "api", "RunResult": "api", "built_systems_folder": "api", "resolve_system": "api", "run": "api",
     "InputError": "errors", "RunFailure": "errors", "RunInterrupted": "errors", "ValueRefused": "errors",
-    "lock_folder": "files", "new_file": "files", "own_folder": "files", "plain_name": "files",
+    "lock_folder": "files", "new_file": "files", "own_folder": "files", "plain_name": "files", "read_json": "files",
     "replace_atomically": "files",
     "write_new": "files", "DeferredSignals": "interrupts", "FEEDTHROUGH": "plan", "JACOBI": "plan",
     "build_plan": "plan", "model_description": "variables", "settable": "values", "xsd_double": "values",

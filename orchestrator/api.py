@@ -1,6 +1,5 @@
 """The Python API of the orchestrator; `fmurig run` is its command-line mirror."""
 import hashlib
-import json
 import math
 import os
 import platform
@@ -13,7 +12,7 @@ from pathlib import Path
 from orchestrator import ssp
 from orchestrator.checkpoints import file_name, read_checkpoint, write_checkpoint
 from orchestrator.errors import InputError, RunFailure, RunInterrupted
-from orchestrator.files import plain_name
+from orchestrator.files import plain_name, read_json
 from orchestrator.interrupts import DeferredSignals, remove_on_forced_stop
 from orchestrator.master import Master
 from orchestrator.plan import FEEDTHROUGH, build_plan
@@ -35,7 +34,7 @@ class RunResult:
     def __init__(self, output):
         self.output = Path(output)
         try:
-            self.metadata = json.loads((self.output / "run.json").read_text())
+            self.metadata = read_json(self.output / "run.json")
             self.metadata["step_sizes"].items()
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise InputError(f"{self.output}: not a results folder (run.json: {exc})") from None

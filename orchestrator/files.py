@@ -9,7 +9,9 @@ following links, so nothing is ever written through a link to another place; the
 holds for the folders they make inside it (`own_folder`).
 """
 import fcntl
+import json
 import os
+import stat
 from pathlib import Path
 
 from orchestrator.errors import InputError
@@ -51,6 +53,28 @@ def replace_atomically(path, data):
     write_new(partial, data)
     os.replace(partial, path)
     return path
+
+
+MAX_JSON = 64 << 20        # bytes of a run.json, sweep.json or sweep row
+
+
+def read_json(path, limit=MAX_JSON):
+    """The JSON document in the regular file `path`, its size checked before it is read;
+    ValueError (one line) for anything else: too large, not a file, not UTF-8, not JSON,
+    nested too deeply."""
+    with open(path, "rb") as file:
+        info = os.fstat(file.fileno())
+        if not stat.S_ISREG(info.st_mode):
+            raise ValueError(f"{path} is not a regular file")
+        if info.st_size > limit:
+            raise ValueError(f"{path} has {info.st_size} bytes, over the limit of {limit}")
+        data = file.read(limit + 1)
+    try:
+        return json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not UTF-8 text") from None
+    except RecursionError:
+        raise ValueError(f"{path} is nested too deeply") from None
 
 
 def own_folder(path):

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.errors import InputError, RunFailure
-from orchestrator.files import lock_folder, new_file, replace_atomically
+from orchestrator.files import lock_folder, new_file, read_json, replace_atomically
 
 FORMATS = ("csv", "parquet")
 BLOCK_ROWS = 4096
@@ -179,9 +179,9 @@ def _previous_tables(output):
     """Files of the run that used `output` before: its tables (from its run.json) and parts."""
     found = [output / PARTS] if (output / PARTS).exists() else []
     try:
-        previous = json.loads((output / "run.json").read_text())
+        previous = read_json(output / "run.json")
         names, fmt = list(previous["step_sizes"]), previous["format"]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return found
     if fmt in FORMATS and all(isinstance(n, str) and "/" not in n and n not in ("", ".", "..") for n in names):
         found.extend(output / f"{name}.{fmt}" for name in names)

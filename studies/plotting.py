@@ -1,9 +1,8 @@
 """`fmurig plot RESULTS`: one PNG per component of a run; `fmurig plot-sweep`: a sweep's metrics."""
-import json
 import re
 from pathlib import Path
 
-from orchestrator import InputError, new_file
+from orchestrator import InputError, new_file, read_json
 
 
 def plot_results(results, output=None, warn=None):
@@ -66,7 +65,7 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
     if not table_path.is_file() or not definition_path.is_file():
         raise InputError(f"{sweep}: no sweep.parquet/sweep.json (not a sweep folder)")
     try:
-        definition = json.loads(definition_path.read_text())
+        definition = read_json(definition_path)
         table = pq.read_table(table_path).to_pydict()
     except (OSError, ValueError) as exc:   # damaged files: what json and pyarrow raise
         raise InputError(f"{sweep}: not a readable sweep ({exc})") from None

@@ -30,7 +30,7 @@ from pathlib import Path
 
 
 from orchestrator import (DeferredSignals, InputError, RunFailure, RunInterrupted, ValueRefused, lock_folder,
-                          own_folder, plain_name, replace_atomically, write_new)
+                          own_folder, plain_name, read_json, replace_atomically, write_new)
 from studies.metrics import MetricSpec
 from studies.variations import Variation, load_study, parse_variation, run_specs
 
@@ -241,7 +241,7 @@ class Sweep:
         stored = self.output / "sweep.json"
         if stored.exists():
             try:
-                previous = json.loads(stored.read_text())
+                previous = read_json(stored)
             except (OSError, ValueError) as exc:
                 raise InputError(f"{stored}: unreadable ({exc}); choose another --output") from None
             if previous != self.definition:
@@ -258,14 +258,25 @@ class Sweep:
         done = set()
         for spec in self.runs:
             path = self._row_path(spec.index)
-            if path.exists():
-                try:
-                    json.loads(path.read_text())
-                except ValueError:
-                    path.unlink()
+            if path.is_symlink() or path.exists():
+                if self._row(path, spec.index) is None:
+                    path.unlink()       # cut short, planted or of another shape: the run runs again
                     continue
                 done.add(spec.index)
         return done
+
+    def _row(self, path, index):
+        """The row stored for run `index`, or None unless it is a row this sweep wrote:
+        a mapping of this sweep's columns to numbers, texts or None, for that run."""
+        try:
+            row = read_json(path) if not path.is_symlink() else None
+        except (OSError, ValueError):
+            return None
+        if not isinstance(row, dict) or row.get("run") != index or not set(row) <= set(self.columns):
+            return None
+        if not all(v is None or isinstance(v, (int, float, str)) for v in row.values()):
+            return None
+        return row
 
     def _save(self, row, recorded):
         if recorded:
@@ -278,7 +289,7 @@ class Sweep:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        rows = [json.loads(self._row_path(i).read_text()) for i in sorted(self.finished())]
+        rows = [self._row(self._row_path(i), i) for i in sorted(self.finished())]
         columns = {}
         for name in self.columns:
             values = [row.get(name) for row in rows]

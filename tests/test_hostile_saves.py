@@ -11,10 +11,12 @@ import time
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import orchestrator
 from orchestrator.checkpoints import MAGIC
-from orchestrator.errors import RunFailure
+from orchestrator.errors import InputError, RunFailure
 
 ROOT = Path(__file__).resolve().parents[1]
 SYSTEM = "quadrotor_identified_pid"
@@ -186,3 +188,53 @@ def test_plot_sweep_names_a_metric_column_of_text(tmp_path):
     (tmp_path / "sweep.json").write_text(json.dumps({"variations": ["roll.kp=[1,2]"]}))
     result = _fmurig("plot-sweep", tmp_path)
     assert "column 'overshoot' is not numeric" in _one_line_refusal(result)
+
+
+def test_planted_sweep_rows_of_another_shape_run_again_and_nested_files_are_refused(fmu_dir, tmp_path):
+    output = tmp_path / "sweep"
+    arguments = ["sweep", fmu_dir / f"{SYSTEM}.ssp", "--vary", "roll.kp=[1.0,2.0]", "--stop-time", 0.05,
+                 "--scheduler", "serial", "--output", output]
+    assert _fmurig(*arguments).returncode == 0
+    rows = sorted((output / "rows").iterdir())
+    expected = json.loads(rows[0].read_text())
+    rows[0].write_text("[1, 2]")                          # valid JSON, not a row
+    rows[1].write_text(json.dumps(dict(json.loads(rows[1].read_text()), run="zero")))
+    result = _fmurig(*arguments)
+    assert result.returncode == 0, result.stderr
+    assert json.loads(rows[0].read_text()) == expected and json.loads(rows[1].read_text())["run"] == 1
+    (output / "sweep.json").write_text("[" * 100_000 + "]" * 100_000)
+    assert "nested too deeply" in _one_line_refusal(_fmurig(*arguments))
+    (output / "sweep.json").unlink()
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "run.json").write_text("{" * 50_000)
+    assert "not a results folder" in _one_line_refusal(_fmurig("plot", tmp_path / "results"))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(header=st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+                           lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner,
+                                                                                        max_size=4), max_leaves=30))
+def test_any_header_with_a_right_digest_is_a_checkpoint_or_an_input_error(tmp_path, header):
+    from orchestrator.checkpoints import read_checkpoint
+
+    body = json.dumps(header).encode()
+    data = MAGIC + len(body).to_bytes(8, "little") + body + b"snapshot"
+    path = tmp_path / "forged"
+    path.write_bytes(data + hashlib.sha256(data).digest())
+    try:
+        read_checkpoint(path)
+    except InputError:
+        pass
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=st.binary(max_size=200))
+def test_any_bytes_are_a_checkpoint_or_an_input_error(tmp_path_factory, data):
+    from orchestrator.checkpoints import read_checkpoint
+
+    path = tmp_path_factory.mktemp("bytes") / "any"
+    path.write_bytes(MAGIC + data if data[:1] == b"\0" else data)
+    try:
+        read_checkpoint(path)
+    except InputError:
+        pass

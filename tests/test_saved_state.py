@@ -10,6 +10,8 @@ import zlib
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from toolchain import fmi_host
 from toolchain.export import export
@@ -164,3 +166,20 @@ def test_the_shim_the_exported_loader_and_the_core_pass_the_fmi_checks_under_asa
                               text=True, timeout=600)
     assert restored.returncode == 0, restored.stderr[-2000:]
     assert [line.split()[:2] for line in restored.stdout.splitlines()] == [["True", "True"]] * 2, restored.stdout
+
+
+@settings(max_examples=500, deadline=None)
+@given(document=st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=6),
+                             lambda inner: st.lists(inner, max_size=5), max_leaves=40))
+def test_the_python_state_reader_answers_any_document_with_a_state_or_a_state_error(document):
+    """fmucore.state.restore, which every fmurig FMU runs on the payload of a frame: any
+    JSON document (mostly malformed tagged values) is fields or StateError, never another
+    exception."""
+    from fmucore import state
+
+    for data in (json.dumps(document).encode(), json.dumps([state.FORMAT, document]).encode(),
+                 json.dumps([state.FORMAT, [["x", document]]]).encode()):
+        try:
+            state.restore(data, ("plants", "fmucore", "controllers"))
+        except state.StateError:
+            pass
