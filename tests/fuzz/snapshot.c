@@ -111,45 +111,20 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 }
 
 #ifndef LIBFUZZER
-static uint64_t next(uint64_t *x)
-{
-    *x ^= *x << 13;
-    *x ^= *x >> 7;
-    *x ^= *x << 17;
-    return *x;
-}
+#include "mutations.h"
 
 int main(int argc, char **argv)
 {
     long count = argc > 1 ? atol(argv[1]) : 10000;
     uint64_t x = argc > 2 ? strtoull(argv[2], NULL, 10) | 1 : 88172645463325252ULL;
     LLVMFuzzerTestOneInput((const uint8_t *)"", 0);
-    unsigned char *input = malloc(n_valid + 64);
-    for (long i = 0; i < count; i++) {
-        size_t size = n_valid;
-        memcpy(input, valid, n_valid);
-        switch (next(&x) % 4) {
-        case 0:
-            for (int k = 0; k < 1 + (int)(next(&x) % 4); k++)
-                input[next(&x) % n_valid] ^= (unsigned char)next(&x);
-            break;
-        case 1: {   /* a length or count (every 8-byte word after the magic) rewritten */
-            size_t word = 8 + 8 * (next(&x) % ((n_valid - 8) / 8));
-            uint64_t value = next(&x) >> (next(&x) % 64);
-            for (int b = 0; b < 8; b++)
-                input[word + b] = (unsigned char)(value >> (8 * b));
-            break;
-        }
-        case 2:
-            size = next(&x) % n_valid;
-            break;
-        default:
-            size = n_valid + next(&x) % 64;
-            for (size_t k = n_valid; k < size; k++)
-                input[k] = (unsigned char)next(&x);
-        }
-        LLVMFuzzerTestOneInput(input, size);
-    }
+    unsigned char *input = malloc(n_valid + EXTRA);
+    size_t n_fields = (n_valid - 8) / 8, *fields = malloc(n_fields * sizeof *fields);
+    for (size_t k = 0; k < n_fields; k++)
+        fields[k] = 8 + 8 * k;    /* every 8-byte word after the magic: counts, sizes, ticks */
+    for (long i = 0; i < count; i++)
+        LLVMFuzzerTestOneInput(input, mutate(valid, n_valid, input, fields, n_fields, 8, &x));
+    free(fields);
     free(input);
     loop_free_snapshot(valid);
     loop_free(loop);

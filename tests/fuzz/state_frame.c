@@ -41,13 +41,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 }
 
 #ifndef LIBFUZZER
-static uint64_t next(uint64_t *x)
-{
-    *x ^= *x << 13;
-    *x ^= *x >> 7;
-    *x ^= *x << 17;
-    return *x;
-}
+#include "mutations.h"
 
 int main(int argc, char **argv)
 {
@@ -65,30 +59,11 @@ int main(int argc, char **argv)
     }
     const unsigned char payload[] = "[1,[[\"x\",1.5]]]";
     size_t valid = state_frame_size(GUID, sizeof payload);
-    unsigned char *frame = malloc(valid + 64);
+    unsigned char *frame = malloc(valid), *input = malloc(valid + EXTRA);
     state_frame(frame, GUID, 4, 0.25, payload, sizeof payload);
-    unsigned char *input = malloc(valid + 64);
-    for (long i = 0; i < count; i++) {
-        size_t size = valid;
-        memcpy(input, frame, valid);
-        switch (next(&x) % 4) {
-        case 0:   /* flip bytes */
-            for (int k = 0; k < 1 + (int)(next(&x) % 4); k++)
-                input[next(&x) % valid] ^= (unsigned char)next(&x);
-            break;
-        case 1:   /* a length field rewritten */
-            put_le(input + (next(&x) % 2 ? 12 : 16 + strlen(GUID) + 12), next(&x) >> (next(&x) % 64), 4);
-            break;
-        case 2:   /* cut */
-            size = next(&x) % valid;
-            break;
-        default:  /* extended */
-            size = valid + next(&x) % 64;
-            for (size_t k = valid; k < size; k++)
-                input[k] = (unsigned char)next(&x);
-        }
-        LLVMFuzzerTestOneInput(input, size);
-    }
+    const size_t fields[] = {12, 16 + strlen(GUID) + 12};   /* the GUID's and the payload's lengths */
+    for (long i = 0; i < count; i++)
+        LLVMFuzzerTestOneInput(input, mutate(frame, valid, input, fields, 2, 4, &x));
     LLVMFuzzerTestOneInput(frame, valid);
     free(frame);
     free(input);
