@@ -142,6 +142,30 @@ def test_absurd_experiments_are_refused_up_front(corpus, tmp_path, arguments, me
     assert len(result.stderr.strip().splitlines()) == 1
 
 
+def test_a_binary_needing_a_library_this_machine_lacks_is_a_warning_not_a_defect(corpus, tmp_path):
+    """A missing system library is the machine's, not the FMU's: the FMU cannot be checked
+    here, which is said, and it is not failed."""
+    fmus, _ = corpus
+    (tmp_path / "dep.c").write_text("int helper(void) { return 1; }\n")
+    subprocess.run(["gcc", "-shared", "-fPIC", str(tmp_path / "dep.c"), "-o", str(tmp_path / "libabsent.so")],
+                   check=True)
+    import fmpy
+    binary = tmp_path / "Decay.so"
+    subprocess.run(["gcc", "-shared", "-fPIC", "-DMODEL=1", "-DDEFECT=0", '-DGUID="{00000001-0000-4000-8000-000000000000}"',
+                    f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-Wl,--no-as-needed", f"-L{tmp_path}", "-labsent",
+                    str(Path(__file__).parent / "conformance_fmus" / "models.c"), "-o", str(binary), "-lm"], check=True)
+    (tmp_path / "libabsent.so").unlink()
+    needing = tmp_path / "Needing.fmu"
+    with zipfile.ZipFile(fmus["Decay"]) as source, zipfile.ZipFile(needing, "w") as copy:
+        for item in source.infolist():
+            copy.writestr(item, binary.read_bytes() if item.filename.endswith("Decay.so") else source.read(item))
+    result = validate(needing)
+    assert result.returncode == 0, result.stdout
+    assert "  warn  loads in a host without Python: the binary needs what this machine lacks (libabsent.so" \
+        in result.stdout
+    assert "  skip  state machine: the C host cannot load the FMU" in result.stdout
+
+
 def test_an_ssp_is_named_as_a_system_not_an_unreadable_fmu(tmp_path):
     archive = tmp_path / "system.ssp"
     with zipfile.ZipFile(archive, "w") as ssp:

@@ -40,6 +40,9 @@ def check_host_loads(subject):
         if "_Py" in message:
             return _outcome(name, [(FAIL, f"the binary needs a Python in its host process ({message}); C and C++ "
                                           "tools cannot load it")], "")
+        if _missing_here(message, identifier):
+            return _outcome(name, [(WARN, f"the binary needs what this machine lacks ({message}): it cannot be "
+                                          "checked here (the checks that run it are skipped)")], "")
         return _outcome(name, [(FAIL, f"the C host cannot load the binary: {message}")], "")
     missing = next((line for line in run.lines if line.startswith("error ") and " has no fmi2" in line), None)
     if missing:
@@ -52,6 +55,14 @@ def check_host_loads(subject):
         subject.host_error = _crash(run)
         return _outcome(name, [(FAIL, f"loading and instantiating: {_crash(run)}")], "")
     return Outcome(name, PASS, "dlopen and fmi2Instantiate in the plain C host", RULES[name])
+
+
+def _missing_here(message, identifier):
+    """Whether a dlopen failure is the machine's, not the FMU's: another shared library it
+    links to is not installed, or the C library is older than the one it was built for."""
+    failed = message.split(":", 1)[0].strip()        # the library dlopen names first
+    lacking = "cannot open shared object file" in message and not failed.endswith(f"/{identifier}.so")
+    return lacking or ("version `GLIBC" in message and "not found" in message)
 
 
 def check_static(subject):
