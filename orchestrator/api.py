@@ -63,8 +63,9 @@ def resolve_system(system):
     built = folder / f"{system}.ssp"
     if built.exists() and "/" not in str(system):
         return built
+    built = sorted(p.stem for p in folder.glob("*.ssp"))
     raise InputError(f"{system}: no such system archive or folder (built systems in {folder}: "
-                     f"{', '.join(sorted(p.stem for p in folder.glob('*.ssp'))) or 'none'})")
+                     + (", ".join(built) + ")" if built else "none: run 'fmurig build' first)"))
 
 
 def _versions():

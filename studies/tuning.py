@@ -106,8 +106,9 @@ def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_
             table = result[component]
             sigma, period = growth_rate(table["time"], table[variable], skip=duration / 5)
             trials.append((kp, sigma, period))
-            log(f"  kp = {kp:.6g}: growth rate {sigma if sigma is None else round(sigma, 5)} 1/s, "
-                f"period {period if period is None else round(period, 5)} s")
+            growth = "no growth rate (the signal does not oscillate)" if sigma is None else \
+                f"growth rate {round(sigma, 5)} 1/s"
+            log(f"  kp = {kp:.6g}: {growth}, " + ("no period" if period is None else f"period {round(period, 5)} s"))
             return sigma, period
 
         low = high = None
