@@ -166,6 +166,51 @@ def test_the_shim_the_exported_loader_and_the_core_pass_the_fmi_checks_under_asa
                               text=True, timeout=600)
     assert restored.returncode == 0, restored.stderr[-2000:]
     assert [line.split()[:2] for line in restored.stdout.splitlines()] == [["True", "True"]] * 2, restored.stdout
+    plans = subprocess.run(python + [PLAN_FUZZ, str(tmp_path / "q.fmu"), str(tmp_path / "plans"), "200"], env=env,
+                           capture_output=True, text=True, timeout=900)
+    assert plans.returncode == 0 and plans.stdout.strip() == "200 plans, no crash", plans.stdout + plans.stderr[-2000:]
+
+
+# The exported system's loader reads resources/plan.txt at fmi2Instantiate: mutated plans
+# (numbers at their extremes, lines dropped, repeated, cut, swapped) must each be refused
+# or taken, never crash the sanitized loader.
+PLAN_FUZZ = """
+import random, sys
+from pathlib import Path
+from toolchain import fmi_host
+fmu, folder, count = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
+unpacked = fmi_host.unpack(fmu, folder / "fmu")
+lines = (unpacked.folder / "resources" / "plan.txt").read_text().splitlines()
+extremes = ["-1", "0", "2147483647", "4294967295", "-2147483649", "1e308", "nan", "-inf", "99999999999999", "0x1p-1074"]
+rng = random.Random(5)
+crashed = []
+for n in range(count):
+    plan = list(lines)
+    for _ in range(rng.randint(1, 3)):
+        at = rng.randrange(len(plan))
+        words = plan[at].split()
+        how = rng.randrange(5)
+        if how == 0 and len(words) > 1:
+            words[rng.randrange(1, len(words))] = rng.choice(extremes)
+            plan[at] = " ".join(words)
+        elif how == 1:
+            del plan[at]
+        elif how == 2:
+            plan.insert(at, plan[at])
+        elif how == 3:
+            plan[at] = plan[at][:rng.randrange(len(plan[at]) + 1)]
+        else:
+            other = rng.randrange(len(plan))
+            plan[at], plan[other] = plan[other], plan[at]
+    variant = folder / f"v{n}"
+    variant.mkdir()
+    (variant / "plan.txt").write_text("\\n".join(plan) + "\\n")
+    run = fmi_host.run_script(unpacked.load(0)[:1] + [f"instantiate 0 q {unpacked.guid} {variant.as_uri()}", "free 0"],
+                              env=fmi_host.clean_environment(home=folder), timeout=120)
+    if run.returncode < 0 or any(line.startswith("crashed ") for line in run.lines) or "Sanitizer" in run.stderr:
+        crashed.append((n, run.describe()))
+print(f"{count} plans, no crash" if not crashed else crashed[:3])
+"""
 
 
 @settings(max_examples=500, deadline=None)

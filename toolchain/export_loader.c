@@ -131,6 +131,8 @@ static void relay(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status 
 }
 
 /* -- the plan ----------------------------------------------------------------------- */
+#define MAX_PLAN_ENTRIES (1 << 20)   /* components, values, links, starts, passes, exposed */
+
 static double number(const char *text)
 {
     return strtod(text, NULL);   /* C99 hex floats: exact */
@@ -139,12 +141,13 @@ static double number(const char *text)
 /* Every index in the plan within its range: a damaged plan is refused, never followed. */
 static int consistent(const Outer *o)
 {
-    if (!o->components || o->n_components < 1 || !(o->h > 0.0) || !isfinite(o->h) || o->n_values < 1)
+    if (!o->components || o->n_components < 1 || !(o->h > 0.0) || !isfinite(o->h) || o->n_values < 1
+        || !isfinite(o->start))
         return 0;
-    int outputs = 0;
+    long outputs = 0;
     for (int i = 0; i < o->n_components; i++) {
         const Component *k = &o->components[i];
-        if (!k->name[0] || k->m < 1 || k->n_outputs < 0)
+        if (!k->name[0] || k->m < 1 || k->m > (1L << 40) || k->n_outputs < 0 || k->n_outputs > MAX_PLAN_ENTRIES)
             return 0;
         outputs += k->n_outputs;
     }
@@ -185,6 +188,8 @@ static int room(void **table, int *room_for, int n, size_t size)
 {
     if (n < *room_for)
         return 1;
+    if (n >= MAX_PLAN_ENTRIES)
+        return 0;     /* no plan fmurig writes has that many entries */
     int more = *room_for ? 2 * *room_for : 64;
     void *grown = more > n ? realloc(*table, (size_t)more * size) : NULL;
     if (!grown)
@@ -221,7 +226,8 @@ static int read_plan(Outer *o, const char *resources)
             o->start = o->plan_start = number(b);
         else if (!strcmp(word, "components") && !o->components
                  && sscanf(line, "%*s %d %d", &o->n_components, &o->n_values) == 2
-                 && o->n_components > 0 && o->n_values > 0)
+                 && o->n_components > 0 && o->n_components <= MAX_PLAN_ENTRIES
+                 && o->n_values > 0 && o->n_values <= MAX_PLAN_ENTRIES)
             o->components = calloc((size_t)o->n_components, sizeof(Component));
         else if (!strcmp(word, "component")) {
             long m;
@@ -263,6 +269,10 @@ static int read_plan(Outer *o, const char *resources)
         } else if (!strcmp(word, "passes")) {
             char *p = line + strlen("passes");
             long n = strtol(p, &p, 10);
+            if (n < 0 || n > MAX_PLAN_ENTRIES || o->n_passes > MAX_PLAN_ENTRIES - n) {
+                ok = 0;
+                break;
+            }
             for (long q = 0; ok && q < n; q++)
                 if ((ok = ROOM(o->passes, o->n_passes, o->room_passes)))
                     o->passes[o->n_passes++] = (int)strtol(p, &p, 10);
