@@ -191,10 +191,18 @@ def _demo(p):
     p.add_argument("--output", default=str(Path("results") / "demo"), help="folder for plots and tables")
 
 
+def _list(p):
+    p.add_argument("what", nargs="?", default="systems", choices=("systems", "sets", "studies", "variables"),
+                   help="systems: the built ones; sets SYSTEM: its parameter sets; studies: the shipped ones; "
+                   "variables SYSTEM: every component's variables")
+    p.add_argument("system", nargs="?", help="the system, for 'sets' and 'variables'")
+
+
 # (command, help, its arguments, the name of the cli function that runs it)
 COMMANDS = [
     ('build', "build every FMU into fmus/", _build, 'build'),
     ('validate', "conformance test of any FMI 2.0 co-simulation FMU (docs/conformance.md)", _validate, 'validate'),
+    ('list', "the built systems, a system's parameter sets or variables, the shipped studies", _list, 'list'),
     ('run', "run an SSP system (a .ssp, a folder, or a built system's name)", _run, 'run'),
     ('export', "write a system as one FMI 2.0 co-simulation FMU", _export, 'export'),
     ('plot', "write PNG figures of a results folder", _plot, 'plot'),

@@ -1,4 +1,5 @@
 """The `fmurig` command line."""
+import os
 import signal
 import sys
 from pathlib import Path
@@ -39,6 +40,33 @@ def _validate(args):
         conformance.write_report(results, args.report, args.strict)
     print(conformance.summary(results, args.strict))
     return 1 if any(conformance.failed(outcomes, args.strict) for outcomes in results.values()) else 0
+
+
+def _list(args):
+    from studies import catalogue
+
+    if args.what in ("sets", "variables") and not args.system:
+        print(f"fmurig: error: 'fmurig list {args.what}' needs a SYSTEM (fmurig list systems names them)",
+              file=sys.stderr)
+        return EXIT_USAGE
+    if args.what == "systems":
+        rows = catalogue.systems()
+        if not rows:
+            print("no built systems: run 'fmurig build' first", file=sys.stderr)
+        for name, components, sets, base_step, stop in rows:
+            print(f"{name}: {components}\n  parameter sets: {sets}; base step {base_step:g} s, stop {stop:g} s")
+    elif args.what == "sets":
+        for name, target, value in catalogue.parameter_sets(args.system):
+            print(f"{name:16} {target} = {value}")
+    elif args.what == "variables":
+        for component, name, causality, kind, unit, start, description in catalogue.variables(args.system):
+            unit = f" [{unit}]" if unit else ""
+            start = f" = {start}" if start != "" else ""
+            print(f"{component}.{name}{unit}: {causality} {kind}{start}  {description}")
+    else:
+        for name, system, varies, description in catalogue.studies():
+            print(f"{name}: {system}, varying {varies}\n  {description}")
+    return 0
 
 
 def _export(args):
@@ -268,6 +296,9 @@ def main(argv=None):
     except InputError as exc:   # toolchain.build's BuildError too
         print(f"fmurig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except BrokenPipeError:   # the reader went away (`fmurig list | head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except OSError as exc:   # a path the user gave that cannot be read or written
         where = " -> ".join(str(f) for f in (exc.filename, exc.filename2) if f is not None)
         print(f"fmurig: error: {where + ': ' if where else ''}{exc.strerror or exc}", file=sys.stderr)

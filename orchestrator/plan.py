@@ -109,13 +109,14 @@ def _rates(components, system, hints, user_set, total_ticks):
                 c.start_values[SAMPLE_PERIOD] = hints[c.name]
         elif period is not None:
             value = c.start_values.get(SAMPLE_PERIOD)
+            chosen = value is not None      # bound by the parameter set or --set: it wins over a hint
             if value is None:
                 start = next(v.start for v in c.model.modelVariables if v.name == SAMPLE_PERIOD)
                 value = number_or_none(start)
             if value is None:
                 raise InputError(f"component '{c.name}': {SAMPLE_PERIOD} has no start value")
             hint = system.components[c.name].step_hint
-            if hint is not None and abs(hint - value) > 1e-9 * max(abs(hint), abs(value)):
+            if not chosen and hint is not None and abs(hint - value) > 1e-9 * max(abs(hint), abs(value)):
                 raise InputError(f"component '{c.name}': the SSD's StepSizeHint {hint:g} s contradicts its "
                                  f"{SAMPLE_PERIOD} {value:g} s, which sets its step: make them agree, or choose "
                                  f"one with --step-size {c.name}=SECONDS")

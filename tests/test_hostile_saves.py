@@ -153,7 +153,7 @@ def test_a_checkpoint_keeps_its_parameter_set_file_by_content(fmu_dir, tmp_path)
 
 
 def test_a_worker_uses_a_cached_archive_only_from_its_private_folder_and_with_its_digest(tmp_path, monkeypatch):
-    from studies.sweep import _archive_on_worker
+    from studies.run_on_worker import _archive_on_worker
 
     monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
     data = b"the real archive"

@@ -259,3 +259,5 @@ def test_a_step_hint_that_contradicts_the_fmus_sample_period_is_refused(fmu_dir,
     agreeing = write_archive(tmp_path / "agreeing.ssp", ssd.replace('value="0.02"', 'value="0.04"'),
                              [fmu_dir / "VisionPID.fmu"])
     assert orchestrator.run(agreeing, output=tmp_path / "ok").metadata["status"] == "completed"
+    chosen = orchestrator.run(archive, overrides={"pid.sample_period": 0.05}, output=tmp_path / "set")
+    assert chosen.metadata["step_sizes"]["pid"] == pytest.approx(0.05)    # a period set by the user wins
