@@ -163,7 +163,9 @@ static int reaped_in_time(pid_t child, double deadline, int *code);
 
 /* Py_InitializeEx aborts the whole process when the install cannot start (an os.py or an
    encodings package that is empty or broken passes every file check): start it first in a
-   child process, which may die in the host's place. 1 if the child started it. */
+   child process, which may die in the host's place. 1 if the child started it. (The API
+   that returns a status instead, Py_InitializeFromConfig, needs PyConfig's layout, which
+   differs between the 3.x versions this shim starts.) */
 static int starts_in_a_child(const char *origin, const char *library, const char *home,
                              int (*is_initialized)(void), void (*initialize)(int))
 {
@@ -210,7 +212,9 @@ static int start_locked(const char *origin, const char *library, const char *hom
         char *saved = previous ? strdup(previous) : NULL, *saved_utf8 = previous_utf8 ? strdup(previous_utf8) : NULL;
         setenv("PYTHONHOME", home, 1);
         setenv("PYTHONUTF8", "1", 1);
-        if (!starts_in_a_child(origin, library, home, is_initialized, initialize)) {
+        /* an install the user named is tried first (about 0.1 s); the discovered ones are the
+           build's, PATH's and the system's own */
+        if (!strcmp(origin, "FMURIG_PYTHON") && !starts_in_a_child(origin, library, home, is_initialized, initialize)) {
             restore_environment("PYTHONHOME", saved);
             restore_environment("PYTHONUTF8", saved_utf8);
             return 0;

@@ -38,12 +38,12 @@ def _levels(stdout):
 
 
 def test_the_corpus_passes_every_check_and_ci_reads_the_junit_file(corpus, tmp_path):
-    fmus, _ = corpus
-    result = validate(*fmus.values(), "--junit", tmp_path / "junit.xml", "--report", tmp_path / "report.md")
+    fmus, dest = corpus
+    result = validate("--dest", dest, "--junit", tmp_path / "junit.xml", "--report", tmp_path / "report.md")
     assert result.returncode == 0, result.stdout + result.stderr
     assert f"{len(MODELS)} of {len(MODELS)} FMUs pass: 0 failed, 0 warned" in result.stdout
     suites = etree.parse(str(tmp_path / "junit.xml")).getroot()
-    assert [s.get("name") for s in suites] == [f"{name}.fmu" for name in MODELS]
+    assert [s.get("name") for s in suites] == sorted(f"{name}.fmu" for name in MODELS)
     assert all(s.get("failures") == "0" and s.get("skipped") == "0" and int(s.get("tests")) == 12 for s in suites)
     report = (tmp_path / "report.md").read_text()
     assert all(f"## {name}.fmu" in report for name in MODELS)

@@ -17,15 +17,17 @@ NAMES = tuple(name for _, name in CATALOGUE)
 BIN = Path(sys.executable).parent
 
 
-@pytest.mark.slow
-def test_fmurig_validate_reports_zero_findings(fmu_dir):
-    # a subprocess, as a user runs it: libcosim and pythonfmu share its interpreter
-    result = subprocess.run([str(BIN / "fmurig"), "validate", "--dest", str(fmu_dir)],
-                            capture_output=True, text=True, timeout=1200)
+@pytest.mark.parametrize("name", NAMES)
+def test_fmurig_validate_finds_nothing_wrong(fmu_dir, name):
+    """The conformance battery is the one per-FMU oracle of the FMI promises (state machine,
+    reset, FMU state, dependencies, hosts, reference results); one FMU a test, so two
+    workers share them. A subprocess, as a user runs it."""
+    result = subprocess.run([str(BIN / "fmurig"), "validate", str(fmu_dir / f"{name}.fmu")],
+                            capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert f"{len(NAMES)} of {len(NAMES)} FMUs pass: 0 failed, 0 warned" in result.stdout
-    assert result.stdout.count("  pass  loads in a host without Python: ") == len(NAMES)
-    assert result.stdout.count("  pass  reference results: ") == len(NAMES)
+    assert "1 of 1 FMUs pass: 0 failed, 0 warned" in result.stdout, result.stdout
+    assert "  pass  loads in a host without Python: " in result.stdout
+    assert "  pass  reference results: " in result.stdout
 
 
 def _with_model_description(source, target, edit):
