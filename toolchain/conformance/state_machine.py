@@ -86,7 +86,8 @@ def _case_commands(subject, state, function):
         if subject.co_simulation.canSerializeFMUstate:
             saved += ["call 0 fmi2SerializedFMUstateSize", "call 0 fmi2SerializeFMUstate"]
     instantiate = subject.unpacked.load(0)[1]
-    return ([instantiate] + saved + _drive(subject, state) + ["mark 0 call", f"call 0 {function}"
+    # the FMU state the state functions work on is taken in the state they are tried in
+    return ([instantiate] + _drive(subject, state) + saved + ["mark 0 call", f"call 0 {function}"
                                                               f"{arguments.get(function, '')}", "free 0"])
 
 
