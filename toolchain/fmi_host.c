@@ -533,8 +533,10 @@ static fmi2Status call(Slot *slot, int s, char **args, size_t n_args, const char
     }
     if (!strcmp(function, "fmi2Reset") && slot->Reset)
         return FMI(s, function, slot->Reset(c));
-    if (!strcmp(function, "fmi2SetDebugLogging") && slot->SetDebugLogging)
-        return FMI(s, function, slot->SetDebugLogging(c, fmi2False, 0, NULL));
+    if (!strcmp(function, "fmi2SetDebugLogging") && slot->SetDebugLogging) {
+        static const fmi2String no_categories[1] = {NULL};   /* an empty list, not a NULL pointer */
+        return FMI(s, function, slot->SetDebugLogging(c, fmi2False, 0, no_categories));
+    }
     if (!strcmp(function, "fmi2CancelStep") && slot->CancelStep)
         return FMI(s, function, slot->CancelStep(c));
     if (!strcmp(function, "fmi2GetRealStatus") && slot->GetRealStatus) {

@@ -127,11 +127,16 @@ def check_state_machine(subject):
                              + ("" if allowed else " (a sequence the standard leaves undefined)")))
             if allowed:
                 _note_hang(subject, case.ending)
-        elif allowed and function == "fmi2GetRealStatus" and code not in ANSWERS[function]:
+        elif allowed and function == "fmi2GetRealStatus" and code in CODES and code not in ANSWERS[function]:
             findings.append((WARN, f"{where} answered {CODES.get(code, code)} (§4.2.3: fmi2Discard when the status "
                                    "is not available)"))
+        elif allowed and function == "fmi2SetDebugLogging" and code in CODES and code not in (0, 1):
+            findings.append((WARN, f"{where} answered {CODES[code]} to turning logging off for all categories "
+                                   "(no rule makes it answer fmi2OK, but a master may stop there)"))
+        elif allowed and code not in CODES:
+            findings.append((FAIL, f"{where} answered {code}, which is no fmi2Status (§2.1.3)"))
         elif allowed and code not in ANSWERS.get(function, {0, 1}):
-            findings.append((FAIL, f"{where} answered {CODES.get(code, code)} (allowed there: expected fmi2OK)"))
+            findings.append((FAIL, f"{where} answered {CODES[code]} (allowed there: expected fmi2OK)"))
         elif not allowed and code in (0, 1):
             accepted.append(where)
     if accepted:
