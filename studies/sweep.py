@@ -41,6 +41,25 @@ POLL_SECONDS = 0.1
 
 
 # -- the sweep ------------------------------------------------------------------------
+def _reachable(scheduler):
+    """InputError at once when nothing listens at a tcp:// scheduler's address (Dask would
+    keep retrying until its timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    address = urlsplit(scheduler)
+    if address.scheme != "tcp" or not address.hostname:
+        return
+    try:
+        port = address.port
+    except ValueError:
+        raise InputError(f"--scheduler {scheduler}: not a host:port address") from None
+    try:
+        socket.create_connection((address.hostname, port or 8786), timeout=5).close()
+    except OSError as exc:
+        raise InputError(f"--scheduler {scheduler}: cannot connect ({exc.strerror or exc})") from None
+
+
 def _check_targets(plan, variations, warm=False):
     """Every target names a component and, for `component.variable`, a parameter or input;
     from a checkpoint (`warm`), one FMI lets a master change after initialization."""
@@ -276,6 +295,7 @@ class Sweep:
 
         cluster = None
         if scheduler:
+            _reachable(scheduler)
             try:
                 client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
             except (OSError, TimeoutError, ValueError, TypeError) as exc:
