@@ -824,7 +824,11 @@ int main(void)
             for (int kind = 0; kind < 3; kind++)
                 free(slot->recorded[kind].vr);
             free(slot->inputs);
+            int tolerance_defined = slot->tolerance_defined;   /* a setting of the slot, not of the binary */
+            double tolerance = slot->tolerance;
             memset(slot, 0, sizeof *slot);
+            slot->tolerance_defined = tolerance_defined;
+            slot->tolerance = tolerance;
             printf("ok %d unload\n", s);
         } else {
             fail("cannot read '%s' with %zu words", command, n);
