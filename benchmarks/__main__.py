@@ -10,14 +10,14 @@ from pathlib import Path
 from benchmarks import (export, flagship, fmu_costs, host_threads, long_run, machine, startup, sweep_speedup,
                         warm_start)
 
-BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop (issue 7)", flagship),
-              "fmu-costs": ("Cost of one FMU step (issue 7)", fmu_costs),
-              "export": ("The flagship exported as one FMU (issue 17)", export),
-              "host-threads": ("FMU calls from a C host's worker thread (issue 21)", host_threads),
-              "sweep": ("Sweeps on a local Dask cluster (issue 6)", sweep_speedup),
-              "startup": ("Start-up of the command line (issue 26)", startup),
-              "warm-start": ("Warm-start sweeps from a checkpoint (issue 26)", warm_start),
-              "long-run": ("One simulated hour of the flagship (issue 7)", long_run)}
+BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop", flagship),
+              "fmu-costs": ("Cost of one FMU step", fmu_costs),
+              "export": ("The flagship exported as one FMU", export),
+              "host-threads": ("FMU calls from a C host's worker thread", host_threads),
+              "sweep": ("Sweeps on a local Dask cluster", sweep_speedup),
+              "startup": ("Start-up of the command line", startup),
+              "warm-start": ("Warm-start sweeps from a checkpoint", warm_start),
+              "long-run": ("One simulated hour of the flagship", long_run)}
 DEFAULT = tuple(BENCHMARKS)
 HEADER = ("# Benchmark results\n\nWritten by `python -m benchmarks` (see `benchmarks/__main__.py`). "
           "Each section says when and where it was measured; ratios are measured within one run.\n")

@@ -1,4 +1,4 @@
-"""The flagship exported as one FMU (`fmurig export`, issue 17): `pantilt_gyro_fuzzy` on
+"""The flagship exported as one FMU (`fmurig export`): `pantilt_gyro_fuzzy` on
 `ship` in Jacobi mode, 20 s simulated, (e) run by libcosim at 1 ms communication steps,
 against libcosim running the flagship SSP (the ratio is reported) and against `fmurig run`
 of the same system (target: the exported FMU at least as fast, within 10 %).

@@ -1,5 +1,5 @@
 """One simulated hour of the flagship (`pantilt_gyro_fuzzy` on `ship`, 3.6 million
-1-ms ticks) recorded to Parquet, in a fresh process (issue 7 (d), target peak resident
+1-ms ticks) recorded to Parquet, in a fresh process (target peak resident
 memory ≤ 300 MB): the master holds no history; tables are flushed in 4096-row blocks."""
 import subprocess
 import sys

@@ -1,4 +1,4 @@
-"""The flagship as one Python loop over the model modules (issue 7 (b)): the same laws,
+"""The flagship as one Python loop over the model modules: the same laws,
 parameters and schedule as `pantilt_gyro_fuzzy` on `ship` under the default feedthrough
 semantics, no FMI. Its time is the models' own cost; the orchestrator's time over it is
 the price of FMI and orchestration (target ≤ 2.0).

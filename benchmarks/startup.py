@@ -1,8 +1,8 @@
 """(f) Start-up: the wall time of `fmurig --help`, of `fmurig --version`, and of a 2 ms run
 of the double-integrator system (load, plan, instantiate five FMUs, one step, write
 tables and run.json), each the median of seven runs of a new process, against a bare
-`python -c pass` in the same interpreter (what any Python command costs here). Targets
-(issue 26): `--help` ≤ 0.1 s; the run's start-up before its FMUs step ≤ 0.3 s."""
+`python -c pass` in the same interpreter (what any Python command costs here). Targets:
+`--help` ≤ 0.1 s; the run's start-up before its FMUs step ≤ 0.3 s."""
 import statistics
 import subprocess
 import sys

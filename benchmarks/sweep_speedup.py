@@ -1,4 +1,4 @@
-"""Sweep speed-up from 1 to 2 local Dask workers on a 20-run study (issue 6, target ≥ 1.7×).
+"""Sweep speed-up from 1 to 2 local Dask workers on a 20-run study (target ≥ 1.7×).
 
 The study: `quadrotor_identified_pid`, b̂ uniform over ±40 % inertia, 20 runs of 20 s
 (IMU noise seed per run). Each cluster is started before the clock starts, so the ratio is the

@@ -1,4 +1,4 @@
-"""An independent single-rate master on FMPy, for the portability tests (issue 22).
+"""An independent single-rate master on FMPy, for the portability tests.
 
 It reads an SSP archive the way a tool that knows no OSP annotation does: every binding
 of the SSD applies in document order (SSP 1.0), every component steps at the system's

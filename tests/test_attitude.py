@@ -1,4 +1,4 @@
-"""Quadrotor attitude laws, their design and the identified plant (issue 5, first part)."""
+"""Quadrotor attitude laws, their design and the identified plant."""
 import math
 
 import control

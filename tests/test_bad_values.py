@@ -1,4 +1,4 @@
-"""Values that used to end in a traceback or pass silently (issue 24): each is one line and
+"""Values that used to end in a traceback or pass silently: each is one line and
 exit 2 now, or handled — a sweep's row cut short is run again, repeated flags add up."""
 import json
 

@@ -1,4 +1,4 @@
-"""Every FMU in a host with no Python (issue 12): the project's plain C FMI host loads
+"""Every FMU in a host with no Python: the project's plain C FMI host loads
 each FMU's binary in a clean environment, as C/C++ tools do, and the FMU starts its own
 CPython. Results equal fmpy's bit for bit; so with FMURIG_PYTHON set to a second CPython
 install; several FMUs freed and unloaded in any order, and reloaded, stay safe; wrong
@@ -205,7 +205,7 @@ def test_an_unusable_fmurig_python_wins_and_is_reported(unpacked, tmp_path):
 def test_a_broken_python_install_is_refused_not_a_crash_of_the_host(unpacked, tmp_path):
     """An install whose os.py and encodings are empty passes every file check, and
     Py_InitializeEx would abort the host ("init_fs_encoding"): a trial start in a child
-    process finds it, and fmi2Instantiate returns NULL saying why (issue 33)."""
+    process finds it, and fmi2Instantiate returns NULL saying why."""
     library = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
     minor = sys.version_info.minor
     broken = tmp_path / "broken"

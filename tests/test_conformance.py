@@ -1,4 +1,4 @@
-"""`fmurig validate` (issues 23, 32): the conformance battery on FMUs written for these tests
+"""`fmurig validate`: the conformance battery on FMUs written for these tests
 (tests/conformance_fmus, each with reference results from closed forms), on defective and
 hostile copies with one defect each — every defect must be a finding naming it, at the
 level FMI 2.0.4's words give it — and on what a user may hand it by mistake."""
@@ -210,7 +210,7 @@ def test_inputs_that_jump_are_applied_as_the_references_producer_did(corpus, tmp
         reference = tmp_path / "out.csv"
         reference.write_text("time,real_out\n" + "".join(f"{t},{y}\n" for t, y in rows))
         result = validate(fmus["Passthrough"], "--reference", reference, "--inputs", inputs)
-        assert f"  pass  reference results: 11 values" in result.stdout and way in result.stdout, result.stdout
+        assert "  pass  reference results: 11 values" in result.stdout and way in result.stdout, result.stdout
 
 
 def test_a_reference_without_inputs_says_whose_inputs_drive_the_fmu(corpus, tmp_path):

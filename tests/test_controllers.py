@@ -1,5 +1,5 @@
 """Pan-tilt control laws and their FMUs against hand computations, geometry and
-scikit-fuzzy (issue 4)."""
+scikit-fuzzy."""
 import math
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The users' reference (issue 14): docs/ has a page per model family and the master's
+"""The users' reference: docs/ has a page per model family and the master's
 timing; the README and every FMU's readme link it; every relative link resolves; no
 user-facing text points at the development spec or calls the theses "seeds"."""
 import re

@@ -1,4 +1,4 @@
-"""AttitudeEstimator (issue 5): annex A's gravity-vector filter and annex B's Kalman filter,
+"""AttitudeEstimator: annex A's gravity-vector filter and annex B's Kalman filter,
 as laws and through the IMU and estimator FMUs."""
 
 import numpy as np

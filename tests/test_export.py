@@ -1,4 +1,4 @@
-"""A whole system as one FMU (issue 17): `fmurig export` gives, in fmpy, libcosim and the
+"""A whole system as one FMU: `fmurig export` gives, in fmpy, libcosim and the
 plain C host, exposed outputs bit-identical to `fmurig run` of the same system at each
 component's communication points; two instances with different parameters each equal
 their own run; an inner error surfaces as the exported FMU's fmi2Error, component named."""
@@ -440,7 +440,7 @@ second.terminate(); second.freeInstance()
 def test_a_sample_period_is_chosen_at_export_not_exposed_as_settable(fmu_dir, tmp_path):
     """A component's sample_period fixes its communication step in the exported plan: a
     host setting it would change the FMU's clock, not its step, so it is not exposed; the
-    other parameters the parameter set sets are (issue 33)."""
+    other parameters the parameter set sets are."""
     ssd = ssd_text("pid", [("pid", "VisionPID.fmu", None, [])], [], base_step=0.01, stop_time=0.2,
                    parameter_sets=[("fast", {"pid": [("sample_period", "Real", 0.02), ("kp1", "Real", 2.0)]})])
     archive = write_archive(tmp_path / "pid.ssp", ssd, [fmu_dir / "VisionPID.fmu"])

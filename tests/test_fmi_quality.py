@@ -1,4 +1,4 @@
-"""Every built FMU is a good FMI citizen (issue 2): zero findings from fmpy's
+"""Every built FMU is a good FMI citizen: zero findings from fmpy's
 validation and libcosim, a standalone `fmpy simulate`, units everywhere."""
 import csv
 import re
@@ -185,7 +185,7 @@ def test_feedthrough_dependencies_are_declared_honestly(fmu_dir):
 
 @pytest.mark.slow
 def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
-    """Reproducible builds (issue 14): a second clean build into another folder gives the
+    """Reproducible builds: a second clean build into another folder gives the
     same bytes for every FMU and system archive (GUIDs from the content, no build time,
     fixed zip timestamps and order)."""
     from toolchain.build import build_all

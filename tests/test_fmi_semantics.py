@@ -1,4 +1,4 @@
-"""What an FMI host relies on (issue 21), for every shipped FMU and two exported systems,
+"""What an FMI host relies on, for every shipped FMU and two exported systems,
 noise on: FMPy's reuse pattern (reset, then simulate the same instance) equals a fresh
 instance bit for bit; a saved FMU state replays every output bit for bit, in this process
 and serialized into another; damaged or foreign state bytes are refused; every function of

@@ -1,5 +1,5 @@
 """Bad input is an FMI error with a message naming the variable, never a crash or a
-silent NaN (issue 2); fixed parameters are refused after initialization."""
+silent NaN; fixed parameters are refused after initialization."""
 import math
 
 import pytest

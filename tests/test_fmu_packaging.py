@@ -1,6 +1,6 @@
-"""FMUs need only the Python standard library (issue 12): every module an FMU bundles
+"""FMUs need only the Python standard library: every module an FMU bundles
 imports the standard library, pythonfmu's runtime or the FMU's own bundled code, nothing
-else; controller bundles hold no plant code (issue 4)."""
+else; controller bundles hold no plant code."""
 import ast
 import sys
 

@@ -1,4 +1,4 @@
-"""No bad value passes silently (issue 13): physical parameters outside their domain,
+"""No bad value passes silently: physical parameters outside their domain,
 Integers beyond 32 bits, step sizes that are not finite or longer than the run, XML
 declarations in any encoding, damaged archives and results, and malformed sweeps each
 give one message naming the culprit and exit 2 (or fmi2Error from the FMU, exit 1)."""

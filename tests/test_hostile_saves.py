@@ -1,4 +1,4 @@
-"""Checkpoints and sweep caches are hostile input (issue 33): crafted headers and files are
+"""Checkpoints and sweep caches are hostile input: crafted headers and files are
 refused in one line (never exit 70, never read whole), nothing is written through planted
 links, a checkpoint carries its parameter-set file by content, and a worker uses a cached
 archive only from its private folder and only with the right digest."""

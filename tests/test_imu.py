@@ -1,4 +1,4 @@
-"""IMU through the annex's ADC model (issue 5): worked numbers, round trip, errors."""
+"""IMU through the annex's ADC model: worked numbers, round trip, errors."""
 import math
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Interrupted is not failed (issue 13): SIGINT and SIGTERM sent to a real `fmurig run`
+"""Interrupted is not failed: SIGINT and SIGTERM sent to a real `fmurig run`
 stop it at one tick with every table consistent and no FMU blamed; SIGKILL leaves every
 table readable up to its last flush; one run per output folder; a serial sweep stops on
 Ctrl-C without storing the interrupted run, and resumes it."""

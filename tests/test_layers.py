@@ -1,4 +1,4 @@
-"""One room per concern (issue 16): the import graph, read with ast (nothing executed),
+"""One room per concern: the import graph, read with ast (nothing executed),
 points one way — models know nothing of the master, the studies or the toolchain; the
 master imports no model code and no studies; the studies reach the master only through
 its public API (the `orchestrator` namespace)."""

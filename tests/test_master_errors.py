@@ -1,5 +1,5 @@
 """Malformed and unsafe input: exit status 2, one message naming the culprit, nothing
-instantiated, nothing written outside the output folder (issue 3)."""
+instantiated, nothing written outside the output folder."""
 import stat
 import zipfile
 
@@ -251,7 +251,7 @@ def test_mutated_ssd_gives_success_or_a_clear_error(mutations, tmp_path_factory,
 
 def test_a_step_hint_that_contradicts_the_fmus_sample_period_is_refused(fmu_dir, tmp_path):
     """VisionPID samples every sample_period (0.04 s) on its own clock, which sets its step:
-    an SSD hint of 0.02 s is not silently ignored (issue 33)."""
+    an SSD hint of 0.02 s is not silently ignored."""
     ssd = ssd_text("hinted", [("pid", "VisionPID.fmu", 0.02, [])], [], base_step=0.01, stop_time=0.2)
     archive = write_archive(tmp_path / "hinted.ssp", ssd, [fmu_dir / "VisionPID.fmu"])
     with pytest.raises(InputError, match=r"StepSizeHint 0.02 s contradicts its sample_period 0.04 s"):

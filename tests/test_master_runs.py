@@ -1,5 +1,5 @@
 """Whole runs: equality with libcosim on every shipped archive, reproducibility, failure
-handling and the results layout (issue 3)."""
+handling and the results layout."""
 import json
 import os
 import re

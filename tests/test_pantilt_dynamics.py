@@ -1,4 +1,4 @@
-"""PanTilt physics checked three independent ways (issue 2, SPEC §3):
+"""PanTilt physics checked three independent ways (SPEC §3):
 (a) Lagrange's equations derived symbolically with sympy from rotation matrices,
 (c) conservation of kinetic energy, and the line of sight against a direct geometric
 construction with scipy's rotations. The closed-form cases (b) run through the FMU in

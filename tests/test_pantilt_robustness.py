@@ -1,4 +1,4 @@
-"""Type 3 robust to latency and to the master's timing (issue 15): the shipped pursuit
+"""Type 3 robust to latency and to the master's timing: the shipped pursuit
 gains track with 0–2 extra camera frames under both algorithms, stay well ahead of
 type 1, and the shipped archive keeps the target in view in libcosim; the linearized
 outer loop predicts which gains are stable."""

@@ -1,4 +1,4 @@
-"""The three shipped pan-tilt architectures (issue 4): in view on nominal, the thesis
+"""The three shipped pan-tilt architectures: in view on nominal, the thesis
 schedule on the real type-2 system, and the comparison table."""
 import numpy as np
 import pytest

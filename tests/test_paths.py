@@ -1,4 +1,4 @@
-"""Nothing escapes its folder (issue 24): names that become paths are plain names, and no
+"""Nothing escapes its folder: names that become paths are plain names, and no
 file is written through a symbolic link planted in an output folder."""
 import json
 import os

@@ -1,4 +1,4 @@
-"""The rigid quadrotor bench and the mixer (issue 5)."""
+"""The rigid quadrotor bench and the mixer."""
 import math
 
 import numpy as np

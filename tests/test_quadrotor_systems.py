@@ -1,4 +1,4 @@
-"""The four shipped quadrotor systems (issues 5, 14): PID ≡ Lyapunov through reference
+"""The four shipped quadrotor systems: PID ≡ Lyapunov through reference
 steps and IMU noise, every parameter set holds the references, the disturbance offset."""
 import numpy as np
 import pytest

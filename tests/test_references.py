@@ -1,4 +1,4 @@
-"""The reference results every shipped FMU carries (FMI-LS-REF, issue 23): committed beside
+"""The reference results every shipped FMU carries (FMI-LS-REF): committed beside
 each model, copied into the FMU byte for byte by the build (never regenerated), and — for
 the models with a closed form — equal to that closed form, computed here without the
 model's code. Row n of a result is the outputs after the step that ends at t_n, with the

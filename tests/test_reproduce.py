@@ -1,4 +1,4 @@
-"""`fmurig reproduce quadrotor` (issue 5) and the step metrics it reports."""
+"""`fmurig reproduce quadrotor` and the step metrics it reports."""
 import csv
 import os
 import subprocess

@@ -1,4 +1,4 @@
-"""Rates inside the FMUs (issue 22): every sampled FMU samples on its own clock whatever
+"""Rates inside the FMUs: every sampled FMU samples on its own clock whatever
 steps its host makes, so a single-rate host runs the thesis's system.
 
 References: the control laws and the noise generator called directly at the instants

@@ -1,4 +1,4 @@
-"""Saved FMU states are hostile input (issue 33): crafted frames never crash a plain C host,
+"""Saved FMU states are hostile input: crafted frames never crash a plain C host,
 restored values must satisfy what fmi2SetReal would take, and the frame reader survives a
 fuzz run under AddressSanitizer and UndefinedBehaviorSanitizer."""
 import json

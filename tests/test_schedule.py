@@ -1,6 +1,6 @@
 """The thesis schedule of P3 §3.3.1 (i.1–ii.5), written out literally as one monolithic
 loop over the plant and sensor models, reproduces the orchestrator's default-mode run
-of a type-2 system (issue 3; stand-in controllers until issue 4's land)."""
+of a type-2 system (with stand-in controllers)."""
 import math
 
 import numpy as np

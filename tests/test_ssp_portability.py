@@ -1,4 +1,4 @@
-"""Archives every SSP tool reads as fmurig means them (issue 22, parameter sets): SSP 1.0
+"""Archives every SSP tool reads as fmurig means them (parameter sets): SSP 1.0
 applies *all* bindings of an SSD, later ones taking priority, so each shipped SSD binds
 exactly one set — SystemStructure.ssd `nominal`, the variant NAME.ssd the set NAME — and a
 strict reader of the standard's rule, written here, gives exactly the values `fmurig run

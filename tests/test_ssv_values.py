@@ -1,4 +1,4 @@
-"""SSV values as SSP 1.0 and the XML Schema say (issue 24): a `unit` converted through the
+"""SSV values as SSP 1.0 and the XML Schema say: a `unit` converted through the
 system's and the FMU's unit definitions or refused, the SSV type matching the variable's,
 no parameter twice in one set, only xs:double / xs:int number syntax, a start time the
 double can resolve, `source` URIs percent-decoded once. Expected values are worked out by

@@ -1,4 +1,4 @@
-"""Sweeps (issue 6): variation specs, seeds, Dask vs. in-process, failures, resume, plots,
+"""Sweeps: variation specs, seeds, Dask vs. in-process, failures, resume, plots,
 the shipped studies, and per-component step sizes."""
 import json
 import signal

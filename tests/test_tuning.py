@@ -1,4 +1,4 @@
-"""Gain design and the Ziegler–Nichols experiment (issue 4)."""
+"""Gain design and the Ziegler–Nichols experiment."""
 import math
 
 import numpy as np

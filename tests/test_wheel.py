@@ -1,4 +1,4 @@
-"""fmurig as a user installs it (issue 16): a wheel built from the repository, installed
+"""fmurig as a user installs it: a wheel built from the repository, installed
 into a fresh virtual environment, builds the FMUs and packs the systems with
 `fmurig build`, and runs a shipped system by name, from an empty folder."""
 import os

@@ -1,4 +1,4 @@
-"""Stand-in controllers for the type-2 schedule test (the real ones are issue 4's)."""
+"""Stand-in controllers for the type-2 schedule test (the real controllers are tested elsewhere)."""
 from pythonfmu import DefaultExperiment
 
 from fmucore import Slave
