@@ -46,6 +46,7 @@ def _algorithm_help():
 def _build(p):
     p.add_argument("names", nargs="*", help="build only these FMUs (default: all)")
     p.add_argument("--dest", default="fmus", help="output folder")
+    p.add_argument("--force", action="store_true", help="build everything again, changed or not")
 
 
 def _validate(p):

@@ -13,7 +13,7 @@ EXIT_FAILED = 1
 
 def _build(args):
     from toolchain.build import build_all   # the toolchain only for this command
-    build_all(Path(args.dest), names=args.names or None)
+    build_all(Path(args.dest), names=args.names or None, force=args.force)
     return 0
 
 

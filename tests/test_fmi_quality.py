@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from toolchain.build import CATALOGUE
+from toolchain.build import CATALOGUE, ROOT
 
 NAMES = tuple(name for _, name in CATALOGUE)
 BIN = Path(sys.executable).parent
@@ -193,9 +193,48 @@ def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
     again = tmp_path / "again"
     build_all(again, log=lambda *_: None)
     first = sorted(str(p.relative_to(fmu_dir)) for p in fmu_dir.rglob("*") if p.suffix in (".fmu", ".ssp"))
-    assert first == sorted(str(p.relative_to(again)) for p in again.rglob("*") if p.is_file())
+    assert first == sorted(str(p.relative_to(again)) for p in again.rglob("*")
+                           if p.is_file() and p.name != ".fmurig-build.json")
     assert len(first) == len(NAMES) + 20     # each system also in single-rate/
     differing = [name for name in first if (fmu_dir / name).read_bytes() != (again / name).read_bytes()]
     assert not differing
     description = read_model_description(str(fmu_dir / "PanTilt.fmu"))
     assert description.generationDateAndTime is None and len(description.guid) == 36
+
+
+def test_build_makes_again_only_what_changed(fmu_dir, tmp_path):
+    """`fmurig build` into a folder it built keeps every output whose inputs and bytes are
+    unchanged; an FMU edited by hand and a deleted archive are made again, identical to
+    the first build (the build is reproducible); --force makes everything again."""
+    import shutil
+
+    from toolchain.build import _system_inputs, _tools_digest
+
+    dest = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, dest, ignore=shutil.ignore_patterns(".complete"))
+    before = {p.relative_to(dest): p.read_bytes() for p in dest.rglob("*") if p.is_file()}
+
+    def build(*extra):
+        result = subprocess.run([str(BIN / "fmurig"), "build", "--dest", str(dest), *extra], capture_output=True,
+                                text=True, timeout=600)
+        assert result.returncode == 0, result.stderr
+        return result.stdout.splitlines()
+
+    lines = build()
+    assert lines and all(line.startswith("unchanged ") for line in lines), lines
+    (dest / "Encoder.fmu").write_bytes(b"edited by hand")
+    (dest / "pantilt_sensors.ssp").unlink()
+    lines = build()
+    remade = sorted(line for line in lines if not line.startswith("unchanged "))
+    assert remade == [f"built {dest / 'Encoder.fmu'}", f"packed {dest / 'pantilt_sensors.ssp'}",
+                      f"packed {dest / 'single-rate' / 'pantilt_sensors.ssp'}"], remade
+    after = {p.relative_to(dest): p.read_bytes() for p in dest.rglob("*") if p.is_file()}
+    assert {k: v for k, v in after.items() if k.name != ".fmurig-build.json"} == \
+        {k: v for k, v in before.items() if k.name != ".fmurig-build.json"}
+    system = tmp_path / "pantilt_sensors"
+    shutil.copytree(ROOT / "ssp" / "pantilt_sensors", system)
+    tools = _tools_digest()
+    unchanged = _system_inputs(system, dest, tools)
+    (system / "nominal.ssv").write_text((system / "nominal.ssv").read_text() + "\n")
+    assert _system_inputs(system, dest, tools) != unchanged
+    assert not any(line.startswith("unchanged ") for line in build("--force"))

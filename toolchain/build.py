@@ -28,6 +28,7 @@ import importlib
 import inspect
 import json
 import math
+import os
 import sys
 import tempfile
 import uuid
@@ -220,7 +221,7 @@ def compile_shim(directory, guid, entry_module):
     """Compile the status shim for the FMU with `guid` and `entry_module` into
     `directory`; returns the library path."""
     defines = {"INNER_LIBRARY": INNER_LIBRARY, "FMU_GUID": guid, "ENTRY_MODULE": entry_module,
-               "BUILD_PYTHON": sys.executable}
+               "BUILD_PYTHON": os.path.realpath(sys.executable)}   # `python` and `python3` of one venv: one binary
     try:
         return compile_library([SHIM_SOURCE], Path(directory) / "shim.so",
                                [f"-D{name}={_c_string(value)}" for name, value in defines.items()]
@@ -294,21 +295,118 @@ def _entries(raw, class_name, slave, temp, extra):
     return entries
 
 
-def build_all(dest=Path("fmus"), names=None, log=print):
+# -- building only what changed ------------------------------------------------------------
+MANIFEST = ".fmurig-build.json"   # in the FMU folder: {output: {"inputs": digest, "sha256": of the file}}
+
+
+def _tools_digest():
+    """What every output depends on: the toolchain, the FMU base and shim, the master's
+    archive writer, the interpreter, pythonfmu, the C compiler, the sanitizer flags and
+    fmurig's version."""
+    import subprocess
+
+    import pythonfmu
+
+    from orchestrator.native import sanitizer_flags
+
+    digest = hashlib.sha256()
+    for folder in ("toolchain", "fmucore"):
+        for path in sorted((ROOT / folder).rglob("*")):
+            if path.is_file() and "__pycache__" not in path.parts:
+                digest.update(str(path.relative_to(ROOT)).encode() + b"\0" + path.read_bytes())
+    digest.update((ROOT / "orchestrator" / "archive.py").read_bytes())
+    compiler = subprocess.run(["cc", "--version"], capture_output=True, text=True).stdout
+    for text in (os.path.realpath(sys.executable), sys.version, pythonfmu.__version__, compiler, repr(sanitizer_flags()),
+                 fmurig_version()):
+        digest.update(str(text).encode() + b"\0")
+    return digest.hexdigest()
+
+
+def _fmu_inputs(module, class_name, tools):
+    """The digest of everything the FMU `class_name` is built from: its bundled model code,
+    its model folder (readme, committed reference results) and the tools."""
+    digest = hashlib.sha256(f"{tools}:{module}:{class_name}".encode())
+    folder = ROOT.joinpath(*module.split(".")[:-1])
+    paths = {ROOT / rel for rel in bundle_files(module)} | {p for p in folder.rglob("*") if p.is_file()}
+    for path in sorted(p for p in paths if "__pycache__" not in p.parts):
+        digest.update(str(path.relative_to(ROOT)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def _system_inputs(folder, dest, tools):
+    """The digest of a system's archives' inputs: its ssp/ folder, every FMU in `dest`, the tools."""
+    digest = hashlib.sha256(f"{tools}:{folder.name}".encode())
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()) + sorted(Path(dest).glob("*.fmu")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def _read_manifest(dest):
+    try:
+        manifest = json.loads((Path(dest) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return {}
+    return manifest if isinstance(manifest, dict) else {}
+
+
+def _unchanged(manifest, outputs, inputs, dest):
+    """Whether every output exists as the manifest recorded it, from these inputs."""
+    for output in outputs:
+        entry = manifest.get(str(Path(output).relative_to(dest)))
+        if not (isinstance(entry, dict) and entry.get("inputs") == inputs and output.is_file()
+                and hashlib.sha256(output.read_bytes()).hexdigest() == entry.get("sha256")):
+            return False
+    return True
+
+
+def _record(manifest, outputs, inputs, dest):
+    for output in outputs:
+        key = str(Path(output).relative_to(dest))
+        manifest[key] = {"inputs": inputs, "sha256": hashlib.sha256(Path(output).read_bytes()).hexdigest()}
+
+
+def build_all(dest=Path("fmus"), names=None, log=print, force=False):
     """Build the catalogue (or the FMUs named) into `dest` and, for a full build, pack
-    every system under ssp/ into `dest/<system>.ssp` (and `dest/single-rate/`); returns the
-    paths written."""
-    if Path(dest).exists() and not Path(dest).is_dir():
+    every system under ssp/ into `dest/<system>.ssp` (and `dest/single-rate/`); an output
+    whose inputs (`_fmu_inputs`, `_system_inputs`) are those it was made from, and whose
+    bytes are those written then, is kept (`force`: everything is made again). Returns the
+    paths written or kept."""
+    from orchestrator.files import replace_atomically
+
+    dest = Path(dest)
+    if dest.exists() and not dest.is_dir():
         raise BuildError(f"--dest {dest}: is a file, not a folder")
     wanted = [(m, c) for m, c in CATALOGUE if names is None or c in names]
     unknown = set(names or ()) - {c for _, c in CATALOGUE}
     if unknown:
         raise BuildError(f"no FMU named {', '.join(sorted(unknown))} in the catalogue")
+    tools = _tools_digest()
+    manifest = {} if force else _read_manifest(dest)
     built = []
     for module, class_name in wanted:
-        built.append(build_fmu(module, class_name, dest))
-        log(f"built {built[-1]}")
+        inputs, target = _fmu_inputs(module, class_name, tools), dest / f"{class_name}.fmu"
+        if _unchanged(manifest, [target], inputs, dest):
+            log(f"unchanged {target}")
+        else:
+            build_fmu(module, class_name, dest)
+            _record(manifest, [target], inputs, dest)
+            log(f"built {target}")
+        built.append(target)
     if names is None:
-        from toolchain.pack import pack_all
-        built.extend(pack_all(ROOT / "ssp", dest, log))
+        from toolchain.pack import SINGLE_RATE, pack_system
+        from orchestrator.ssp import SSD_NAME
+
+        for folder in sorted(p.parent for p in (ROOT / "ssp").glob(f"*/{SSD_NAME}")):
+            outputs = [dest / f"{folder.name}.ssp", dest / SINGLE_RATE / f"{folder.name}.ssp"]
+            inputs = _system_inputs(folder, dest, tools)
+            if _unchanged(manifest, outputs, inputs, dest):
+                log(f"unchanged {outputs[0]}")
+            else:
+                outputs = pack_system(folder, dest, *outputs)
+                _record(manifest, outputs, inputs, dest)
+                for path in outputs:
+                    log(f"packed {path}")
+            built.append(outputs[0])
+    dest.mkdir(parents=True, exist_ok=True)
+    replace_atomically(dest / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     return built

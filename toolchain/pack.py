@@ -183,16 +183,3 @@ def pack_system(folder, fmu_dir, target, single_rate_target=None):
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         written.append(write_reproducible_zip(Path(path), entries))
     return written
-
-
-def pack_all(source_root, fmu_dir, log=print):
-    """Pack every system under `source_root` into `fmu_dir/<system>.ssp` and
-    `fmu_dir/single-rate/<system>.ssp`."""
-    built = []
-    for folder in sorted(p.parent for p in Path(source_root).glob(f"*/{SSD_NAME}")):
-        name = f"{folder.name}.ssp"
-        paths = pack_system(folder, fmu_dir, Path(fmu_dir) / name, Path(fmu_dir) / SINGLE_RATE / name)
-        built.append(paths[0])
-        for path in paths:
-            log(f"packed {path}")
-    return built
