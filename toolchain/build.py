@@ -301,23 +301,23 @@ MANIFEST = ".fmurig-build.json"   # in the FMU folder: {output: {"inputs": diges
 
 def _tools_digest():
     """What every output depends on: the toolchain, the FMU base and shim, the master's
-    archive writer, the interpreter, pythonfmu, the C compiler, the sanitizer flags and
-    fmurig's version."""
+    modules the build uses (archives, compiling, SSP names), the interpreter, pythonfmu and
+    FMPy (the FMI headers), the C compiler, the sanitizer flags and fmurig's version."""
     import subprocess
 
+    import fmpy
     import pythonfmu
 
     from orchestrator.native import sanitizer_flags
 
     digest = hashlib.sha256()
-    for folder in ("toolchain", "fmucore"):
+    for folder in ("toolchain", "fmucore", "orchestrator"):
         for path in sorted((ROOT / folder).rglob("*")):
             if path.is_file() and "__pycache__" not in path.parts:
                 digest.update(str(path.relative_to(ROOT)).encode() + b"\0" + path.read_bytes())
-    digest.update((ROOT / "orchestrator" / "archive.py").read_bytes())
     compiler = subprocess.run(["cc", "--version"], capture_output=True, text=True).stdout
-    for text in (os.path.realpath(sys.executable), sys.version, pythonfmu.__version__, compiler, repr(sanitizer_flags()),
-                 fmurig_version()):
+    for text in (os.path.realpath(sys.executable), sys.version, pythonfmu.__version__, fmpy.__version__, compiler,
+                 repr(sanitizer_flags()), fmurig_version()):
         digest.update(str(text).encode() + b"\0")
     return digest.hexdigest()
 
