@@ -213,11 +213,10 @@ def check_reference(subject):
         problem, compared = _compare(subject, fmi_host.parse_rows(run, 0, subject.unpacked, recorded), columns,
                                      variables)
         if problem is None:
-            inputs = ""
-            if subject.inputs:
-                inputs = (f"; inputs from {subject.inputs_source}, "
-                          + ("the value after a jump from its time on (FMPy's way)" if after_event else
-                             "the value before a jump at its time (fmusim's way)"))
+            inputs = f"; inputs from {subject.inputs_source}" if subject.inputs else ""
+            if len(conventions) > 1:
+                inputs += (", the value after a jump from its time on (FMPy's way)" if after_event else
+                           ", the value before a jump at its time (fmusim's way)")
             return Outcome(name, PASS, f"{compared} values of {len(columns)} variables at "
                                        f"{len(subject.reference['time'])} points of {subject.reference_source} within "
                                        f"{RTOL:g} relative + {ATOL:g} absolute{inputs}", RULES[name])
