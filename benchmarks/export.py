@@ -5,11 +5,11 @@ of the same system (target: the exported FMU at least as fast, within 10 %).
 
 libcosim hands every step of every FMU to a worker thread and waits for it. On this
 virtual machine a waiting thread's CPU halts, and waking it costs tens of µs, whatever the
-FMU: the plain C probe FMU (`toolchain/probe_fmu.c`), whose step only keeps its CPU busy —
+FMU: the plain C probe FMU (`fmurig/toolchain/probe_fmu.c`), whose step only keeps its CPU busy —
 not at all, or as long as the exported FMU's step takes — run with and without that
 handoff (libcosim confined to one CPU, in a child process), measures it. The exported FMU
 is therefore also timed where the host's handoff is cheap: libcosim confined to one CPU,
-the plain C host (`toolchain/fmi_host.c`, a whole process: starting Python, loading,
+the plain C host (`fmurig/toolchain/fmi_host.c`, a whole process: starting Python, loading,
 20 000 steps) and fmpy, each at 1 ms steps. Best of three, runs interleaved; the exported
 FMU's outputs are checked equal to `fmurig run`'s first.
 """
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.flagship import REPEATS, STOP, _archive_with_set_first, _libcosim, _ours
-from toolchain.probe import BUSY_VR, probe_fmu
+from fmurig.toolchain.probe import BUSY_VR, probe_fmu
 
 
 def _libcosim_fmu(fmu, stop, busy=None):
@@ -54,7 +54,7 @@ def _libcosim_one_cpu(fmu, stop, busy=None):
 def _c_host(fmu, workdir, stop, step):
     """The exported FMU in the plain C host, a whole process; also the time of the same
     process with no step (starting Python, loading, initializing)."""
-    from toolchain import fmi_host
+    from fmurig.toolchain import fmi_host
 
     unpacked = fmi_host.unpack(fmu, Path(workdir) / "c-host")
     elapsed = []
@@ -79,7 +79,7 @@ def _fmpy(fmu, stop, step):
 def measure(log=print):
     from fmpy import simulate_fmu
 
-    from toolchain.export import export
+    from fmurig.toolchain.export import export
 
     ticks = round(STOP / 1e-3)
     with tempfile.TemporaryDirectory(prefix="fmurig_bench_export_") as workdir:

@@ -7,7 +7,7 @@ after checking they agree. Each time is the best of three, runs interleaved, bec
 this machine is shared. (c) is `fmu-costs`, (d) `long-run`.
 
 Where fmurig's time goes beyond the models' (per 1 ms tick, see (c)): the tick loop runs
-in C (`orchestrator/stepping.c`: values moved, the FMUs' functions called through their
+in C (`fmurig/master/stepping.c`: values moved, the FMUs' functions called through their
 pointers, rows recorded in blocks), about 3 µs with recording; each FMI call enters the
 slave's Python method straight from the FMU's shim (well under 1 µs of native work); what
 remains is the FMUs' own Python around the laws — argument lists, value-reference tables,
@@ -26,11 +26,11 @@ SYSTEM, PARAMETER_SET, STOP = "pantilt_gyro_fuzzy", "ship", 20.0
 def _archive_with_set_first(workdir):
     """libcosim applies each component's first parameter binding: an archive copy with
     `ship` first, so both masters run the same parameters."""
-    from orchestrator import resolve_system
-    from toolchain.build import ROOT
-    from toolchain.pack import pack_system
+    from fmurig.master import resolve_system
+    from fmurig.toolchain.build import ROOT
+    from fmurig.toolchain.pack import pack_system
 
-    source = ROOT / "ssp" / SYSTEM
+    source = ROOT / "fmurig" / "systems" / SYSTEM
     folder = Path(workdir) / SYSTEM
     folder.mkdir()
     (folder / "SystemStructure.ssd").write_bytes((source / "SystemStructure.ssd").read_bytes())
@@ -63,10 +63,10 @@ def _libcosim(archive, stop, sample=False):
 
 
 def _ours(archive, stop, output, algorithm="jacobi"):
-    import orchestrator
+    from fmurig import master
 
     start = time.perf_counter()
-    result = orchestrator.run(archive, stop_time=stop, algorithm=algorithm, output=output, format="parquet")
+    result = master.run(archive, stop_time=stop, algorithm=algorithm, output=output, format="parquet")
     return time.perf_counter() - start, result
 
 

@@ -15,10 +15,10 @@ ROUNDS, STEPS, STOP = 3, 2000, 20.0
 
 def _flagship_run():
     """({component: seconds per step}, wall time, step sizes, {recorded table: columns})."""
-    import orchestrator
+    from fmurig import master
 
     with tempfile.TemporaryDirectory(prefix="fmurig_bench_costs_") as output:
-        result = orchestrator.run("pantilt_gyro_fuzzy", parameter_set="ship", stop_time=STOP, output=output,
+        result = master.run("pantilt_gyro_fuzzy", parameter_set="ship", stop_time=STOP, output=output,
                                   format="parquet")
         meta = result.metadata
         recorded = {"u": result["RateStabilizer"], "target": result["Target"], "camera": result["Camera"]}
@@ -36,8 +36,8 @@ def _per_call(call):
 
 def _gimbal(recorded, h=1e-3):
     """The PanTilt FMU's model work per step (plant step and outputs), along the run."""
-    from plants.pantilt import dynamics
-    from plants.prescribed import Prescribed
+    from fmurig.models.plants.pantilt import dynamics
+    from fmurig.models.plants.prescribed import Prescribed
 
     base = dynamics.BaseMotion(roll=Prescribed(amp=math.radians(10.0), freq=0.2),
                                pitch=Prescribed(amp=math.radians(5.0), freq=0.15))
@@ -60,13 +60,13 @@ def _gimbal(recorded, h=1e-3):
 
 def _laws(recorded):
     """{component: one step of its model work, called directly}."""
-    from controllers.fuzzy_pursuit.mamdani import PursuitAxis
-    from controllers.gains import fuzzy_gains
-    from controllers.pid import DiscretePID
-    from plants.camera.vision import angular_errors
-    from plants.encoder.quantization import encoder_reading
-    from plants.prescribed import Prescribed
-    from plants.rate_gyro.gyro import quantize
+    from fmurig.models.controllers.fuzzy_pursuit.mamdani import PursuitAxis
+    from fmurig.models.controllers.gains import fuzzy_gains
+    from fmurig.models.controllers.pid import DiscretePID
+    from fmurig.models.plants.camera.vision import angular_errors
+    from fmurig.models.plants.encoder.quantization import encoder_reading
+    from fmurig.models.plants.prescribed import Prescribed
+    from fmurig.models.plants.rate_gyro.gyro import quantize
 
     target = (Prescribed(amp=2.0, freq=0.05), Prescribed(offset=10.0), Prescribed(amp=0.5, freq=0.1))
     m1, _, _ = fuzzy_gains(0.3, 0.04)

@@ -7,7 +7,7 @@ one process."""
 import tempfile
 from pathlib import Path
 
-from toolchain import fmi_host
+from fmurig.toolchain import fmi_host
 
 ROUNDS = 5
 CASES = (("Signal", 0.001, 40.0), ("PanTilt", 0.001, 4.0))   # FMU, step, stop time

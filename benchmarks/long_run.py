@@ -13,7 +13,7 @@ HOUR = 3600.0
 def peak_memory(stop):
     """(peak RSS [MB], rows recorded for the gimbal) of a fresh process running the
     flagship for `stop` s with recording on."""
-    script = ("import orchestrator, resource, sys, tempfile\n"
+    script = ("import resource, sys, tempfile\nfrom fmurig import master\n"
               "import pyarrow.parquet as pq\n"
               "tenths = [0]\n"
               "def progress(done, total):   # every tenth of the run, on stderr\n"
@@ -21,7 +21,7 @@ def peak_memory(stop):
               "        tenths[0] = done * 10 // total\n"
               "        print(f'  {tenths[0] * 10} % simulated', file=sys.stderr, flush=True)\n"
               "with tempfile.TemporaryDirectory() as d:\n"
-              f"    orchestrator.run({SYSTEM!r}, parameter_set={PARAMETER_SET!r}, stop_time={stop!r},"
+              f"    master.run({SYSTEM!r}, parameter_set={PARAMETER_SET!r}, stop_time={stop!r},"
               " output=d, format='parquet', progress=progress)\n"
               "    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
               "    print(peak, pq.ParquetFile(d + '/PanTilt.parquet').metadata.num_rows)\n")

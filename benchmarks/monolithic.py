@@ -11,13 +11,13 @@ t_{k−1}.
 """
 import math
 
-from controllers.fuzzy_pursuit.mamdani import PursuitAxis
-from controllers.gains import fuzzy_gains
-from controllers.pid import DiscretePID
-from plants.camera.vision import angular_errors
-from plants.encoder.quantization import encoder_reading
-from plants.pantilt import dynamics
-from plants.prescribed import Prescribed
+from fmurig.models.controllers.fuzzy_pursuit.mamdani import PursuitAxis
+from fmurig.models.controllers.gains import fuzzy_gains
+from fmurig.models.controllers.pid import DiscretePID
+from fmurig.models.plants.camera.vision import angular_errors
+from fmurig.models.plants.encoder.quantization import encoder_reading
+from fmurig.models.plants.pantilt import dynamics
+from fmurig.models.plants.prescribed import Prescribed
 
 H, OUTER, RHO, U_L, SLOTS, M2, M3 = 1e-3, 40, 0.3, 12.0, 4096, 2.0, 0.08   # the shipped pursuit gains
 

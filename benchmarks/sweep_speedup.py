@@ -15,7 +15,7 @@ STUDY = dict(system="quadrotor_identified_pid", parameter_set="nominal",
 def _timed_sweep(workers, output):
     from dask.distributed import LocalCluster
 
-    from studies.sweep import Sweep
+    from fmurig.studies.sweep import Sweep
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=40) as cluster:

@@ -17,8 +17,8 @@ METRICS = ["final:PanTilt.alpha", "final:Camera.e_az"]
 def measure():
     import pyarrow.parquet as pq
 
-    import orchestrator
-    from studies.sweep import SERIAL, Sweep
+    from fmurig import master
+    from fmurig.studies.sweep import SERIAL, Sweep
 
     archive = Path("fmus") / "pantilt_gyro_fuzzy.ssp"
     amplitude = "Target.x_step_amp=uniform(0.5,3)"
@@ -26,7 +26,7 @@ def measure():
         folder = Path(folder)
         started = time.perf_counter()
         # the transient alone: to one base step past the checkpoint
-        transient = orchestrator.run(archive, parameter_set="noisy", stop_time=CHECKPOINT + 0.001,
+        transient = master.run(archive, parameter_set="noisy", stop_time=CHECKPOINT + 0.001,
                                      checkpoint_at=[CHECKPOINT],
                                      overrides={"Target.x_step_time": STEP_TIME}, output=folder / "transient")
         checkpoint_seconds = time.perf_counter() - started

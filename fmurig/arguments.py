@@ -7,7 +7,7 @@ import os
 from functools import partial
 from pathlib import Path
 
-from orchestrator.core_header import algorithms
+from fmurig.master.core_header import algorithms
 
 
 class _ShowDefaults(argparse.HelpFormatter):
@@ -23,7 +23,7 @@ class _ShowDefaults(argparse.HelpFormatter):
 def _number(text):
     """A finite number in the XML Schema syntax (xs:double) that FMI and SSP files use, for
     every numeric option (Python's float would also take `1_0`, `inf` or `nan`)."""
-    from orchestrator.values import xsd_double
+    from fmurig.master.values import xsd_double
 
     value = xsd_double(text)
     if value is None:

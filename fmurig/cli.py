@@ -4,7 +4,7 @@ import signal
 import sys
 from pathlib import Path
 
-from orchestrator.errors import InputError, RunFailure, RunInterrupted
+from fmurig.master.errors import InputError, RunFailure, RunInterrupted
 
 EXIT_USAGE = 2
 EXIT_INTERNAL = 70   # sysexits' EX_SOFTWARE
@@ -12,7 +12,7 @@ EXIT_FAILED = 1
 
 
 def _build(args):
-    from toolchain.build import build_all   # the toolchain only for this command
+    from fmurig.toolchain.build import build_all   # the toolchain only for this command
     build_all(Path(args.dest), names=args.names or None, force=args.force)
     return 0
 
@@ -20,7 +20,7 @@ def _build(args):
 def _validate(args):
     import tempfile
 
-    from toolchain import conformance
+    from fmurig.toolchain import conformance
 
     paths = args.fmus or sorted(Path(args.dest).glob("*.fmu"))
     if not paths:
@@ -43,7 +43,7 @@ def _validate(args):
 
 
 def _list(args):
-    from studies import catalogue
+    from fmurig.studies import catalogue
 
     if args.what in ("sets", "variables") and not args.system:
         print(f"fmurig: error: 'fmurig list {args.what}' needs a SYSTEM (fmurig list systems names them)",
@@ -70,14 +70,14 @@ def _list(args):
 
 
 def _export(args):
-    from toolchain.export import export
+    from fmurig.toolchain.export import export
 
     print(f"wrote {export(args.system, args.parameter_set, args.algorithm, args.expose or (), args.output, not args.no_reference)}")
     return 0
 
 
 def _demo(args):
-    from studies.demo import run
+    from fmurig.studies.demo import run
 
     run(Path(args.dest), Path(args.output))
     return 0
@@ -132,7 +132,7 @@ def pairs(texts, option, separator="="):
 
 
 def _run(args):
-    import orchestrator
+    from fmurig import master
 
     if args.resume:
         given = [o for o, v in (("--parameter-set", args.parameter_set), ("--step-size", args.step_size),
@@ -141,7 +141,7 @@ def _run(args):
             raise InputError(f"--resume: {', '.join(given) or '--algorithm'} cannot be given: the checkpoint fixes it")
     elif not args.system:
         raise InputError("run: give SYSTEM (or --resume CHECKPOINT)")
-    result = orchestrator.run(args.system, parameter_set=args.parameter_set,
+    result = master.run(args.system, parameter_set=args.parameter_set,
                               stop_time=args.stop_time, overrides=pairs(args.set, "--set"),
                               algorithm=args.algorithm, output=args.output, format=args.format,
                               record=args.record or (), progress=_progress_bar(),
@@ -152,7 +152,7 @@ def _run(args):
 
 
 def _plot(args):
-    from studies.plotting import plot_results
+    from fmurig.studies.plotting import plot_results
 
     def warn(message):
         print(f"fmurig: warning: {message}", file=sys.stderr)
@@ -163,7 +163,7 @@ def _plot(args):
 
 
 def _design(args):
-    from studies.tuning import (attitude_design, attitude_gains, attitude_parameters, design_table,
+    from fmurig.studies.tuning import (attitude_design, attitude_gains, attitude_parameters, design_table,
                                      write_parameter_set)
 
     if args.law:
@@ -181,9 +181,9 @@ def _design(args):
 
 
 def _tune(args):
-    from studies.tuning import (tune_summary, write_parameter_set, ziegler_nichols_experiment,
+    from fmurig.studies.tuning import (tune_summary, write_parameter_set, ziegler_nichols_experiment,
                                      axis_gains)
-    from controllers.gains import ziegler_nichols
+    from fmurig.models.controllers.gains import ziegler_nichols
 
     print(f"Ziegler-Nichols ultimate-gain experiment on {args.system}, axis {args.axis}:")
     kc, tc, controller, _ = ziegler_nichols_experiment(
@@ -198,11 +198,11 @@ def _tune(args):
 
 
 def _compare(args):
-    from studies.compare import compare, format_table
+    from fmurig.studies.compare import compare, format_table
 
     algorithms, latencies = args.algorithm or ["feedthrough"], args.latency or [0.0]
     if len(algorithms) > 1 or len(latencies) > 1:
-        from studies.compare import format_robustness, robustness
+        from fmurig.studies.compare import format_robustness, robustness
 
         table, path = robustness(args.parameter_set, args.stop_time, args.output, algorithms=algorithms,
                                  latencies=latencies, overrides=pairs(args.set, "--set"))
@@ -218,7 +218,7 @@ def _compare(args):
 
 
 def _sweep(args):
-    from studies.sweep import Sweep, load_study
+    from fmurig.studies.sweep import Sweep, load_study
 
     study = load_study(args.study) if args.study else {}
     system = args.system or study.get("system")
@@ -255,7 +255,7 @@ def _sweep(args):
 
 
 def _plot_sweep(args):
-    from studies.plotting import plot_sweep
+    from fmurig.studies.plotting import plot_sweep
 
     for path in plot_sweep(args.sweep, x=args.x, metrics=args.metrics, output=args.output, group=args.group,
                            log_y=args.log_y):
@@ -264,7 +264,7 @@ def _plot_sweep(args):
 
 
 def _reproduce(args):
-    from studies.reproduce import quadrotor
+    from fmurig.studies.reproduce import quadrotor
 
     figures, csv_path, md_path = quadrotor(args.output)
     print(md_path.read_text(), end="")

@@ -10,7 +10,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-SOURCES = ("fmucore", "plants", "controllers", "orchestrator", "toolchain", "ssp", "tests/testmodels")
+SOURCES = ("fmurig/fmu", "fmurig/models", "fmurig/master", "fmurig/toolchain", "fmurig/systems", "tests/testmodels")
 BUILDS = ROOT / ".pytest_cache" / "fmurig-builds"
 
 
@@ -45,17 +45,16 @@ def shared_build(name, build):
 
 @pytest.fixture(scope="session")
 def fmu_dir():
-    from toolchain.build import build_all
+    from fmurig.toolchain.build import build_all
 
     return shared_build("fmus", lambda dest: build_all(dest, log=lambda *_: None))
 
 
 def _build_test_models(base):
-    from toolchain.build import build_fmu
+    from fmurig.toolchain.build import build_fmu
 
     root = base / "src"
-    for package in ("fmucore",):
-        shutil.copytree(ROOT / package, root / package, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "fmurig" / "fmu", root / "fmurig" / "fmu", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(ROOT / "tests" / "testmodels", root / "testmodels",
                     ignore=shutil.ignore_patterns("__pycache__"))
     dest = base / "fmus"

@@ -1,10 +1,10 @@
 """Driving one FMU by variable name in tests, through the orchestrator's FMI host
-(`orchestrator.fmi.FmuInstance`): logged messages captured, FMI statuses other than
+(`fmurig.master.fmi.FmuInstance`): logged messages captured, FMI statuses other than
 OK raised as fmpy's FMICallException."""
 from fmpy import read_model_description
 
-from orchestrator.fmi import FmuInstance
-from orchestrator.master import unpacked_fmu
+from fmurig.master.fmi import FmuInstance
+from fmurig.master.master import unpacked_fmu
 
 
 class Instance(FmuInstance):

@@ -5,8 +5,8 @@ import control
 import numpy as np
 import pytest
 
-import orchestrator
-from controllers.attitude.design import lyapunov_gains, pid_gains
+from fmurig import master
+from fmurig.models.controllers.attitude.design import lyapunov_gains, pid_gains
 from fmu_driver import open_instance
 from fmurig.cli import main
 from ssp_writer import ssd_text, write_archive
@@ -61,7 +61,7 @@ def _loop(tmp_path, fmu_dir, law, gains, plant, stop, disturbance=None, name="lo
     ssd = ssd_text(name, components, connections, base_step=TS, stop_time=stop, parameter_sets=[("nominal", values)])
     fmus = [fmu_dir / f for f in ("AngleSignal.fmu", "Signal.fmu", f"{law}.fmu", "QuadrotorRigIdentified.fmu")]
     archive = write_archive(tmp_path / f"{name}.ssp", ssd, fmus)
-    return orchestrator.run(archive, output=tmp_path / name)["rig"]
+    return master.run(archive, output=tmp_path / name)["rig"]
 
 
 J, WN, ZETA, TAU = 100.0, 10.0, 0.8, 0.005
@@ -135,7 +135,7 @@ def test_integral_removes_the_steady_error_of_a_step_disturbance(tmp_path, fmu_d
 
 
 def test_design_writes_a_parameter_set_the_build_packs(tmp_path, capsys):
-    from toolchain.pack import parameter_sets
+    from fmurig.toolchain.pack import parameter_sets
 
     folder = tmp_path / "system"
     folder.mkdir()

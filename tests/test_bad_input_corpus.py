@@ -2,7 +2,6 @@
 Each case must end with a clear message and a usage or failure exit (2, or argparse's 2,
 or 1 for a run that started and failed) — never a traceback, never the catch-all's
 "internal error" (exit 70), which would mean a defect reached the user."""
-import json
 import shutil
 import zipfile
 

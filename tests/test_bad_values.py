@@ -115,7 +115,7 @@ def test_two_sweeps_into_one_folder_the_second_is_refused(fmu_dir, tmp_path):
 def test_run_json_has_each_columns_unit_and_plots_label_every_axis_with_it(fmu_dir, tmp_path, capsys, monkeypatch):
     import matplotlib.pyplot as plt
 
-    import studies.plotting as plotting
+    from fmurig.studies import plotting
 
     assert _cli(capsys, "run", fmu_dir / f"{QUAD}.ssp", "--stop-time", "0.05", "--output", tmp_path / "out")[0] == 0
     units = json.loads((tmp_path / "out" / "run.json").read_text())["units"]

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from orchestrator import ssp
-from toolchain import fmi_host
-from toolchain.build import CATALOGUE, ROOT, build_fmu
-from orchestrator.plan import build_plan
+from fmurig.master import ssp
+from fmurig.toolchain import fmi_host
+from fmurig.toolchain.build import CATALOGUE, ROOT, build_fmu
+from fmurig.master.plan import build_plan
 
 NAMES = tuple(name for _, name in CATALOGUE)
 PAIRS = (("PanTilt", "VisionPID"), ("VisionPID", "JointPID"), ("Signal", "Target"))
@@ -256,7 +256,7 @@ def test_soname_discovery_when_the_build_interpreter_is_gone(tmp_path, monkeypat
     if not any(Path(d).glob("libpython3.1*.so.1.0") for d in ("/usr/lib/x86_64-linux-gnu", "/usr/lib", "/usr/local/lib")):
         pytest.skip("no libpython3.1x.so.1.0 in the linker's default folders")
     monkeypatch.setattr(sys, "executable", str(tmp_path / "gone" / "python3"))
-    built = build_fmu("plants.signal.fmu", "Signal", tmp_path / "built")
+    built = build_fmu("fmurig.models.plants.signal.fmu", "Signal", tmp_path / "built")
     fmu = fmi_host.unpack(built, tmp_path / "Signal")
     env = fmi_host.clean_environment(home=tmp_path)
     env["PATH"] = str(tmp_path / "empty")

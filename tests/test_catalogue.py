@@ -24,16 +24,16 @@ def _list(fmu_dir, *arguments):
 def test_the_systems_are_the_ones_in_ssp_with_their_parameter_sets(fmu_dir):
     out = _list(fmu_dir)
     listed = [line.split(":")[0] for line in out.splitlines() if not line.startswith(" ")]
-    sources = sorted(p.parent.name for p in (ROOT / "ssp").glob("*/SystemStructure.ssd"))
+    sources = sorted(p.parent.name for p in (ROOT / "fmurig" / "systems").glob("*/SystemStructure.ssd"))
     assert listed == sources
     block = out.split("pantilt_vision_pid:")[1].split("\n")[1]
-    sets = {p.stem for p in (ROOT / "ssp" / "pantilt_vision_pid").glob("*.ssv")}
+    sets = {p.stem for p in (ROOT / "fmurig" / "systems" / "pantilt_vision_pid").glob("*.ssv")}
     assert all(name in block for name in sets), block
 
 
 def test_a_systems_parameter_sets_list_what_its_ssv_files_set(fmu_dir):
     out = _list(fmu_dir, "sets", "pantilt_vision_pid")
-    for ssv in (ROOT / "ssp" / "pantilt_vision_pid").glob("*.ssv"):
+    for ssv in (ROOT / "fmurig" / "systems" / "pantilt_vision_pid").glob("*.ssv"):
         for parameter in etree.parse(str(ssv)).getroot().iter("{*}Parameter"):
             value = next(iter(parameter)).get("value")
             assert any(line.split()[0] == ssv.stem and f"{parameter.get('name')} = {value}" in line
@@ -59,7 +59,7 @@ def test_a_systems_variables_are_its_fmus_variables(fmu_dir):
 def test_the_studies_are_the_shipped_study_files(fmu_dir):
     out = _list(fmu_dir, "studies")
     names = [line.split(":")[0] for line in out.splitlines() if not line.startswith(" ")]
-    assert names == sorted(p.stem for p in (ROOT / "ssp" / "studies").glob("*.toml"))
+    assert names == sorted(p.stem for p in (ROOT / "fmurig" / "systems" / "studies").glob("*.toml"))
 
 
 def test_list_without_a_system_where_one_is_needed_is_one_line(fmu_dir):

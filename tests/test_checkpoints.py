@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-import orchestrator
-from orchestrator.checkpoints import MAGIC
+from fmurig import master
+from fmurig.master.checkpoints import MAGIC
 from ssp_writer import ssd_text, write_archive
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,14 +62,14 @@ def test_a_checkpoint_inside_a_camera_frame_resumes_exactly(fmu_dir, tmp_path, a
     steps: their outputs in flight are part of the snapshot. Resumed through the API to a
     later stop time than the checkpointed run's, against a run straight to it."""
     archive = fmu_dir / "pantilt_vision_pid.ssp"
-    orchestrator.run(archive, stop_time=1.0, algorithm=algorithm, checkpoint_at=[0.3, 0.61],
+    master.run(archive, stop_time=1.0, algorithm=algorithm, checkpoint_at=[0.3, 0.61],
                      overrides={"Target.x_step_amp": 2.0, "Target.x_step_time": 0.5},
                      output=tmp_path / "first", progress=None)
-    straight = orchestrator.run(archive, stop_time=1.5, algorithm=algorithm,
+    straight = master.run(archive, stop_time=1.5, algorithm=algorithm,
                                 overrides={"Target.x_step_amp": 2.0, "Target.x_step_time": 0.5},
                                 output=tmp_path / "straight")
     assert sorted(p.name for p in (tmp_path / "first" / "checkpoints").iterdir()) == ["0.3", "0.61"]
-    resumed = orchestrator.run(None, resume=tmp_path / "first" / "checkpoints" / "0.61", stop_time=1.5,
+    resumed = master.run(None, resume=tmp_path / "first" / "checkpoints" / "0.61", stop_time=1.5,
                                output=tmp_path / "resumed")
     _same_tables_from(straight.output, resumed.output, 0.61)
     assert resumed.metadata["algorithm"] == algorithm
@@ -112,7 +112,7 @@ def _damaged(checkpoint, tmp_path, how):
 @pytest.fixture(scope="module")
 def checkpoint(fmu_dir, tmp_path_factory):
     output = tmp_path_factory.mktemp("checkpointed") / "run"
-    orchestrator.run(fmu_dir / "pantilt_encoder_cascade.ssp", stop_time=0.4, checkpoint_at=[0.2], output=output)
+    master.run(fmu_dir / "pantilt_encoder_cascade.ssp", stop_time=0.4, checkpoint_at=[0.2], output=output)
     return output / "checkpoints" / "0.2"
 
 
@@ -153,10 +153,10 @@ def test_a_tunable_parameter_changed_at_resume_acts_from_there(fmu_dir, checkpoi
     """The target steps 1 m in x at 0.3 s: changed when resuming at 0.2 s, the run equals a
     run that had the step from the start (it acts only after 0.2 s)."""
     archive = fmu_dir / "pantilt_encoder_cascade.ssp"
-    straight = orchestrator.run(archive, stop_time=0.4, output=tmp_path / "straight",
+    straight = master.run(archive, stop_time=0.4, output=tmp_path / "straight",
                                 overrides={"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3})
-    plain = orchestrator.run(archive, stop_time=0.4, output=tmp_path / "plain")
-    changed = orchestrator.run(None, resume=checkpoint, output=tmp_path / "changed",
+    plain = master.run(archive, stop_time=0.4, output=tmp_path / "plain")
+    changed = master.run(None, resume=checkpoint, output=tmp_path / "changed",
                                overrides={"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3})
     _same_tables_from(straight.output, changed.output, 0.2)
     assert changed["Target"]["x"][-1] == pytest.approx(plain["Target"]["x"][-1] + 1.0, abs=1e-12)
@@ -196,10 +196,10 @@ def test_a_warm_start_sweep_gives_the_full_sweeps_rows(fmu_dir, tmp_path):
     (with the checkpointed run's seeds)."""
     import pyarrow.parquet as pq
 
-    from studies.sweep import SERIAL, Sweep
+    from fmurig.studies.sweep import SERIAL, Sweep
 
     archive = fmu_dir / "pantilt_vision_pid.ssp"
-    transient = orchestrator.run(archive, stop_time=0.401, checkpoint_at=[0.4], output=tmp_path / "transient",
+    transient = master.run(archive, stop_time=0.401, checkpoint_at=[0.4], output=tmp_path / "transient",
                                  overrides={"Target.x_step_time": 0.5})
     seeds = [f"{c}.seed=[{s}]" for c, s in transient.metadata["seeds"].items()]
     metrics = ["final:PanTilt.alpha", "final:VisionPID.u1"]
@@ -228,7 +228,7 @@ def test_a_warm_start_sweep_gives_the_full_sweeps_rows(fmu_dir, tmp_path):
                                         ("PanTilt.u1=[1]", "driven by a connection")])
 def test_a_warm_start_sweep_refuses_what_cannot_change_after_initialization(fmu_dir, tmp_path, vary, says):
     archive = fmu_dir / "pantilt_vision_pid.ssp"
-    orchestrator.run(archive, stop_time=0.2, checkpoint_at=[0.1], output=tmp_path / "t")
+    master.run(archive, stop_time=0.2, checkpoint_at=[0.1], output=tmp_path / "t")
     result = _fmurig("sweep", archive, "--vary", vary, "--from-checkpoint", tmp_path / "t" / "checkpoints" / "0.1",
                      "--scheduler", "serial", "--output", tmp_path / "s")
     assert result.returncode == 2 and says in result.stderr and "Traceback" not in result.stderr, result.stderr

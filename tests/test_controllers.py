@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import skfuzzy as fuzz
 
-from controllers.fuzzy_pursuit import mamdani
-from controllers.pointing.geometry import pointing_correction
+from fmurig.models.controllers.fuzzy_pursuit import mamdani
+from fmurig.models.controllers.pointing.geometry import pointing_correction
 from fmu_driver import open_instance
-from plants.pantilt import dynamics
+from fmurig.models.plants.pantilt import dynamics
 
 # -- P3.9 PID ---------------------------------------------------------------------
 

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from toolchain.build import CATALOGUE, ROOT
+from fmurig.toolchain.build import CATALOGUE, ROOT
 
 PAGES = ("pantilt_dynamics", "signals_and_sensors", "pantilt_control", "fuzzy_pursuit", "quadrotor_plants",
          "imu_and_estimation", "attitude_control", "master_timing", "fmi_semantics")
@@ -43,7 +43,7 @@ def test_every_page_exists_and_the_readme_links_the_reference():
 @pytest.mark.parametrize("module, name", CATALOGUE, ids=[n for _, n in CATALOGUE])
 def test_each_fmu_readme_links_its_docs_page(module, name):
     readme = ROOT.joinpath(*module.split(".")[:-1]) / "README.md"
-    links = re.findall(r"\]\((\.\./\.\./docs/[a-z_]+\.md)\)", readme.read_text())
+    links = re.findall(r"\]\(((?:\.\./)+docs/[a-z_]+\.md)\)", readme.read_text())
     assert links, f"{name}: no link to docs/"
     assert all((readme.parent / link).resolve().is_file() for link in links)
 
@@ -51,8 +51,8 @@ def test_each_fmu_readme_links_its_docs_page(module, name):
 def test_every_relative_link_in_the_docs_resolves():
     broken = []
     for document in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
-                     *sorted(ROOT.glob("plants/*/README.md")), *sorted(ROOT.glob("controllers/*/README.md")),
-                     *sorted(ROOT.glob("ssp/*/README.md"))]:
+                     *sorted(ROOT.glob("fmurig/models/plants/*/README.md")), *sorted(ROOT.glob("fmurig/models/controllers/*/README.md")),
+                     *sorted(ROOT.glob("fmurig/systems/*/README.md"))]:
         for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", document.read_text()):
             if "://" in target:
                 continue

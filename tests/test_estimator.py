@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from controllers.attitude.estimation import (GravityVectorFilter, TiltKalmanFilter,
+from fmurig.models.controllers.attitude.estimation import (GravityVectorFilter, TiltKalmanFilter,
                                              accelerometer_angles)
 from fmu_driver import open_instance
-from plants.imu.adc import STANDARD_GRAVITY as G
-from plants.quadrotor_rig.dynamics import specific_force
+from fmurig.models.plants.imu.adc import STANDARD_GRAVITY as G
+from fmurig.models.plants.quadrotor_rig.dynamics import specific_force
 
 H = 0.002
 ACC_LSB = 3.3 / 1023 / 0.4785 * G

@@ -10,11 +10,11 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-import orchestrator
+from fmurig import master
 from libcosim_runner import run_libcosim_fmu
 from ssp_writer import ssd_text, write_archive
-from toolchain import fmi_host
-from toolchain.export import export
+from fmurig.toolchain import fmi_host
+from fmurig.toolchain.export import export
 
 SYSTEMS = ("pantilt_vision_pid", "pantilt_encoder_cascade", "pantilt_gyro_fuzzy", "pantilt_sensors",
            "quadrotor_rig_pid", "quadrotor_rig_lyapunov", "quadrotor_identified_pid",
@@ -24,7 +24,7 @@ STOP = 0.2
 
 
 def _reference(fmu_dir, tmp_path, system, algorithm="feedthrough", overrides=None):
-    return orchestrator.run(fmu_dir / f"{system}.ssp", stop_time=STOP, algorithm=algorithm, overrides=overrides,
+    return master.run(fmu_dir / f"{system}.ssp", stop_time=STOP, algorithm=algorithm, overrides=overrides,
                             output=tmp_path / f"run-{system}-{algorithm}")
 
 
@@ -137,7 +137,7 @@ def test_an_inner_parameter_error_is_forwarded_with_the_component_named(fmu_dir,
 
 
 def test_an_exported_system_passes_every_check_of_fmurig_validate(fmu_dir, tmp_path):
-    from toolchain import conformance
+    from fmurig.toolchain import conformance
 
     fmu = export(fmu_dir / "quadrotor_double_integrator_pid.ssp", output=tmp_path / "double.fmu")
     outcomes = conformance.validate([fmu], tmp_path / "work", out=lambda line: None)[fmu]
@@ -203,7 +203,7 @@ def test_the_systems_own_connectors_are_the_interface_with_dependencies_from_the
 
 
 def test_fmurig_run_leaves_the_systems_inputs_at_their_start_values(test_fmu_dir, tmp_path):
-    run = orchestrator.run(_chain(test_fmu_dir, tmp_path), stop_time=0.01, output=tmp_path / "run")
+    run = master.run(_chain(test_fmu_dir, tmp_path), stop_time=0.01, output=tmp_path / "run")
     assert np.all(run["amplifier"]["y"] == 0.0)
     assert list(run["sampler"]["seen"][:3]) == [-1.0, 0.0, 0.0]
 
@@ -227,9 +227,9 @@ def test_fmurig_run_leaves_the_systems_inputs_at_their_start_values(test_fmu_dir
 def test_a_wrong_system_connection_is_refused_by_run_and_export(test_fmu_dir, tmp_path, connectors, connections,
                                                                   message):
     archive = _chain(test_fmu_dir, tmp_path, connectors, connections)
-    for attempt in (lambda: orchestrator.run(archive, stop_time=0.01, output=tmp_path / "run"),
+    for attempt in (lambda: master.run(archive, stop_time=0.01, output=tmp_path / "run"),
                     lambda: export(archive, output=tmp_path / "chain.fmu")):
-        with pytest.raises(orchestrator.InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        with pytest.raises(master.InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
             attempt()
 
 
@@ -237,12 +237,12 @@ def test_an_unconnected_system_connector_and_a_name_clash_are_refused_by_export(
     loose = _chain(test_fmu_dir, tmp_path, connectors=[("command", "input", "Real", None),
                                                        ("spare", "output", "Real", None)],
                    connections=[(None, "command", "amplifier", "u")])
-    with pytest.raises(orchestrator.InputError, match="system connector.s. spare are not connected"):
+    with pytest.raises(master.InputError, match="system connector.s. spare are not connected"):
         export(loose, output=tmp_path / "loose.fmu")
     archive = _chain(test_fmu_dir, tmp_path)
-    with pytest.raises(orchestrator.InputError, match=r"'amplifier.u'.*\('u' is input, driven by a connection\)"):
+    with pytest.raises(master.InputError, match=r"'amplifier.u'.*\('u' is input, driven by a connection\)"):
         export(archive, expose=["amplifier.u"], output=tmp_path / "x.fmu")
-    with pytest.raises(orchestrator.InputError, match="'sampler.seen': named twice"):
+    with pytest.raises(master.InputError, match="'sampler.seen': named twice"):
         export(archive, expose=["sampler.seen", "sampler.seen"], output=tmp_path / "x.fmu")
     fmu = export(archive, expose=["sampler.seen"], output=tmp_path / "more.fmu")
     assert _dependencies(fmu)[2] == ["command", "amplified", "sampled", "sampler.seen", "amplifier.k"]
@@ -329,7 +329,7 @@ def test_fmurig_export_names_an_output_it_cannot_write(fmu_dir, tmp_path, capsys
 
 
 def test_the_worst_inner_status_is_the_exported_fmus(test_fmu_dir, tmp_path):
-    from toolchain.probe import probe_fmu
+    from fmurig.toolchain.probe import probe_fmu
 
     probe = probe_fmu(tmp_path)
     ssd = ssd_text("warned", [("probe", "Probe.fmu", None, []), ("amplifier", "Gain.fmu", None, [])],
@@ -395,7 +395,7 @@ def test_an_exported_system_is_a_component_of_a_system_run_by_fmurig(fmu_dir, tm
     nested = write_archive(tmp_path / "nested.ssp",
                            ssd_text("nested", [("sensors", "sensors.fmu", None, [])], [], base_step=step),
                            [fmu])
-    outer = orchestrator.run(nested, stop_time=STOP, output=tmp_path / "nested")
+    outer = master.run(nested, stop_time=STOP, output=tmp_path / "nested")
     _assert_equal({"time": outer["sensors"]["time"], **{name: outer["sensors"][name]
                                                         for name in outer["sensors"] if name != "time"}}, run)
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from toolchain.build import CATALOGUE, ROOT
+from fmurig.toolchain.build import CATALOGUE, ROOT
 
 NAMES = tuple(name for _, name in CATALOGUE)
 BIN = Path(sys.executable).parent
@@ -188,7 +188,7 @@ def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
     """Reproducible builds: a second clean build into another folder gives the
     same bytes for every FMU and system archive (GUIDs from the content, no build time,
     fixed zip timestamps and order)."""
-    from toolchain.build import build_all
+    from fmurig.toolchain.build import build_all
 
     again = tmp_path / "again"
     build_all(again, log=lambda *_: None)
@@ -208,7 +208,7 @@ def test_build_makes_again_only_what_changed(fmu_dir, tmp_path):
     the first build (the build is reproducible); --force makes everything again."""
     import shutil
 
-    from toolchain.build import _system_inputs, _tools_digest
+    from fmurig.toolchain.build import _system_inputs, _tools_digest
 
     dest = tmp_path / "fmus"
     shutil.copytree(fmu_dir, dest, ignore=shutil.ignore_patterns(".complete"))
@@ -232,7 +232,7 @@ def test_build_makes_again_only_what_changed(fmu_dir, tmp_path):
     assert {k: v for k, v in after.items() if k.name != ".fmurig-build.json"} == \
         {k: v for k, v in before.items() if k.name != ".fmurig-build.json"}
     system = tmp_path / "pantilt_sensors"
-    shutil.copytree(ROOT / "ssp" / "pantilt_sensors", system)
+    shutil.copytree(ROOT / "fmurig" / "systems" / "pantilt_sensors", system)
     tools = _tools_digest()
     unchanged = _system_inputs(system, dest, tools)
     (system / "nominal.ssv").write_text((system / "nominal.ssv").read_text() + "\n")

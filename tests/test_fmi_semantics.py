@@ -26,9 +26,9 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.simulation import instantiate_fmu
 
 from ssp_writer import ssd_text, write_archive
-from toolchain import fmi_host
-from toolchain.build import CATALOGUE
-from toolchain.export import export
+from fmurig.toolchain import fmi_host
+from fmurig.toolchain.build import CATALOGUE
+from fmurig.toolchain.export import export
 
 FMUS = [name for _, name in CATALOGUE]
 NOISY = {"Camera": {"noise_type": 2, "noise_level": 0.01},

@@ -7,8 +7,8 @@ from fmpy.fmi2 import fmi2Error
 from fmpy.fmi1 import FMICallException
 
 from fmu_driver import Instance, open_instance
-from plants.encoder.fmu import Encoder
-from plants.pantilt.fmu import PanTilt
+from fmurig.models.plants.encoder.fmu import Encoder
+from fmurig.models.plants.pantilt.fmu import PanTilt
 
 
 def _status(call):
@@ -105,7 +105,7 @@ def test_the_shim_calls_the_slave_directly_and_reports_its_exceptions_as_errors(
     with the exception's text instead of pythonfmu's fmi2Fatal."""
     import sys
 
-    from plants.encoder.quantization import encoder_reading
+    from fmurig.models.plants.encoder.quantization import encoder_reading
 
     fmu = open_instance(fmu_dir / "Encoder.fmu", nf=360)
     assert not sys.modules["_fmurig_slaves"].by_thread     # taken by the shim

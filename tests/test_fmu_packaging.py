@@ -6,9 +6,14 @@ import sys
 
 import pytest
 
-from toolchain.build import CATALOGUE, PROJECT_PACKAGES, ROOT, bundle_files
+from fmurig.toolchain.build import CATALOGUE
+from fmurig.toolchain.bundle import PROJECT_PACKAGES, ROOT, bundle_files
 
-ALLOWED = set(sys.stdlib_module_names) | {"pythonfmu", *PROJECT_PACKAGES}
+ALLOWED = set(sys.stdlib_module_names) | {"pythonfmu"}
+
+
+def _allowed(module):
+    return module.split(".")[0] in ALLOWED or any(module == p or module.startswith(p + ".") for p in PROJECT_PACKAGES)
 
 
 def _imports(path):
@@ -23,9 +28,9 @@ def _imports(path):
 def test_fmu_bundle_imports_only_the_standard_library(module, name):
     for rel in bundle_files(module):
         for imported in _imports(ROOT / rel):
-            assert imported.split(".")[0] in ALLOWED, f"{name}: {rel} imports {imported}"
+            assert _allowed(imported), f"{name}: {rel} imports {imported}"
 
 
-@pytest.mark.parametrize("module, name", [(m, c) for m, c in CATALOGUE if m.startswith("controllers.")])
+@pytest.mark.parametrize("module, name", [(m, c) for m, c in CATALOGUE if m.startswith("fmurig.models.controllers.")])
 def test_controller_bundle_holds_no_plant(module, name):
-    assert not any(str(f).startswith("plants") for f in bundle_files(module))
+    assert not any(str(f).startswith("fmurig/models/plants") for f in bundle_files(module))

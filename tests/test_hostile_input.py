@@ -11,13 +11,13 @@ import pyarrow.parquet as pq
 import pytest
 from fmpy import read_model_description
 
-import orchestrator
-from studies import sweep as sweep_module
-from toolchain import fmi_host
-from toolchain.build import CATALOGUE
+from fmurig import master
+from fmurig.studies import sweep as sweep_module
+from fmurig.toolchain import fmi_host
+from fmurig.toolchain.build import CATALOGUE
 from fmurig.cli import main
-from orchestrator.errors import InputError
-from studies.sweep import Sweep
+from fmurig.master.errors import InputError
+from fmurig.studies.sweep import Sweep
 from ssp_writer import ssd_text, write_archive
 
 SENSORS = "pantilt_sensors"
@@ -245,7 +245,7 @@ def test_an_output_that_cannot_be_a_folder_is_refused(fmu_dir, tmp_path, capsys,
 
 @pytest.fixture
 def finished_run(fmu_dir, tmp_path):
-    return orchestrator.run(fmu_dir / f"{SENSORS}.ssp", stop_time=0.2, output=tmp_path / "done").output
+    return master.run(fmu_dir / f"{SENSORS}.ssp", stop_time=0.2, output=tmp_path / "done").output
 
 
 def test_plot_reads_a_table_cut_short_by_a_kill(finished_run, capsys):

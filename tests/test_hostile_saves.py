@@ -14,9 +14,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import orchestrator
-from orchestrator.checkpoints import MAGIC
-from orchestrator.errors import InputError, RunFailure
+from fmurig import master
+from fmurig.master.checkpoints import MAGIC
+from fmurig.master.errors import InputError, RunFailure
 
 ROOT = Path(__file__).resolve().parents[1]
 SYSTEM = "quadrotor_identified_pid"
@@ -44,7 +44,7 @@ def _one_line_refusal(result):
 @pytest.fixture(scope="module")
 def checkpoint(fmu_dir, tmp_path_factory):
     output = tmp_path_factory.mktemp("checkpointed") / "run"
-    orchestrator.run(fmu_dir / f"{SYSTEM}.ssp", stop_time=0.1, checkpoint_at=[0.05], output=output)
+    master.run(fmu_dir / f"{SYSTEM}.ssp", stop_time=0.1, checkpoint_at=[0.05], output=output)
     return output / "checkpoints" / "0.05"
 
 
@@ -153,7 +153,7 @@ def test_a_checkpoint_keeps_its_parameter_set_file_by_content(fmu_dir, tmp_path)
 
 
 def test_a_worker_uses_a_cached_archive_only_from_its_private_folder_and_with_its_digest(tmp_path, monkeypatch):
-    from studies.run_on_worker import _archive_on_worker
+    from fmurig.studies.run_on_worker import _archive_on_worker
 
     monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
     data = b"the real archive"
@@ -215,7 +215,7 @@ def test_planted_sweep_rows_of_another_shape_run_again_and_nested_files_are_refu
                            lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner,
                                                                                         max_size=4), max_leaves=30))
 def test_any_header_with_a_right_digest_is_a_checkpoint_or_an_input_error(tmp_path, header):
-    from orchestrator.checkpoints import read_checkpoint
+    from fmurig.master.checkpoints import read_checkpoint
 
     body = json.dumps(header).encode()
     data = MAGIC + len(body).to_bytes(8, "little") + body + b"snapshot"
@@ -230,7 +230,7 @@ def test_any_header_with_a_right_digest_is_a_checkpoint_or_an_input_error(tmp_pa
 @settings(max_examples=300, deadline=None)
 @given(data=st.binary(max_size=200))
 def test_any_bytes_are_a_checkpoint_or_an_input_error(tmp_path_factory, data):
-    from orchestrator.checkpoints import read_checkpoint
+    from fmurig.master.checkpoints import read_checkpoint
 
     path = tmp_path_factory.mktemp("bytes") / "any"
     path.write_bytes(MAGIC + data if data[:1] == b"\0" else data)

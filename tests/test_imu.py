@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from fmu_driver import open_instance
-from plants.imu import adc
+from fmurig.models.plants.imu import adc
 
 G = adc.STANDARD_GRAVITY
 

@@ -17,8 +17,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-import orchestrator
-from orchestrator.api import RunResult
+from fmurig import master
+from fmurig.master.api import RunResult
 
 pytestmark = pytest.mark.serial   # signals at chosen moments and wall-time windows: run alone
 
@@ -213,9 +213,9 @@ def test_a_second_run_into_a_busy_folder_is_refused(fmu_dir, tmp_path):
 
 def test_a_reused_folder_holds_only_the_last_runs_tables(fmu_dir, tmp_path):
     output = tmp_path / "reused"
-    orchestrator.run(fmu_dir / "pantilt_sensors.ssp", stop_time=0.1, output=output)
+    master.run(fmu_dir / "pantilt_sensors.ssp", stop_time=0.1, output=output)
     assert (output / "enc_alpha.csv").exists()
-    result = orchestrator.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=0.1, output=output, format="parquet")
+    result = master.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=0.1, output=output, format="parquet")
     tables = sorted(p.name for p in output.iterdir() if not p.name.startswith("."))
     assert tables == sorted([f"{c}.parquet" for c in result.components] + ["run.json"])
 

@@ -1,6 +1,6 @@
 """Code isolation (SPEC §1): FMUs run their own bundled code whatever else the host
 process has imported — two builds of one FMU with different model code, side by side
-in fmpy and in libcosim, and an FMU loaded beside a decoy `plants` package."""
+in fmpy and in libcosim, and an FMU loaded beside a decoy `fmurig.models.plants` package."""
 import math
 import shutil
 import subprocess
@@ -10,7 +10,7 @@ import textwrap
 import pytest
 
 from fmu_driver import open_instance
-from toolchain.build import ROOT, build_fmu
+from fmurig.toolchain.build import ROOT, build_fmu
 
 OFFSET = 100.0  # what the altered build adds to every reading
 
@@ -21,15 +21,15 @@ def two_encoders(tmp_path_factory):
     built = {}
     for variant in ("original", "altered"):
         root = base / variant / "src"
-        for package in ("fmucore", "plants"):
-            shutil.copytree(ROOT / package, root / package,
+        for package in ("fmu", "models"):
+            shutil.copytree(ROOT / "fmurig" / package, root / "fmurig" / package,
                             ignore=shutil.ignore_patterns("__pycache__"))
         if variant == "altered":
-            module = root / "plants" / "encoder" / "quantization.py"
+            module = root / "fmurig" / "models" / "plants" / "encoder" / "quantization.py"
             source = module.read_text()
             module.write_text(source.replace("return counts * p if", f"return {OFFSET} + counts * p if"))
             assert module.read_text() != source
-        built[variant] = build_fmu("plants.encoder.fmu", "Encoder", base / variant, root=root)
+        built[variant] = build_fmu("fmurig.models.plants.encoder.fmu", "Encoder", base / variant, root=root)
     return built
 
 
@@ -66,22 +66,26 @@ def test_two_builds_side_by_side_in_libcosim(two_encoders):
     assert reading["original"] == pytest.approx(0.2945243112740431)
 
 
-def test_fmu_ignores_a_decoy_plants_package_on_sys_path(fmu_dir, tmp_path):
+def test_fmu_ignores_the_hosts_model_modules_and_decoys_on_sys_path(fmu_dir, tmp_path):
+    """The host has fmurig's own encoder law replaced in sys.modules, and folders named as
+    the bundle's inner packages (`models`, `fmu`) first on sys.path: the FMU uses neither."""
     decoy = tmp_path / "decoy"
-    (decoy / "plants" / "encoder").mkdir(parents=True)
-    (decoy / "fmucore").mkdir()
-    (decoy / "plants" / "__init__.py").write_text("DECOY = True\n")
-    (decoy / "plants" / "encoder" / "__init__.py").write_text("")
-    (decoy / "plants" / "encoder" / "quantization.py").write_text(
+    (decoy / "models" / "plants" / "encoder").mkdir(parents=True)
+    (decoy / "fmu").mkdir()
+    for folder in ("models", "models/plants", "models/plants/encoder"):
+        (decoy / folder / "__init__.py").write_text("")
+    (decoy / "models" / "plants" / "encoder" / "quantization.py").write_text(
         "def encoder_reading(angle, slots):\n    return -12345.0\n")
-    (decoy / "fmucore" / "__init__.py").write_text("raise ImportError('decoy fmucore')\n")
+    (decoy / "fmu" / "__init__.py").write_text("raise ImportError('decoy fmu')\n")
     script = textwrap.dedent(f"""
-        import sys
+        import sys, types
         sys.path.insert(0, {str(decoy)!r})
         sys.path.insert(0, {str(ROOT / 'tests')!r})
-        import plants, plants.encoder.quantization
-        assert plants.DECOY
         from fmu_driver import open_instance
+        import fmurig.models.plants.encoder.quantization as law
+        stand_in = types.ModuleType(law.__name__)
+        stand_in.encoder_reading = lambda angle, slots: -12345.0
+        sys.modules[law.__name__] = stand_in
         fmu = open_instance({str(fmu_dir / 'Encoder.fmu')!r}, nf=1024)
         fmu.set(angle=0.3)
         fmu.step(0.0, 0.001)

@@ -8,11 +8,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from lxml import etree
 
-import orchestrator
-from orchestrator import archive as archive_module
-from orchestrator import master as master_module
+from fmurig import master
+from fmurig.master import archive as archive_module
+from fmurig.master import master as master_module
 from fmurig.cli import main
-from orchestrator.errors import InputError, RunFailure
+from fmurig.master.errors import InputError, RunFailure
 from ssp_writer import ssd_text, write_archive, write_folder
 
 CLOCK = [("t", "output", "Real")]
@@ -243,7 +243,7 @@ def test_mutated_ssd_gives_success_or_a_clear_error(mutations, tmp_path_factory,
     path = write_archive(folder / "m.ssp", _apply(mutations).decode(),
                          [test_fmu_dir / "Clock.fmu", test_fmu_dir / "Sampler.fmu"])
     try:
-        orchestrator.run(path, output=folder / "out", stop_time=0.002)
+        master.run(path, output=folder / "out", stop_time=0.002)
     except (InputError, RunFailure) as exc:
         message = str(exc)
         assert message.strip() and "\n" not in message and "Traceback" not in message
@@ -255,9 +255,9 @@ def test_a_step_hint_that_contradicts_the_fmus_sample_period_is_refused(fmu_dir,
     ssd = ssd_text("hinted", [("pid", "VisionPID.fmu", 0.02, [])], [], base_step=0.01, stop_time=0.2)
     archive = write_archive(tmp_path / "hinted.ssp", ssd, [fmu_dir / "VisionPID.fmu"])
     with pytest.raises(InputError, match=r"StepSizeHint 0.02 s contradicts its sample_period 0.04 s"):
-        orchestrator.run(archive, output=tmp_path / "out")
+        master.run(archive, output=tmp_path / "out")
     agreeing = write_archive(tmp_path / "agreeing.ssp", ssd.replace('value="0.02"', 'value="0.04"'),
                              [fmu_dir / "VisionPID.fmu"])
-    assert orchestrator.run(agreeing, output=tmp_path / "ok").metadata["status"] == "completed"
-    chosen = orchestrator.run(archive, overrides={"pid.sample_period": 0.05}, output=tmp_path / "set")
+    assert master.run(agreeing, output=tmp_path / "ok").metadata["status"] == "completed"
+    chosen = master.run(archive, overrides={"pid.sample_period": 0.05}, output=tmp_path / "set")
     assert chosen.metadata["step_sizes"]["pid"] == pytest.approx(0.05)    # a period set by the user wins

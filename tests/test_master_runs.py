@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import orchestrator
+from fmurig import master
 from libcosim_runner import run_libcosim
-from orchestrator.errors import RunFailure
-from orchestrator.recording import read_table
+from fmurig.master.errors import RunFailure
+from fmurig.master.recording import read_table
 from ssp_writer import ssd_text, write_archive
 
 BIN = Path(sys.executable).parent
@@ -28,7 +28,7 @@ def _shipped(fmu_dir):
 
 def test_jacobi_equals_libcosim_on_every_shipped_archive(fmu_dir, tmp_path):
     for archive in _shipped(fmu_dir):
-        ours = orchestrator.run(archive, algorithm="jacobi", stop_time=0.4, output=tmp_path / archive.stem)
+        ours = master.run(archive, algorithm="jacobi", stop_time=0.4, output=tmp_path / archive.stem)
         meta = ours.metadata
         reference = run_libcosim(archive, 0.4, meta["base_step"], meta["step_sizes"])
         compared = 0
@@ -48,19 +48,19 @@ def test_jacobi_equals_libcosim_on_every_shipped_archive(fmu_dir, tmp_path):
 def test_same_seed_same_archive_gives_byte_identical_results(fmu_dir, tmp_path):
     archive = fmu_dir / "pantilt_sensors.ssp"
     for fmt in ("csv", "parquet"):
-        runs = [orchestrator.run(archive, parameter_set="noisy", stop_time=0.3, format=fmt,
+        runs = [master.run(archive, parameter_set="noisy", stop_time=0.3, format=fmt,
                                  output=tmp_path / f"{fmt}{i}") for i in range(2)]
         files = sorted(p.name for p in runs[0].output.glob(f"*.{fmt}"))
         assert len(files) == 9
         for name in files:
             assert (runs[0].output / name).read_bytes() == (runs[1].output / name).read_bytes(), name
-    other = orchestrator.run(archive, parameter_set="noisy", stop_time=0.3,
+    other = master.run(archive, parameter_set="noisy", stop_time=0.3,
                              overrides={"Camera.seed": 8}, output=tmp_path / "other")
     assert (other.output / "Camera.csv").read_bytes() != (runs[0].output.parent / "csv0" / "Camera.csv").read_bytes()
 
 
 def test_results_layout_and_metadata(fmu_dir, tmp_path):
-    result = orchestrator.run(fmu_dir / "pantilt_sensors.ssp", parameter_set="ship", stop_time=0.2,
+    result = master.run(fmu_dir / "pantilt_sensors.ssp", parameter_set="ship", stop_time=0.2,
                               overrides={"PanTilt.tc1": 0.002}, record=["PanTilt.i1_0"],
                               output=tmp_path / "out")
     header = (tmp_path / "out" / "PanTilt.csv").read_text().splitlines()[0].split(",")
@@ -83,7 +83,7 @@ def test_the_stepping_loop_is_compiled_into_the_users_cache(fmu_dir, tmp_path):
     """A fresh cache (as on a new machine or worker): the first run compiles stepping.c
     with the C compiler and runs with it."""
     script = ("import orchestrator, sys\n"
-              f"orchestrator.run({str(fmu_dir / 'pantilt_sensors.ssp')!r}, stop_time=0.05, output=sys.argv[1])\n")
+              f"fmurig.master.run({str(fmu_dir / 'pantilt_sensors.ssp')!r}, stop_time=0.05, output=sys.argv[1])\n")
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
     subprocess.run([sys.executable, "-c", script, str(tmp_path / "out")], check=True, env=env)
     assert [p.name.split("-")[0] for p in (tmp_path / "cache" / "fmurig").glob("*.so")] == ["stepping"]
@@ -100,7 +100,7 @@ def _failing_archive(tmp_path, test_fmu_dir):
 def test_failing_fmu_stops_the_run_and_keeps_results(tmp_path, test_fmu_dir):
     archive = _failing_archive(tmp_path, test_fmu_dir)
     with pytest.raises(RunFailure) as info:
-        orchestrator.run(archive, output=tmp_path / "out")
+        master.run(archive, output=tmp_path / "out")
     message = str(info.value)
     assert "component 'fragile'" in message and "t=0.5 s" in message and "output 'y'" in message
     table = np.genfromtxt(tmp_path / "out" / "fragile.csv", delimiter=",", names=True)
@@ -139,7 +139,7 @@ def test_the_stepping_loop_makes_no_invalid_memory_access(fmu_dir, tmp_path):
     """A short run of the flagship under valgrind: no report involves the C tick loop or
     the FMUs' binaries (CPython's own reports without its suppressions are ignored)."""
     script = ("import orchestrator, sys\n"
-              f"orchestrator.run({str(fmu_dir / 'pantilt_gyro_fuzzy.ssp')!r}, parameter_set='ship',"
+              f"fmurig.master.run({str(fmu_dir / 'pantilt_gyro_fuzzy.ssp')!r}, parameter_set='ship',"
               " stop_time=0.1, output=sys.argv[1], format='parquet')\n")
     result = subprocess.run(["valgrind", "--num-callers=30", sys.executable, "-c", script, str(tmp_path)],
                             capture_output=True, text=True, timeout=900,
@@ -183,5 +183,5 @@ def test_warnings_of_the_fmus_reach_run_json_and_the_summary(tmp_path, test_fmu_
     assert meta["status"] == "completed" and meta["warnings"]
     assert all(w.startswith("w: ") and "past warn_time" in w for w in meta["warnings"]), meta["warnings"]
     assert f"{len(meta['warnings'])} warning(s) from the FMUs" in result.stdout, result.stdout
-    quiet = orchestrator.run(archive, output=tmp_path / "quiet", overrides={"w.warn_time": 2.0})
+    quiet = master.run(archive, output=tmp_path / "quiet", overrides={"w.warn_time": 2.0})
     assert quiet.metadata["warnings"] == []

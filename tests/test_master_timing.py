@@ -3,7 +3,7 @@ the rules themselves and tick by tick against libcosim."""
 import numpy as np
 import pytest
 
-import orchestrator
+from fmurig import master
 from libcosim_runner import run_libcosim
 from ssp_writer import ssd_text, write_archive
 
@@ -28,7 +28,7 @@ def test_slow_source_fast_sink_as_libcosim_observes(tmp_path, test_fmu_dir, algo
     archive = _system(tmp_path, test_fmu_dir,
                       [("source", "Clock.fmu", 0.004, CLOCK), ("sink", "Sampler.fmu", 0.001, SAMPLER)],
                       [("source", "t", "sink", "u")])
-    result = orchestrator.run(archive, algorithm=algorithm, output=tmp_path / "out")
+    result = master.run(archive, algorithm=algorithm, output=tmp_path / "out")
     sink = result["sink"]
     # the sink's output at t_k is what it saw at the start of its step [t_{k-1}, t_k]
     starts = sink["time"][1:] - H
@@ -44,7 +44,7 @@ def test_value_produced_over_a_step_is_seen_at_its_end(tmp_path, test_fmu_dir):
     archive = _system(tmp_path, test_fmu_dir,
                       [("source", "Clock.fmu", 0.005, CLOCK), ("sink", "Sampler.fmu", 0.005, SAMPLER)],
                       [("source", "t", "sink", "u")])
-    sink = orchestrator.run(archive, output=tmp_path / "out")["sink"]
+    sink = master.run(archive, output=tmp_path / "out")["sink"]
     # at t = 10 ms the sink reports what it saw at 5 ms: the source's output of [0, 5 ms]
     assert sink["seen"][list(sink["time"]).index(0.01)] == pytest.approx(0.005)
     assert sink["seen"][list(sink["time"]).index(0.005)] == pytest.approx(0.0)
@@ -57,8 +57,8 @@ def test_feedthrough_sensor_is_seen_by_a_controller_due_at_the_same_tick(tmp_pat
                   ("controller", "Sampler.fmu", 0.004, SAMPLER)]
     connections = [("clock", "t", "sensor", "u"), ("sensor", "y", "controller", "u")]
     archive = _system(tmp_path, test_fmu_dir, components, connections)
-    through = orchestrator.run(archive, output=tmp_path / "ft")["controller"]
-    jacobi = orchestrator.run(archive, algorithm="jacobi", output=tmp_path / "jc")["controller"]
+    through = master.run(archive, output=tmp_path / "ft")["controller"]
+    jacobi = master.run(archive, algorithm="jacobi", output=tmp_path / "jc")["controller"]
     starts = through["time"][1:] - 0.004
     assert np.allclose(through["seen"][1:], 2 * starts, atol=1e-15)
     assert np.allclose(jacobi["seen"][2:], 2 * (starts[1:] - 0.004), atol=1e-15)
@@ -72,6 +72,6 @@ def test_initial_outputs_propagate_through_feedthrough(tmp_path, test_fmu_dir):
                       [("clock", "Clock.fmu", None, CLOCK), ("g1", "Gain.fmu", None, GAIN),
                        ("g2", "Gain.fmu", None, GAIN)],
                       [("clock", "t", "g1", "u"), ("g1", "y", "g2", "u")], start=0.5, stop=0.503)
-    result = orchestrator.run(archive, output=tmp_path / "out")
+    result = master.run(archive, output=tmp_path / "out")
     assert result["clock"]["time"][0] == 0.5 and result["g2"]["y"][0] == 2.0  # visible at tick 0
     assert np.allclose(result["g2"]["y"], 4 * result["clock"]["t"], atol=1e-15)

@@ -2,7 +2,7 @@
 import pytest
 from fmpy import read_model_description
 
-from toolchain.build import CATALOGUE, ROOT
+from fmurig.toolchain.build import CATALOGUE, ROOT
 
 
 @pytest.mark.parametrize("module, name", CATALOGUE)

@@ -11,9 +11,9 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from plants import kinematics
-from plants.pantilt import dynamics
-from plants.prescribed import Prescribed
+from fmurig.models.plants import kinematics
+from fmurig.models.plants.pantilt import dynamics
+from fmurig.models.plants.prescribed import Prescribed
 
 # -- (a) symbolic Lagrangian ---------------------------------------------------
 
@@ -192,7 +192,7 @@ def test_line_of_sight_matches_direct_geometric_construction():
 def test_phi_functions_match_scipy():
     from scipy.linalg import expm
 
-    from plants.ode import phi_functions
+    from fmurig.models.plants.ode import phi_functions
 
     a = dynamics.linear_part(dynamics.Gimbal())
     h = 1e-3

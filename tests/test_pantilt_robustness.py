@@ -7,8 +7,8 @@ import zipfile
 import numpy as np
 import pytest
 
-import orchestrator
-from controllers.fuzzy_pursuit.mamdani import flc
+from fmurig import master
+from fmurig.models.controllers.fuzzy_pursuit.mamdani import flc
 
 STOP = 20.0
 M1, DELTA = 1.0 / 0.3, 0.04
@@ -18,7 +18,7 @@ THESIS = {"M2": 4 * DELTA / 0.3, "M3": 0.3 / (8 * DELTA)}
 
 def _pointing(fmu_dir, tmp_path, system, parameter_set, algorithm="feedthrough", latency=0.0, stop=STOP):
     overrides = {"Camera.extra_latency": latency} if latency else {}
-    result = orchestrator.run(fmu_dir / f"{system}.ssp", parameter_set=parameter_set, stop_time=stop,
+    result = master.run(fmu_dir / f"{system}.ssp", parameter_set=parameter_set, stop_time=stop,
                               algorithm=algorithm, overrides=overrides,
                               output=tmp_path / f"{system}-{parameter_set}-{algorithm}-{latency}")
     plant = result["PanTilt"]
@@ -121,7 +121,7 @@ def test_the_linearized_outer_loop_predicts_the_latency_margins():
 def test_compare_makes_the_robustness_table_in_one_command(fmu_dir, tmp_path, capsys, monkeypatch):
     import csv
 
-    from studies import compare as compare_module
+    from fmurig.studies import compare as compare_module
     from fmurig.cli import main
 
     monkeypatch.setattr(compare_module, "ARCHITECTURES", tuple(str(fmu_dir / f"{s}.ssp")

@@ -3,21 +3,21 @@ schedule on the real type-2 system, and the comparison table."""
 import numpy as np
 import pytest
 
-import orchestrator
-from controllers.pid import DiscretePID
-from controllers.pointing.geometry import pointing_correction
-from studies.compare import COLUMNS, compare
-from plants.camera.vision import angular_errors
-from plants.encoder.quantization import encoder_reading
-from plants.pantilt import dynamics
-from plants.prescribed import Prescribed
+from fmurig import master
+from fmurig.models.controllers.pid import DiscretePID
+from fmurig.models.controllers.pointing.geometry import pointing_correction
+from fmurig.studies.compare import COLUMNS, compare
+from fmurig.models.plants.camera.vision import angular_errors
+from fmurig.models.plants.encoder.quantization import encoder_reading
+from fmurig.models.plants.pantilt import dynamics
+from fmurig.models.plants.prescribed import Prescribed
 
 SYSTEMS = ("pantilt_vision_pid", "pantilt_encoder_cascade", "pantilt_gyro_fuzzy")
 
 
 @pytest.mark.parametrize("system", SYSTEMS)
 def test_target_stays_in_view_through_the_nominal_run(fmu_dir, tmp_path, system):
-    result = orchestrator.run(fmu_dir / f"{system}.ssp", output=tmp_path / system)
+    result = master.run(fmu_dir / f"{system}.ssp", output=tmp_path / system)
     assert result.metadata["stop_time"] == 20.0
     camera, plant = result["Camera"], result["PanTilt"]
     assert camera["in_view"].all()
@@ -29,7 +29,7 @@ def test_type3_keeps_its_rate_loop_when_the_target_leaves_the_view(fmu_dir, tmp_
     """P3 §3.4.3 (after P3.38): out of view the desired rates are zero and the gyro loop
     keeps running, so on the moving ship the camera holds still in inertial space (with
     the voltages zeroed, as types 1 and 2 do, it rode the ship at 0.16 rad/s RMS)."""
-    result = orchestrator.run(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set="ship", stop_time=8.0,
+    result = master.run(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set="ship", stop_time=8.0,
                               overrides={"Target.x_step_amp": 20.0, "Target.x_step_time": 3.0}, output=tmp_path / "t3")
     camera, plant = result["Camera"], result["PanTilt"]
     assert camera["in_view"][camera["time"] < 3.0].all()
@@ -79,7 +79,7 @@ def _literal_type2(stop, dt1=0.04, dt2=0.001, slots=4096):
 
 
 def test_literal_schedule_reproduces_the_shipped_type2_system(fmu_dir, tmp_path):
-    result = orchestrator.run(fmu_dir / "pantilt_encoder_cascade.ssp", stop_time=2.0, output=tmp_path / "t2")
+    result = master.run(fmu_dir / "pantilt_encoder_cascade.ssp", stop_time=2.0, output=tmp_path / "t2")
     plant = result["PanTilt"]
     expected = _literal_type2(2.0)
     assert np.abs(np.column_stack([plant["alpha"], plant["beta"]]) - expected).max() <= 1e-9

@@ -6,7 +6,7 @@ import pytest
 from scipy.optimize import curve_fit
 
 from fmu_driver import open_instance
-from plants.mixer.allocation import duties, forces_and_torques
+from fmurig.models.plants.mixer.allocation import duties, forces_and_torques
 
 TS = 0.002
 

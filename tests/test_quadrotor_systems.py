@@ -3,7 +3,7 @@ steps and IMU noise, every parameter set holds the references, the disturbance o
 import numpy as np
 import pytest
 
-import orchestrator
+from fmurig import master
 
 PLANTS = ("identified", "rig")
 SETS = ("nominal", "inertia_minus_40", "inertia_plus_40", "disturbance")
@@ -12,7 +12,7 @@ CONSTANT_REFERENCES = {"ref_roll.offset": 0.2, "ref_roll.step_amp": 0.0,
 
 
 def _run(fmu_dir, tmp_path, system, parameter_set="nominal", overrides=None, stop_time=None):
-    return orchestrator.run(fmu_dir / f"{system}.ssp", parameter_set=parameter_set, stop_time=stop_time,
+    return master.run(fmu_dir / f"{system}.ssp", parameter_set=parameter_set, stop_time=stop_time,
                             overrides=overrides, output=tmp_path / f"{system}-{parameter_set}")
 
 

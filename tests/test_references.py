@@ -10,9 +10,9 @@ import zipfile
 import numpy as np
 import pytest
 
-from controllers.attitude.laws import AttitudePID
-from toolchain.build import CATALOGUE, ROOT
-from toolchain.references import LS_REF
+from fmurig.models.controllers.attitude.laws import AttitudePID
+from fmurig.toolchain.build import CATALOGUE, ROOT
+from fmurig.toolchain.references import LS_REF
 
 
 def _folder(module):
@@ -50,19 +50,19 @@ def _pairs(name, folder):
 
 
 def test_encoder_reference_is_the_p3_60_quantization():
-    held, out = _pairs("Encoder", ROOT / "plants" / "encoder" / "reference")
+    held, out = _pairs("Encoder", ROOT / "fmurig" / "models" / "plants" / "encoder" / "reference")
     slot = 2 * math.pi / 1024
     expected = [math.trunc(a / slot) * slot if a >= 0 else math.trunc(a / slot) * slot - slot for a in held["angle"]]
     assert np.allclose(out["angle_meas"], expected, rtol=0, atol=1e-15)
 
 
 def test_rate_gyro_reference_is_its_input_without_errors():
-    held, out = _pairs("RateGyro", ROOT / "plants" / "rate_gyro" / "reference")
+    held, out = _pairs("RateGyro", ROOT / "fmurig" / "models" / "plants" / "rate_gyro" / "reference")
     assert np.array_equal(out["rate_meas"], held["rate"])
 
 
 def test_camera_reference_is_the_p3_2_to_3_4_geometry():
-    held, out = _pairs("Camera", ROOT / "plants" / "camera" / "reference")
+    held, out = _pairs("Camera", ROOT / "fmurig" / "models" / "plants" / "camera" / "reference")
     dx, dy, dz = held["los_x"], held["los_y"], held["los_z"]
     seen = (dy > 0) & (np.abs(dx / dy) <= math.tan(0.3)) & (np.abs(dz / dy) <= math.tan(0.3))
     assert np.array_equal(out["in_view"], seen.astype(float)) and seen.any()
@@ -71,7 +71,7 @@ def test_camera_reference_is_the_p3_2_to_3_4_geometry():
 
 
 def test_mixer_reference_inverts_the_q2_force_and_torque_map():
-    held, out = _pairs("Mixer", ROOT / "plants" / "mixer" / "reference")
+    held, out = _pairs("Mixer", ROOT / "fmurig" / "models" / "plants" / "mixer" / "reference")
     k1, k2, ell = 2.784, 0.05, 0.25
     # [F, τφ, τθ, τψ] = A·[δf, δr, δb, δl] (Q2 §2.3.4), solved by numpy
     a = np.array([[k1, k1, k1, k1], [0, -ell * k1, 0, ell * k1], [ell * k1, 0, -ell * k1, 0], [-k2, k2, -k2, k2]])
@@ -83,8 +83,8 @@ def test_mixer_reference_inverts_the_q2_force_and_torque_map():
 
 
 def test_attitude_pid_reference_is_its_law_sampled_every_ts_one_sample_late():
-    inputs, out = _table(ROOT / "controllers" / "attitude_pid" / "reference" / "AttitudePID_in.csv"), \
-        _table(ROOT / "controllers" / "attitude_pid" / "reference" / "AttitudePID_out.csv")
+    inputs, out = _table(ROOT / "fmurig" / "models" / "controllers" / "attitude_pid" / "reference" / "AttitudePID_in.csv"), \
+        _table(ROOT / "fmurig" / "models" / "controllers" / "attitude_pid" / "reference" / "AttitudePID_out.csv")
     law = AttitudePID(100.0 / 48.0, 3.84 / 48.0, 16.0 / 48.0, 0.005, 1.0, False)
     samples = [law.update(r, a, q, 0.002) for r, a, q in zip(inputs["ref"], inputs["angle"], inputs["rate"])]
     assert out["u"][0] == 0.0

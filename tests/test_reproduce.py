@@ -9,7 +9,7 @@ import control
 import numpy as np
 import pytest
 
-from studies.metrics import recovery_time, step_metrics
+from fmurig.studies.metrics import recovery_time, step_metrics
 
 BIN = Path(sys.executable).parent
 J, KP, KD, KI = 100.0, 10000.0, 1600.0, 384.0

@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 from lxml import etree
 
-import orchestrator
-from controllers.attitude.laws import AttitudePID
-from fmucore.sampling import SampleClock
+from fmurig import master
+from fmurig.models.controllers.attitude.laws import AttitudePID
+from fmurig.fmu.sampling import SampleClock
 from libcosim_runner import run_libcosim
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from orchestrator import ssp
-from orchestrator.errors import InputError
-from orchestrator.plan import build_plan
+from fmurig.master import ssp
+from fmurig.master.errors import InputError
+from fmurig.master.plan import build_plan
 from single_rate_host import run_single_rate
 
 T = 0.002
@@ -240,7 +240,7 @@ SHIPPED = ["pantilt_sensors", "pantilt_vision_pid", "pantilt_encoder_cascade", "
 def test_a_single_rate_fmpy_master_runs_the_same_system(fmu_dir, tmp_path, name):
     archive = fmu_dir / f"{name}.ssp"
     stop = 0.6
-    ours = orchestrator.run(archive, stop_time=stop, output=tmp_path / "ours")
+    ours = master.run(archive, stop_time=stop, output=tmp_path / "ours")
     reference = run_single_rate(archive, stop, tmp_path / "fmpy")
     assert _compare(archive, ours, reference) > 500
 
@@ -266,7 +266,7 @@ def _without_hints(archive, dest):
 def test_libcosim_without_hints_runs_the_same_system_as_jacobi(fmu_dir, tmp_path, name):
     archive = fmu_dir / f"{name}.ssp"
     stop = 0.6
-    ours = orchestrator.run(archive, algorithm="jacobi", stop_time=stop, output=tmp_path / "ours")
+    ours = master.run(archive, algorithm="jacobi", stop_time=stop, output=tmp_path / "ours")
     base = ours.metadata["base_step"]
     single = _without_hints(archive, tmp_path / archive.name)
     reference = run_libcosim(single, stop, base, {c: base for c in ours.metadata["step_sizes"]})

@@ -13,15 +13,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from toolchain import fmi_host
-from toolchain.export import export
+from fmurig.toolchain import fmi_host
+from fmurig.toolchain.export import export
 
 ROOT = Path(__file__).resolve().parent.parent
 FUZZ = ROOT / "tests" / "fuzz" / "state_frame.c"
 
 
 def _frame(guid, payload, machine=4, time=0.0):
-    """An fmurig state frame written here from the layout in fmucore/fmu_state.h."""
+    """An fmurig state frame written here from the layout in fmurig/fmu/fmu_state.h."""
     g = guid.encode()
     body = (b"fmurigST" + struct.pack("<II", 1, len(g)) + g + struct.pack("<IdQ", machine, time, len(payload))
             + payload)
@@ -113,8 +113,8 @@ SANITIZERS = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g",
 
 
 @pytest.mark.parametrize("target, sources, include", [
-    ("state_frame", [FUZZ], "fmucore"),
-    ("snapshot", [ROOT / "tests" / "fuzz" / "snapshot.c", ROOT / "orchestrator" / "stepping.c"], "orchestrator"),
+    ("state_frame", [FUZZ], "fmurig/fmu"),
+    ("snapshot", [ROOT / "tests" / "fuzz" / "snapshot.c", ROOT / "fmurig" / "master" / "stepping.c"], "fmurig/master"),
 ])
 def test_the_readers_of_saved_bytes_survive_a_fuzz_run_under_asan_and_ubsan(tmp_path, target, sources, include):
     """The FMU-state frame reader and the master core's snapshot reader, each on 20 000
@@ -177,7 +177,7 @@ def test_the_shim_the_exported_loader_and_the_core_pass_the_fmi_checks_under_asa
 PLAN_FUZZ = """
 import random, sys
 from pathlib import Path
-from toolchain import fmi_host
+from fmurig.toolchain import fmi_host
 fmu, folder, count = sys.argv[1], Path(sys.argv[2]), int(sys.argv[3])
 unpacked = fmi_host.unpack(fmu, folder / "fmu")
 lines = (unpacked.folder / "resources" / "plan.txt").read_text().splitlines()
@@ -217,14 +217,14 @@ print(f"{count} plans, no crash" if not crashed else crashed[:3])
 @given(document=st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=6),
                              lambda inner: st.lists(inner, max_size=5), max_leaves=40))
 def test_the_python_state_reader_answers_any_document_with_a_state_or_a_state_error(document):
-    """fmucore.state.restore, which every fmurig FMU runs on the payload of a frame: any
+    """fmurig.fmu.state.restore, which every fmurig FMU runs on the payload of a frame: any
     JSON document (mostly malformed tagged values) is fields or StateError, never another
     exception."""
-    from fmucore import state
+    from fmurig.fmu import state
 
     for data in (json.dumps(document).encode(), json.dumps([state.FORMAT, document]).encode(),
                  json.dumps([state.FORMAT, [["x", document]]]).encode()):
         try:
-            state.restore(data, ("plants", "fmucore", "controllers"))
+            state.restore(data, ("fmurig.models", "fmurig.fmu"))
         except state.StateError:
             pass

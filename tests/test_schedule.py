@@ -5,11 +5,11 @@ import math
 
 import numpy as np
 
-import orchestrator
-from plants.camera.vision import angular_errors
-from plants.encoder.quantization import encoder_reading
-from plants.pantilt import dynamics
-from plants.prescribed import Prescribed
+from fmurig import master
+from fmurig.models.plants.camera.vision import angular_errors
+from fmurig.models.plants.encoder.quantization import encoder_reading
+from fmurig.models.plants.pantilt import dynamics
+from fmurig.models.plants.prescribed import Prescribed
 from ssp_writer import ssd_text, write_archive
 
 DT1, DT2, STOP, KP, SLOTS = 0.04, 0.001, 2.0, 20.0, 4096
@@ -79,7 +79,7 @@ def _literal_schedule():
 
 def test_literal_type2_schedule_matches_the_orchestrator(tmp_path, fmu_dir, test_fmu_dir):
     archive = _type2_archive(tmp_path, fmu_dir, test_fmu_dir)
-    result = orchestrator.run(archive, output=tmp_path / "out")
+    result = master.run(archive, output=tmp_path / "out")
     pantilt = result["PanTilt"]
     expected = _literal_schedule()
     ours = np.column_stack([pantilt["alpha"], pantilt["beta"]])
@@ -90,6 +90,6 @@ def test_literal_type2_schedule_matches_the_orchestrator(tmp_path, fmu_dir, test
     camera = result["Camera"]
     assert camera["in_view"][camera["time"] >= 1.0].all()
     # and Jacobi stepping (every sensor a step late) does not give this trajectory
-    jacobi = orchestrator.run(archive, algorithm="jacobi", output=tmp_path / "jacobi")["PanTilt"]
+    jacobi = master.run(archive, algorithm="jacobi", output=tmp_path / "jacobi")["PanTilt"]
     assert np.abs(jacobi["alpha"] - expected[:, 0]).max() > 1e-6
     assert math.isfinite(ours.sum())

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from fmu_driver import open_instance
-from plants.camera.vision import angular_errors
-from plants.encoder.quantization import encoder_reading
+from fmurig.models.plants.camera.vision import angular_errors
+from fmurig.models.plants.encoder.quantization import encoder_reading
 
 RHO_AZ, RHO_EL = 0.3, 0.2
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from orchestrator import ssp
-from orchestrator.errors import InputError
-from orchestrator.plan import build_plan
+from fmurig.master import ssp
+from fmurig.master.errors import InputError
+from fmurig.master.plan import build_plan
 from single_rate_host import strict_values
 from ssp_writer import ssd_text, write_archive
 
@@ -104,7 +104,7 @@ def test_a_variant_that_describes_another_system_is_refused(fmu_dir, tmp_path):
 def test_every_connection_of_every_archive_joins_equal_declared_units(fmu_dir, tmp_path):
     from fmpy import read_model_description
 
-    from toolchain.model_description import BASE_UNITS
+    from fmurig.toolchain.model_description import BASE_UNITS
 
     SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
     joined = 0
@@ -213,12 +213,12 @@ def test_the_single_rate_forms_pass_omsimulators_import_rules_the_hinted_fail_on
 
 
 def test_fmurig_runs_the_single_rate_form_exactly_as_the_archive_with_hints(fmu_dir, tmp_path):
-    import orchestrator
+    from fmurig import master
 
     for name in ("pantilt_gyro_fuzzy", "quadrotor_rig_pid"):
-        hinted = orchestrator.run(fmu_dir / f"{name}.ssp", parameter_set="noisy" if name.startswith("pantilt")
+        hinted = master.run(fmu_dir / f"{name}.ssp", parameter_set="noisy" if name.startswith("pantilt")
                                   else None, stop_time=0.5, output=tmp_path / name)
-        single = orchestrator.run(fmu_dir / "single-rate" / f"{name}.ssp", stop_time=0.5,
+        single = master.run(fmu_dir / "single-rate" / f"{name}.ssp", stop_time=0.5,
                                   parameter_set="noisy" if name.startswith("pantilt") else None,
                                   output=tmp_path / f"{name}-single")
         assert hinted.metadata["step_sizes"] == single.metadata["step_sizes"]

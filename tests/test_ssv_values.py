@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import InputError, build_plan, load_system
+from fmurig.master import InputError, build_plan, load_system
 from ssp_writer import ssd_text
 
 FMURIG = str(Path(sys.executable).parent / "fmurig")

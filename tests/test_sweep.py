@@ -11,10 +11,10 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-import orchestrator
-from orchestrator.errors import InputError
-from studies.sweep import Sweep
-from studies.variations import load_study, parse_variation, run_seed, run_specs
+from fmurig import master
+from fmurig.master.errors import InputError
+from fmurig.studies.sweep import Sweep
+from fmurig.studies.variations import load_study, parse_variation, run_seed, run_specs
 
 pytestmark = pytest.mark.serial   # local Dask clusters of two worker processes: run alone
 
@@ -153,7 +153,7 @@ def test_plot_sweep_writes_metric_and_histogram_figures(fmu_dir, tmp_path):
     assert bad.returncode == 2 and "--x 'nope'" in bad.stderr
 
 
-@pytest.mark.parametrize("study", sorted((ROOT / "ssp" / "studies").glob("*.toml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("study", sorted((ROOT / "fmurig" / "systems" / "studies").glob("*.toml")), ids=lambda p: p.stem)
 def test_shipped_studies_validate(fmu_dir, tmp_path, study):
     spec = load_study(study)
     sweep = Sweep(fmu_dir / f"{spec['system']}.ssp", spec.get("parameter_set"), spec["vary"],
@@ -173,17 +173,17 @@ def test_bad_sweeps_name_the_culprit(fmu_dir, tmp_path):
 
 
 def test_step_size_override_changes_a_components_rate(fmu_dir, tmp_path):
-    result = orchestrator.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, output=tmp_path / "r",
+    result = master.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, output=tmp_path / "r",
                               step_sizes={"Camera": 0.02, "VisionPID": 0.02})
     assert result.metadata["step_sizes"]["Camera"] == pytest.approx(0.02)
     assert len(result["Camera"]["time"]) == 51
     assert json.loads((tmp_path / "r" / "run.json").read_text())["step_sizes"]["PanTilt"] == pytest.approx(0.001)
     with pytest.raises(InputError, match="--step-size 'Cam=0.02': unknown component"):
-        orchestrator.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, step_sizes={"Cam": 0.02})
+        master.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, step_sizes={"Cam": 0.02})
 
 
 def test_sweep_plot_labels_say_what_a_column_measures():
-    from studies.metrics import label
+    from fmurig.studies.metrics import label
 
     assert label("Plant.phi:settling_time_s") == "Plant.phi settling time [s]"
     assert label("Plant.phi:overshoot_pct") == "Plant.phi overshoot [%]"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from fmurig.cli import main
-from studies.tuning import growth_rate, ziegler_nichols_experiment
+from fmurig.studies.tuning import growth_rate, ziegler_nichols_experiment
 from ssp_writer import ssd_text, write_archive
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from toolchain.build import ROOT
+from fmurig.toolchain.build import ROOT
 
 pytestmark = pytest.mark.slow   # over ~20 s (make test runs it too)
 
@@ -35,8 +35,17 @@ def test_a_wheel_in_a_fresh_venv_builds_and_runs_from_an_empty_folder(tmp_path):
     empty = tmp_path / "user"
     empty.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    where = _run([venv / "bin" / "python", "-c", "import orchestrator, toolchain, studies, ssp; "
-                  "print(orchestrator.__file__, ssp.__file__)"], empty, env=env)
+    # exactly one top-level package, and a user's own folders of common names shadow nothing
+    record = next(fresh_purelib.glob("fmurig-*.dist-info")) / "RECORD"
+    tops = {line.split("/")[0] for line in record.read_text().splitlines() if "/" in line.split(",")[0]}
+    assert {t for t in tops if not t.endswith(".dist-info") and t != ".."} == {"fmurig"}, tops
+    (empty / "studies.py").write_text("raise SystemExit('the user studies.py ran')\n")
+    (empty / "orchestrator.py").write_text("raise SystemExit('the user orchestrator.py ran')\n")
+    for folder in ("plants", "toolchain", "ssp"):
+        (empty / folder).mkdir()
+        (empty / folder / "__init__.py").write_text(f"raise SystemExit('the user {folder} ran')\n")
+    where = _run([venv / "bin" / "python", "-c", "from fmurig import master, systems; "
+                  "print(master.__file__, systems.__file__)"], empty, env=env)
     assert str(fresh_purelib) in where and str(ROOT) not in where, where
     built = _run([venv / "bin" / "fmurig", "build"], empty, env=env)
     assert "packed" in built and (empty / "fmus" / "pantilt_sensors.ssp").is_file()
@@ -44,9 +53,8 @@ def test_a_wheel_in_a_fresh_venv_builds_and_runs_from_an_empty_folder(tmp_path):
     ran = _run([venv / "bin" / "fmurig", "run", "pantilt_sensors", "--stop-time", "0.1"], empty, env=env)
     assert "pantilt_sensors: completed" in ran
     assert (empty / "results" / "pantilt_sensors" / "PanTilt.csv").is_file()
-    studies = _run([venv / "bin" / "python", "-c", "import ssp, pathlib; "
-                    "print(len(list(pathlib.Path(ssp.__file__).parent.glob('studies/*.toml'))))"], empty, env=env)
-    assert int(studies) >= 7
+    studies = _run([venv / "bin" / "python", "-m", "fmurig", "list", "studies"], empty, env=env)
+    assert len(studies.split("\n")) >= 7, studies
     # the documentation comes with it, and runs a checkpointed system (stepping.h included)
     docs = venv / "share" / "fmurig" / "docs"
     assert (docs / "master_timing.md").is_file() and (docs / "README.md").is_file()

@@ -1,5 +1,5 @@
 /*
- * Fuzz target for the master core's snapshot reader (orchestrator/stepping.c,
+ * Fuzz target for the master core's snapshot reader (fmurig/master/stepping.c,
  * loop_restore), which reads the snapshot part of every checkpoint and of an exported
  * system's FMU state.
  *

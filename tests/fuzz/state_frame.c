@@ -1,5 +1,5 @@
 /*
- * Fuzz target for the FMU-state frame reader (fmucore/fmu_state.h), the parser every
+ * Fuzz target for the FMU-state frame reader (fmurig/fmu/fmu_state.h), the parser every
  * fmurig binary runs on the bytes of fmi2DeSerializeFMUstate.
  *
  * Built with AddressSanitizer and UndefinedBehaviorSanitizer by tests/test_saved_state.py:

@@ -1,7 +1,7 @@
 """Stand-in controllers for the type-2 schedule test (the real controllers are tested elsewhere)."""
 from pythonfmu import DefaultExperiment
 
-from fmucore import Slave
+from fmurig.fmu import Slave
 
 
 class OuterStandIn(Slave):

@@ -3,7 +3,7 @@ import time
 
 from pythonfmu import DefaultExperiment
 
-from fmucore import Slave
+from fmurig.fmu import Slave
 
 
 class Clock(Slave):

@@ -1,0 +1,38 @@
+"""fmurig's co-simulation master: reading and checking SSP systems, running them with
+each FMU at its own communication step (docs/master_timing.md), recording the results.
+
+It runs any FMI 2.0 co-simulation FMU through FMI and imports no model code. Its public
+API — what the studies and users import — is this package's namespace:
+
+    from fmurig import master
+    result = master.run("pantilt_sensors", parameter_set="ship", stop_time=2.0)
+    result["PanTilt"]["alpha"]
+"""
+import importlib
+
+# Each name is imported from its module when first used: `fmurig --help` or a command that
+# only reads a table does not pay for numpy, fmpy and the stepping library.
+_WHERE = {
+    "RESULTS": "api", "RunResult": "api", "built_systems_folder": "api", "resolve_system": "api", "run": "api",
+    "InputError": "errors", "RunFailure": "errors", "RunInterrupted": "errors", "ValueRefused": "errors",
+    "lock_folder": "files", "new_file": "files", "own_folder": "files", "plain_name": "files", "read_json": "files",
+    "replace_atomically": "files",
+    "write_new": "files", "DeferredSignals": "interrupts", "FEEDTHROUGH": "plan", "JACOBI": "plan",
+    "build_plan": "plan", "model_description": "variables", "settable": "values", "xsd_double": "values",
+    "changeable": "values", "read_checkpoint": "checkpoints",
+    "read_table": "recording", "load_system": "ssp",
+}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name not in _WHERE:
+        raise AttributeError(f"module 'fmurig.master' has no attribute '{name}'")
+    module = importlib.import_module(f"fmurig.master.{_WHERE[name]}")
+    value = getattr(module, "load" if name == "load_system" else name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))

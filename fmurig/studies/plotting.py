@@ -1,0 +1,187 @@
+"""`fmurig plot RESULTS`: one PNG per component of a run; `fmurig plot-sweep`: a sweep's metrics."""
+import re
+from pathlib import Path
+
+from fmurig.master import InputError, new_file, read_json
+
+
+def plot_results(results, output=None, warn=None):
+    """Write `<output>/<component>.png` for each component of a run; returns the paths.
+    `warn(message)` hears of a completed run's table that ends before the run did."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from fmurig.master import RunResult
+
+    results = Path(results)
+    if not (results / "run.json").is_file():
+        raise InputError(f"{results}: no run.json (not a results folder)")
+    result = RunResult(results)
+    metadata = result.metadata
+    numbers = (int, float)
+    if not (isinstance(metadata.get("base_step"), numbers) and isinstance(metadata["step_sizes"], dict)
+            and all(isinstance(s, numbers) for s in metadata["step_sizes"].values())):
+        raise InputError(f"{results}/run.json: 'base_step' and 'step_sizes' must be numbers (a damaged run.json)")
+    output = _folder(Path(output) if output else results / "plots")
+    written = []
+    for component, step in metadata["step_sizes"].items():
+        table = result[component]
+        if warn is not None:
+            _check_complete(metadata, component, step, table["time"], warn)
+        columns = [c for c in table if c != "time"]
+        if not columns or len(table["time"]) == 0:
+            continue
+        fig, axes = plt.subplots(len(columns), 1, sharex=True, squeeze=False, layout="constrained",
+                                 figsize=(8, 1.6 + 1.4 * len(columns)))
+        units = metadata.get("units", {}).get(component, {}) if isinstance(metadata.get("units"), dict) else {}
+        for ax, column in zip(axes[:, 0], columns):
+            ax.plot(table["time"], table[column], drawstyle="steps-post" if step > metadata["base_step"] else "default")
+            unit = units.get(column) if isinstance(units, dict) else None
+            ax.set_ylabel(f"{column} [{unit}]" if isinstance(unit, str) and unit else column, fontsize=8)
+            ax.grid(True, alpha=0.3)
+        axes[-1, 0].set_xlabel("time [s]")
+        fig.suptitle(f"{metadata.get('system')} / {component} (step {step:g} s, "
+                     f"parameter set {metadata.get('parameter_set')})", fontsize=10)
+        written.append(_save(fig, output / f"{component}.png"))
+    return written
+
+
+def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False):
+    """`fmurig plot-sweep`: for each metric, its value against one varied parameter (mean
+    and ±1 standard deviation per value, every run as a dot; binned for continuous values),
+    one curve per value of a second varied parameter `group` if given, and its histogram
+    over the completed runs. Returns the paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from fmurig.studies.metrics import label as metric_label
+
+    sweep = Path(sweep)
+    table_path, definition_path = sweep / "sweep.parquet", sweep / "sweep.json"
+    if not table_path.is_file() or not definition_path.is_file():
+        raise InputError(f"{sweep}: no sweep.parquet/sweep.json (not a sweep folder)")
+    try:
+        definition = read_json(definition_path)
+        table = pq.read_table(table_path).to_pydict()
+    except (OSError, ValueError) as exc:   # damaged files: what json and pyarrow raise
+        raise InputError(f"{sweep}: not a readable sweep ({exc})") from None
+    if not (isinstance(definition, dict) and isinstance(definition.get("variations"), list)
+            and all(isinstance(v, str) for v in definition["variations"])):
+        raise InputError(f"{definition_path}: not a sweep definition (no list of variations)")
+    if not {"run", "status"} <= set(table):
+        raise InputError(f"{table_path}: not a sweep table (no 'run' and 'status' columns)")
+    varied = [c for c in table if c not in ("run", "seed", "status", "message")
+              and any(c in v.split("=")[0].split(",") for v in definition["variations"])]
+    x = x or (varied[0] if varied else None)
+    for option, name in (("--x", x), ("--group", group)):
+        if name is not None and name not in table:
+            raise InputError(f"{option} '{name}': not a column of the sweep (varied: {', '.join(varied) or 'none'})")
+    columns = metrics or [c for c in table if c not in ("run", "seed", "status", "message") and c not in varied]
+    missing = [c for c in columns if c not in table]
+    if missing:
+        raise InputError(f"--metrics: no column {', '.join(missing)}")
+    ok = np.array([s == "completed" for s in table["status"]])
+    output = _folder(Path(output) if output else sweep / "plots")
+    written = []
+    for column in columns:
+        values = _numbers(table, column, table_path)[ok]
+        finite = np.isfinite(values)
+        safe = _file_safe(column)
+        if x is not None:
+            xs = _numbers(table, x, table_path)[ok]
+            fig, ax = plt.subplots(figsize=(7, 4))
+            ax.plot(xs[finite], values[finite], ".", alpha=0.4, label="runs")
+            groups = _numbers(table, group, table_path)[ok] if group else np.zeros(len(xs))
+            for value in np.unique(groups[finite]):
+                member = finite & (groups == value)
+                centres, means, spreads = _binned(xs[member], values[member])
+                label = f"{metric_label(group)} = {value:g}" if group else "mean ± 1 sd"
+                ax.errorbar(centres, means, yerr=spreads, fmt="o-", capsize=3, label=label)
+            if log_y:
+                ax.set_yscale("log")
+            ax.set_xlabel(metric_label(x))
+            ax.set_ylabel(metric_label(column))
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8)
+            ax.set_title(f"{definition.get('system', sweep.name)}: {metric_label(column)} vs {metric_label(x)} "
+                         f"({int(ok.sum())} runs)", fontsize=10)
+            name = f"{safe}_vs_{_file_safe(x)}" + (f"_by_{_file_safe(group)}" if group else "")
+            written.append(_save(fig, output / f"{name}.png"))
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.hist(values[finite], bins=min(30, max(5, int(np.sqrt(finite.sum())) + 1)))
+        ax.set_xlabel(metric_label(column))
+        ax.set_ylabel("runs")
+        ax.set_title(f"{definition.get('system', sweep.name)}: {metric_label(column)} ({int(finite.sum())} runs)",
+                     fontsize=10)
+        written.append(_save(fig, output / f"{safe}_histogram.png"))
+    return written
+
+
+def _numbers(table, column, where):
+    """A sweep column as floats (None as NaN), or InputError naming a column of text."""
+    import numpy as np
+
+    try:
+        return np.array([np.nan if v is None else v for v in table[column]], float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: column '{column}' is not numeric") from None
+
+
+def _check_complete(metadata, component, step, times, warn):
+    """A completed run's table reaches its last communication point, within one step of
+    the run's end."""
+    end = metadata.get("time")
+    if metadata.get("status") != "completed" or not isinstance(end, (int, float)):
+        return
+    last = float(times[-1]) if len(times) else None
+    if last is None or last < end - step - 1e-9 * max(1.0, abs(end)):
+        reached = "has no rows" if last is None else f"ends at t={last:.9g} s"
+        warn(f"table '{component}' {reached}, but the run completed at t={end:.9g} s (run.json): "
+             "the table was cut short")
+
+
+def _folder(path):
+    """`path` as a folder for figures, or InputError."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--output {path}: cannot write figures there ({exc.strerror})") from None
+    return path
+
+
+def _save(fig, path):
+    import matplotlib.pyplot as plt
+
+    if not fig.get_constrained_layout():
+        fig.tight_layout()
+    try:
+        with new_file(path, binary=True) as handle:
+            fig.savefig(handle, dpi=100, format="png")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write the figure ({exc.strerror})") from None
+    finally:
+        plt.close(fig)
+    return path
+
+
+def _file_safe(name):
+    return re.sub(r"[^\w.-]+", "_", name)
+
+
+def _binned(xs, values, bins=10):
+    """(centres, means, standard deviations): per distinct x, or in equal-width bins."""
+    import numpy as np
+
+    distinct = np.unique(xs)
+    if len(distinct) <= 20:
+        groups = [(v, values[xs == v]) for v in distinct]
+    else:
+        edges = np.linspace(xs.min(), xs.max(), bins + 1)
+        index = np.clip(np.digitize(xs, edges) - 1, 0, bins - 1)
+        groups = [((edges[i] + edges[i + 1]) / 2, values[index == i]) for i in range(bins) if (index == i).any()]
+    return (np.array([g[0] for g in groups]), np.array([g[1].mean() for g in groups]),
+            np.array([g[1].std() for g in groups]))
