@@ -19,7 +19,7 @@ def _flagship_run():
 
     with tempfile.TemporaryDirectory(prefix="fmurig_bench_costs_") as output:
         result = master.run("pantilt_gyro_fuzzy", parameter_set="ship", stop_time=STOP, output=output,
-                                  format="parquet")
+                            format="parquet")
         meta = result.metadata
         recorded = {"u": result["RateStabilizer"], "target": result["Target"], "camera": result["Camera"]}
     costs = {name: seconds / round(STOP / meta["step_sizes"][name])

@@ -27,8 +27,8 @@ def measure():
         started = time.perf_counter()
         # the transient alone: to one base step past the checkpoint
         transient = master.run(archive, parameter_set="noisy", stop_time=CHECKPOINT + 0.001,
-                                     checkpoint_at=[CHECKPOINT],
-                                     overrides={"Target.x_step_time": STEP_TIME}, output=folder / "transient")
+                               checkpoint_at=[CHECKPOINT],
+                               overrides={"Target.x_step_time": STEP_TIME}, output=folder / "transient")
         checkpoint_seconds = time.perf_counter() - started
         # the noise of every full run is the checkpointed run's: the same seeds
         seeds = [f"{component}.seed=[{seed}]" for component, seed in transient.metadata["seeds"].items()]

@@ -79,7 +79,10 @@ def _run(p):
                    help="replace a component's communication step (a multiple of the base step)")
     p.add_argument("--record", action="append", metavar="COMPONENT.VARIABLE",
                    help="record a variable besides the outputs (repeatable)")
-    p.add_argument("--output", help="results folder (default: results/<system>)")
+    p.add_argument("--output", help="results folder (default: results/<system>/<parameter set>, "
+                   "or results/<system>/<set>_from_<T> for --resume)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the results in the output folder (without it a folder holding results is refused)")
     p.add_argument("--format", default="csv", choices=("csv", "parquet"), help="table format")
     p.add_argument("--checkpoint-at", nargs="+", action="extend", type=_number, metavar="T",
                    help="save the running system at these times [s] into OUTPUT/checkpoints/T")

@@ -142,11 +142,12 @@ def _run(args):
     elif not args.system:
         raise InputError("run: give SYSTEM (or --resume CHECKPOINT)")
     result = master.run(args.system, parameter_set=args.parameter_set,
-                              stop_time=args.stop_time, overrides=pairs(args.set, "--set"),
-                              algorithm=args.algorithm, output=args.output, format=args.format,
-                              record=args.record or (), progress=_progress_bar(),
-                              step_sizes=pairs(args.step_size, "--step-size"),
-                              checkpoint_at=args.checkpoint_at or (), resume=args.resume)
+                        stop_time=args.stop_time, overrides=pairs(args.set, "--set"),
+                        algorithm=args.algorithm, output=args.output or master.DEFAULT_OUTPUT,
+                        format=args.format, overwrite=args.overwrite,
+                        record=args.record or (), progress=_progress_bar(),
+                        step_sizes=pairs(args.step_size, "--step-size"),
+                        checkpoint_at=args.checkpoint_at or (), resume=args.resume)
     print(_summary(result))
     return 0
 

@@ -63,14 +63,14 @@ def test_a_checkpoint_inside_a_camera_frame_resumes_exactly(fmu_dir, tmp_path, a
     later stop time than the checkpointed run's, against a run straight to it."""
     archive = fmu_dir / "pantilt_vision_pid.ssp"
     master.run(archive, stop_time=1.0, algorithm=algorithm, checkpoint_at=[0.3, 0.61],
-                     overrides={"Target.x_step_amp": 2.0, "Target.x_step_time": 0.5},
-                     output=tmp_path / "first", progress=None)
+               overrides={"Target.x_step_amp": 2.0, "Target.x_step_time": 0.5},
+               output=tmp_path / "first", progress=None)
     straight = master.run(archive, stop_time=1.5, algorithm=algorithm,
-                                overrides={"Target.x_step_amp": 2.0, "Target.x_step_time": 0.5},
-                                output=tmp_path / "straight")
+                          overrides={"Target.x_step_amp": 2.0, "Target.x_step_time": 0.5},
+                          output=tmp_path / "straight")
     assert sorted(p.name for p in (tmp_path / "first" / "checkpoints").iterdir()) == ["0.3", "0.61"]
     resumed = master.run(None, resume=tmp_path / "first" / "checkpoints" / "0.61", stop_time=1.5,
-                               output=tmp_path / "resumed")
+                         output=tmp_path / "resumed")
     _same_tables_from(straight.output, resumed.output, 0.61)
     assert resumed.metadata["algorithm"] == algorithm
 
@@ -154,10 +154,10 @@ def test_a_tunable_parameter_changed_at_resume_acts_from_there(fmu_dir, checkpoi
     run that had the step from the start (it acts only after 0.2 s)."""
     archive = fmu_dir / "pantilt_encoder_cascade.ssp"
     straight = master.run(archive, stop_time=0.4, output=tmp_path / "straight",
-                                overrides={"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3})
+                          overrides={"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3})
     plain = master.run(archive, stop_time=0.4, output=tmp_path / "plain")
     changed = master.run(None, resume=checkpoint, output=tmp_path / "changed",
-                               overrides={"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3})
+                         overrides={"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3})
     _same_tables_from(straight.output, changed.output, 0.2)
     assert changed["Target"]["x"][-1] == pytest.approx(plain["Target"]["x"][-1] + 1.0, abs=1e-12)
     assert changed.metadata["resumed_from"]["changes"] == {"Target.x_step_amp": 1.0, "Target.x_step_time": 0.3}
@@ -200,7 +200,7 @@ def test_a_warm_start_sweep_gives_the_full_sweeps_rows(fmu_dir, tmp_path):
 
     archive = fmu_dir / "pantilt_vision_pid.ssp"
     transient = master.run(archive, stop_time=0.401, checkpoint_at=[0.4], output=tmp_path / "transient",
-                                 overrides={"Target.x_step_time": 0.5})
+                           overrides={"Target.x_step_time": 0.5})
     seeds = [f"{c}.seed=[{s}]" for c, s in transient.metadata["seeds"].items()]
     metrics = ["final:PanTilt.alpha", "final:VisionPID.u1"]
     full = Sweep(archive, None, ["Target.x_step_amp=[0.5, 2.0]", "Target.x_step_time=[0.5]", *seeds],

@@ -25,7 +25,7 @@ STOP = 0.2
 
 def _reference(fmu_dir, tmp_path, system, algorithm="feedthrough", overrides=None):
     return master.run(fmu_dir / f"{system}.ssp", stop_time=STOP, algorithm=algorithm, overrides=overrides,
-                            output=tmp_path / f"run-{system}-{algorithm}")
+                      output=tmp_path / f"run-{system}-{algorithm}")
 
 
 def _assert_equal(columns, run, first_time=0.0):

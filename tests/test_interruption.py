@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from fmurig import master
-from fmurig.master.api import RunResult
+from fmurig.master.result import Result
 
 pytestmark = pytest.mark.serial   # signals at chosen moments and wall-time windows: run alone
 
@@ -40,7 +40,7 @@ def _assert_consistent(output):
     meta = json.loads((output / "run.json").read_text())
     assert meta["status"] == "interrupted", meta
     assert "component" not in (meta["message"] or ""), meta["message"]
-    result = RunResult(output)
+    result = Result.load(output)
     for component, step in meta["step_sizes"].items():
         times = result[component]["time"]
         if meta["ticks"] < 0:
@@ -149,7 +149,7 @@ def test_a_second_sigint_during_a_slow_step_stops_at_once(test_fmu_dir, tmp_path
     meta = _assert_consistent(output)
     assert meta["time"] == pytest.approx(0.3), meta
     assert "twice" in meta["message"]
-    assert RunResult(output)["clock"]["t"][-1] == pytest.approx(0.3)
+    assert Result.load(output)["clock"]["t"][-1] == pytest.approx(0.3)
     assert _temporary_folders(tmp) == []
 
 
@@ -187,7 +187,7 @@ def test_sigkill_leaves_every_table_readable_up_to_two_seconds_before(fmu_dir, t
     assert reached > 0
     meta = json.loads((output / "run.json").read_text())
     assert meta["status"] == "running"   # a killed run is recognizable
-    result = RunResult(output)
+    result = Result.load(output)
     for component, step in meta["step_sizes"].items():
         times = result[component]["time"]
         assert np.all(np.diff(times) > 0)
@@ -266,7 +266,7 @@ def _assert_failed_but_readable(output, culprit):
     meta = json.loads((output / "run.json").read_text())
     assert meta["status"] == "failed", meta
     assert culprit in meta["message"], meta["message"]
-    result = RunResult(output)
+    result = Result.load(output)
     lengths = []
     for component, step in meta["step_sizes"].items():
         times = result[component]["time"]

@@ -49,20 +49,20 @@ def test_same_seed_same_archive_gives_byte_identical_results(fmu_dir, tmp_path):
     archive = fmu_dir / "pantilt_sensors.ssp"
     for fmt in ("csv", "parquet"):
         runs = [master.run(archive, parameter_set="noisy", stop_time=0.3, format=fmt,
-                                 output=tmp_path / f"{fmt}{i}") for i in range(2)]
+                           output=tmp_path / f"{fmt}{i}") for i in range(2)]
         files = sorted(p.name for p in runs[0].output.glob(f"*.{fmt}"))
         assert len(files) == 9
         for name in files:
             assert (runs[0].output / name).read_bytes() == (runs[1].output / name).read_bytes(), name
     other = master.run(archive, parameter_set="noisy", stop_time=0.3,
-                             overrides={"Camera.seed": 8}, output=tmp_path / "other")
+                       overrides={"Camera.seed": 8}, output=tmp_path / "other")
     assert (other.output / "Camera.csv").read_bytes() != (runs[0].output.parent / "csv0" / "Camera.csv").read_bytes()
 
 
 def test_results_layout_and_metadata(fmu_dir, tmp_path):
     result = master.run(fmu_dir / "pantilt_sensors.ssp", parameter_set="ship", stop_time=0.2,
-                              overrides={"PanTilt.tc1": 0.002}, record=["PanTilt.i1_0"],
-                              output=tmp_path / "out")
+                        overrides={"PanTilt.tc1": 0.002}, record=["PanTilt.i1_0"],
+                        output=tmp_path / "out")
     header = (tmp_path / "out" / "PanTilt.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "time" and "los_x" in header and header[-1] == "i1_0"
     camera = result["Camera"]
@@ -82,8 +82,8 @@ def test_results_layout_and_metadata(fmu_dir, tmp_path):
 def test_the_stepping_loop_is_compiled_into_the_users_cache(fmu_dir, tmp_path):
     """A fresh cache (as on a new machine or worker): the first run compiles stepping.c
     with the C compiler and runs with it."""
-    script = ("import orchestrator, sys\n"
-              f"fmurig.master.run({str(fmu_dir / 'pantilt_sensors.ssp')!r}, stop_time=0.05, output=sys.argv[1])\n")
+    script = ("import sys\nfrom fmurig import master\n"
+              f"master.run({str(fmu_dir / 'pantilt_sensors.ssp')!r}, stop_time=0.05, output=sys.argv[1])\n")
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
     subprocess.run([sys.executable, "-c", script, str(tmp_path / "out")], check=True, env=env)
     assert [p.name.split("-")[0] for p in (tmp_path / "cache" / "fmurig").glob("*.so")] == ["stepping"]
@@ -138,8 +138,8 @@ def test_cli_run_prints_a_summary_and_plot_writes_figures(fmu_dir, tmp_path):
 def test_the_stepping_loop_makes_no_invalid_memory_access(fmu_dir, tmp_path):
     """A short run of the flagship under valgrind: no report involves the C tick loop or
     the FMUs' binaries (CPython's own reports without its suppressions are ignored)."""
-    script = ("import orchestrator, sys\n"
-              f"fmurig.master.run({str(fmu_dir / 'pantilt_gyro_fuzzy.ssp')!r}, parameter_set='ship',"
+    script = ("import sys\nfrom fmurig import master\n"
+              f"master.run({str(fmu_dir / 'pantilt_gyro_fuzzy.ssp')!r}, parameter_set='ship',"
               " stop_time=0.1, output=sys.argv[1], format='parquet')\n")
     result = subprocess.run(["valgrind", "--num-callers=30", sys.executable, "-c", script, str(tmp_path)],
                             capture_output=True, text=True, timeout=900,

@@ -19,8 +19,8 @@ THESIS = {"M2": 4 * DELTA / 0.3, "M3": 0.3 / (8 * DELTA)}
 def _pointing(fmu_dir, tmp_path, system, parameter_set, algorithm="feedthrough", latency=0.0, stop=STOP):
     overrides = {"Camera.extra_latency": latency} if latency else {}
     result = master.run(fmu_dir / f"{system}.ssp", parameter_set=parameter_set, stop_time=stop,
-                              algorithm=algorithm, overrides=overrides,
-                              output=tmp_path / f"{system}-{parameter_set}-{algorithm}-{latency}")
+                        algorithm=algorithm, overrides=overrides,
+                        output=tmp_path / f"{system}-{parameter_set}-{algorithm}-{latency}")
     plant = result["PanTilt"]
     return plant["time"], plant["pointing_error"], result["Camera"]["in_view"]
 

@@ -30,7 +30,7 @@ def test_type3_keeps_its_rate_loop_when_the_target_leaves_the_view(fmu_dir, tmp_
     keeps running, so on the moving ship the camera holds still in inertial space (with
     the voltages zeroed, as types 1 and 2 do, it rode the ship at 0.16 rad/s RMS)."""
     result = master.run(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set="ship", stop_time=8.0,
-                              overrides={"Target.x_step_amp": 20.0, "Target.x_step_time": 3.0}, output=tmp_path / "t3")
+                        overrides={"Target.x_step_amp": 20.0, "Target.x_step_time": 3.0}, output=tmp_path / "t3")
     camera, plant = result["Camera"], result["PanTilt"]
     assert camera["in_view"][camera["time"] < 3.0].all()
     left = camera["time"][~camera["in_view"].astype(bool)]

@@ -13,7 +13,7 @@ CONSTANT_REFERENCES = {"ref_roll.offset": 0.2, "ref_roll.step_amp": 0.0,
 
 def _run(fmu_dir, tmp_path, system, parameter_set="nominal", overrides=None, stop_time=None):
     return master.run(fmu_dir / f"{system}.ssp", parameter_set=parameter_set, stop_time=stop_time,
-                            overrides=overrides, output=tmp_path / f"{system}-{parameter_set}")
+                      overrides=overrides, output=tmp_path / f"{system}-{parameter_set}")
 
 
 @pytest.mark.parametrize("plant", PLANTS)

@@ -143,9 +143,9 @@ def test_the_shim_the_exported_loader_and_the_core_pass_the_fmi_checks_under_asa
     env = dict(os.environ, FMURIG_SANITIZE="address,undefined", ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
                UBSAN_OPTIONS="print_stacktrace=1", XDG_CACHE_HOME=str(tmp_path / "cache"))
     python = [sys.executable, "-c"]
-    subprocess.run(python + [f"from toolchain.build import build_all; build_all({str(tmp_path)!r}, names=['Camera'])"],
+    subprocess.run(python + [f"from fmurig.toolchain.build import build_all; build_all({str(tmp_path)!r}, names=['Camera'])"],
                    env=env, check=True, capture_output=True, timeout=600)
-    subprocess.run(python + ["from toolchain.export import export; export("
+    subprocess.run(python + ["from fmurig.toolchain.export import export; export("
                              f"{str(fmu_dir / 'quadrotor_identified_pid.ssp')!r}, output={str(tmp_path / 'q.fmu')!r}, "
                              "reference=False)"], env=env, check=True, capture_output=True, timeout=600)
     preloaded = dict(env, LD_PRELOAD=_libasan())
@@ -155,7 +155,7 @@ def test_the_shim_the_exported_loader_and_the_core_pass_the_fmi_checks_under_asa
     assert result.returncode == 0 and "2 of 2 FMUs pass: 0 failed, 0 warned" in result.stdout, result.stdout
     crafted = tmp_path / "crafted.bin"
     crafted.write_bytes(b"fmurigST" + struct.pack("<II", 1, 24) + bytes(12))
-    script = ("import sys; from toolchain import fmi_host\n"
+    script = ("import sys; from fmurig.toolchain import fmi_host\n"
               "for path in sys.argv[1:-1]:\n"
               "    u = fmi_host.unpack(path, path + '.unpacked')\n"
               "    run = fmi_host.run_script(u.load(0) + ['initialize 0 0 1', f'restore 0 {sys.argv[-1]}', "

@@ -217,10 +217,10 @@ def test_fmurig_runs_the_single_rate_form_exactly_as_the_archive_with_hints(fmu_
 
     for name in ("pantilt_gyro_fuzzy", "quadrotor_rig_pid"):
         hinted = master.run(fmu_dir / f"{name}.ssp", parameter_set="noisy" if name.startswith("pantilt")
-                                  else None, stop_time=0.5, output=tmp_path / name)
+                            else None, stop_time=0.5, output=tmp_path / name)
         single = master.run(fmu_dir / "single-rate" / f"{name}.ssp", stop_time=0.5,
-                                  parameter_set="noisy" if name.startswith("pantilt") else None,
-                                  output=tmp_path / f"{name}-single")
+                            parameter_set="noisy" if name.startswith("pantilt") else None,
+                            output=tmp_path / f"{name}-single")
         assert hinted.metadata["step_sizes"] == single.metadata["step_sizes"]
         for component in hinted.components:
             for column, values in hinted[component].items():

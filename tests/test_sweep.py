@@ -174,7 +174,7 @@ def test_bad_sweeps_name_the_culprit(fmu_dir, tmp_path):
 
 def test_step_size_override_changes_a_components_rate(fmu_dir, tmp_path):
     result = master.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=1.0, output=tmp_path / "r",
-                              step_sizes={"Camera": 0.02, "VisionPID": 0.02})
+                        step_sizes={"Camera": 0.02, "VisionPID": 0.02})
     assert result.metadata["step_sizes"]["Camera"] == pytest.approx(0.02)
     assert len(result["Camera"]["time"]) == 51
     assert json.loads((tmp_path / "r" / "run.json").read_text())["step_sizes"]["PanTilt"] == pytest.approx(0.001)

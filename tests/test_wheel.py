@@ -52,15 +52,16 @@ def test_a_wheel_in_a_fresh_venv_builds_and_runs_from_an_empty_folder(tmp_path):
     assert (empty / "fmus" / "PanTilt.fmu").is_file()
     ran = _run([venv / "bin" / "fmurig", "run", "pantilt_sensors", "--stop-time", "0.1"], empty, env=env)
     assert "pantilt_sensors: completed" in ran
-    assert (empty / "results" / "pantilt_sensors" / "PanTilt.csv").is_file()
+    assert (empty / "results" / "pantilt_sensors" / "nominal" / "PanTilt.csv").is_file()
     studies = _run([venv / "bin" / "python", "-m", "fmurig", "list", "studies"], empty, env=env)
     assert len(studies.split("\n")) >= 7, studies
     # the documentation comes with it, and runs a checkpointed system (stepping.h included)
     docs = venv / "share" / "fmurig" / "docs"
     assert (docs / "master_timing.md").is_file() and (docs / "README.md").is_file()
     assert (venv / "share" / "fmurig" / "README.md").is_file()
-    _run([venv / "bin" / "fmurig", "run", "pantilt_sensors", "--stop-time", "0.1", "--checkpoint-at", "0.05"],
+    _run([venv / "bin" / "fmurig", "run", "pantilt_sensors", "--stop-time", "0.1", "--checkpoint-at", "0.05",
+          "--overwrite"],
          empty, env=env)
-    resumed = _run([venv / "bin" / "fmurig", "run", "--resume", "results/pantilt_sensors/checkpoints/0.05",
+    resumed = _run([venv / "bin" / "fmurig", "run", "--resume", "results/pantilt_sensors/nominal/checkpoints/0.05",
                     "--output", "resumed"], empty, env=env)
     assert "pantilt_sensors: completed" in resumed

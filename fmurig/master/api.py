@@ -1,5 +1,6 @@
 """The Python API of the orchestrator; `fmurig run` is its command-line mirror."""
 import hashlib
+import json
 import math
 import os
 import platform
@@ -12,11 +13,13 @@ from pathlib import Path
 from fmurig.master import ssp
 from fmurig.master.checkpoints import file_name, read_checkpoint, write_checkpoint
 from fmurig.master.errors import InputError, RunFailure, RunInterrupted
-from fmurig.master.files import plain_name, read_json
+from fmurig.master.extras import require
+from fmurig.master.files import plain_name
 from fmurig.master.interrupts import DeferredSignals, remove_on_forced_stop
 from fmurig.master.master import Master
 from fmurig.master.plan import FEEDTHROUGH, build_plan
-from fmurig.master.recording import FORMATS, Recorder, read_table, write_metadata
+from fmurig.master.recording import FORMATS, MemoryRecorder, Recorder, write_metadata
+from fmurig.master.result import Result
 from fmurig.master.values import changeable, parse_value
 
 RESULTS = Path("results")   # default results folder, relative to the current folder
@@ -28,29 +31,21 @@ def built_systems_folder():
     return Path(os.environ.get("FMURIG_FMUS") or "fmus")
 
 
-class RunResult:
-    """What a run left in its output folder: `result[component]` gives {column: array}."""
+class _DefaultOutput:
+    """`output=DEFAULT_OUTPUT`: results/<system>/<parameter set> (…_from_<T> for a resumed run)."""
 
-    def __init__(self, output):
-        self.output = Path(output)
-        try:
-            self.metadata = read_json(self.output / "run.json")
-            self.metadata["step_sizes"].items()
-        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-            raise InputError(f"{self.output}: not a results folder (run.json: {exc})") from None
+    def __repr__(self):
+        return "DEFAULT_OUTPUT"
 
-    @property
-    def components(self):
-        return list(self.metadata["step_sizes"])
 
-    def __getitem__(self, component):
-        if component not in self.metadata["step_sizes"]:
-            raise KeyError(component)
-        plain_name(component, f"{self.output}/run.json: table")
-        fmt = self.metadata.get("format")
-        if fmt not in FORMATS:
-            raise InputError(f"{self.output}/run.json: unknown table format {fmt!r}")
-        return read_table(self.output / f"{component}.{fmt}")
+DEFAULT_OUTPUT = _DefaultOutput()
+
+
+def default_output(system, parameter_set, resumed_at=None):
+    """`fmurig run`'s folder when none is named: one per system and parameter set."""
+    name = Path(str(parameter_set)).stem if str(parameter_set).endswith(".ssv") else str(parameter_set)
+    name = plain_name(name, "parameter set")
+    return RESULTS / system / (name if resumed_at is None else f"{name}_from_{file_name(resumed_at)}")
 
 
 def resolve_system(system):
@@ -90,9 +85,13 @@ def _seeds(plan):
     return seeds
 
 
-def run(system, parameter_set=None, stop_time=None, overrides=None, algorithm=FEEDTHROUGH,
-        output=None, format="csv", record=(), progress=None, step_sizes=None, checkpoint_at=(), resume=None):
-    """Run `system` and return its `RunResult`.
+def run(system, *, parameter_set=None, stop_time=None, overrides=None, algorithm=FEEDTHROUGH,
+        output=None, format="csv", record=(), progress=None, step_sizes=None, checkpoint_at=(), resume=None,
+        overwrite=False):
+    """Run `system` and return its `Result`.
+
+    `output`: the results folder (refused if it holds results already, unless `overwrite`),
+    `DEFAULT_OUTPUT` for `default_output`'s, or None to keep the tables in memory only.
 
     `overrides` maps 'COMPONENT.VARIABLE' to a start value, `step_sizes` a component to its
     communication step [s]. `checkpoint_at`: times [s] at which the whole system is saved
@@ -111,6 +110,8 @@ def run(system, parameter_set=None, stop_time=None, overrides=None, algorithm=FE
     """
     if format not in FORMATS:
         raise InputError(f"--format '{format}': choose one of {', '.join(FORMATS)}")
+    if format == "parquet" and output is not None:
+        require("pyarrow", "--format parquet")
     checkpoint = read_checkpoint(resume) if resume is not None else None
     if checkpoint is not None:
         system = system if system is not None else checkpoint.header["archive"]
@@ -124,12 +125,11 @@ def run(system, parameter_set=None, stop_time=None, overrides=None, algorithm=FE
     with DeferredSignals() as signals, tempfile.TemporaryDirectory(prefix="fmurig_run_") as workdir:
         remove_on_forced_stop(workdir)
         try:
-            output = _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output,
-                          format, record, progress, step_sizes, checkpoint_at, checkpoint,
-                          changes if checkpoint is not None else None)
+            return _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output,
+                        format, record, progress, step_sizes, checkpoint_at, checkpoint,
+                        changes if checkpoint is not None else None, overwrite)
         finally:
             remove_on_forced_stop(workdir, keep=False)
-    return RunResult(output)
 
 
 def _tick(plan, time, what):
@@ -215,7 +215,7 @@ def _parameter_file_of(checkpoint, workdir):
 
 
 def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output, format, record,
-         progress, step_sizes, checkpoint_at=(), checkpoint=None, changes=None):
+         progress, step_sizes, checkpoint_at=(), checkpoint=None, changes=None, overwrite=False):
     if checkpoint is not None:   # before the archive is parsed: a checkpoint names it, the user may not have
         sha256 = ssp.archive_sha256(path)
         if checkpoint.header["archive_sha256"] != sha256:
@@ -231,14 +231,19 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         changes = resume_changes(plan, changes)
     if signals.signal is not None:
         raise RunInterrupted(f"interrupted by {signals.name} before the run started", signals.signal)
-    output = Path(output) if output is not None else RESULTS / description.name
+    if output is DEFAULT_OUTPUT:
+        output = default_output(description.name, plan.parameter_set, checkpoint.time if checkpoint else None)
+    elif output is not None:
+        output = Path(output)
+    if output is None and checkpoint_at:
+        raise InputError("--checkpoint-at: a run kept in memory has no folder for its checkpoints (give an output)")
     metadata = {
         "system": description.name, "archive": str(path), "archive_sha256": description.sha256,
         "parameter_set": plan.parameter_set, "overrides": plan.overrides,
         "seeds": _seeds(plan), "algorithm": plan.algorithm, "base_step": plan.base_step,
         "step_sizes": {c.name: c.step_multiple * plan.base_step for c in plan.components},
         "units": {c.name: {"time": "s", **{v.name: v.unit for v in c.recorded if v.unit}} for c in plan.components},
-        "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format,
+        "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format if output else None,
         "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     if checkpoint is not None:
@@ -250,7 +255,7 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
                  step_sizes=dict(step_sizes or {}), parameter_file=_parameter_file(plan, parameter_set))
     ticks, on_checkpoint = _checkpointing(plan, [t for t in checkpoint_at if checkpoint is None
                                                  or t > checkpoint.time], output, given)
-    recorder = Recorder(output, plan.components, format)
+    recorder = Recorder(output, plan.components, format, overwrite) if output else MemoryRecorder(plan.components)
     master = Master(plan, recorder, progress, signals, ticks, on_checkpoint, checkpoint, changes)
     finished = []   # the run's outcome, once its tables are closed and run.json written
 
@@ -271,7 +276,8 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
                         warnings=master.warnings,
                         time=plan.start_time + max(master.ticks_done, 0) * plan.base_step)
         try:
-            write_metadata(output, metadata)
+            if output is not None:
+                write_metadata(output, metadata)
         except OSError as exc:
             print(f"fmurig: cannot write {output / 'run.json'} ({exc.strerror or exc}): the run {status}"
                   + (f": {failure}" if failure else ""), file=sys.stderr)
@@ -293,7 +299,8 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
 
     signals.on_second_signal(stop_now)
     try:
-        write_metadata(output, dict(metadata, status="running", pid=os.getpid()), reserve=True)
+        if output is not None:
+            write_metadata(output, dict(metadata, status="running", pid=os.getpid()), reserve=True)
     except OSError as exc:
         recorder.close()
         raise InputError(f"--output {output}: cannot write there ({exc.strerror or exc}: run.json)") from None
@@ -305,6 +312,11 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
     finally:
         with master.recording:
             finish(failure)
+    if output is not None:
+        result = Result.load(output)
+    else:   # the metadata as run.json would hold it
+        result = Result(json.loads(json.dumps(metadata, sort_keys=True)), recorder.tables())
     if finished[0]:
+        finished[0].result = result
         raise finished[0]
-    return output
+    return result

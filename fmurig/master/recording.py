@@ -20,9 +20,11 @@ the other tables are closed as usual. run.json is written with room to spare
 (`RUN_JSON_RESERVE`), so that its final version can overwrite it in place when no new file
 can be made.
 
-One run per folder: a `Recorder` holds an exclusive lock on `<output>/.lock` for the
-run (the kernel releases it when the process dies), and before writing removes the
-tables of the run that used the folder before (those its run.json lists, and any parts).
+One run per folder: a `Recorder` refuses a folder that holds anything unless told to
+overwrite it, holds an exclusive lock on `<output>/.lock` for the run (the kernel releases
+it when the process dies), and before writing removes the tables of the run that used the
+folder before (those its run.json lists, and any parts). A `MemoryRecorder` keeps the
+tables in memory instead.
 """
 import csv
 import json
@@ -34,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from fmurig.master.errors import InputError, RunFailure
+from fmurig.master.extras import require
 from fmurig.master.files import lock_folder, new_file, read_json, replace_atomically
 
 FORMATS = ("csv", "parquet")
@@ -188,17 +191,59 @@ def _previous_tables(output):
     return found
 
 
+def typed_columns(columns, types, rows):
+    """{column: array} of `rows` (doubles, time first) in their variables' types: Real as
+    float64, Integer and Enumeration as int64, Boolean as bool (the Parquet tables' types)."""
+    kinds = {"Integer": np.int64, "Enumeration": np.int64, "Boolean": np.bool_}
+    return {name: rows[:, i].astype(kinds[kind]) if kind in kinds else rows[:, i].copy()
+            for i, (name, kind) in enumerate(zip(columns, types))}
+
+
+class MemoryRecorder:
+    """A run's tables kept in memory, for a run with no output folder (`fmurig.simulate`)."""
+
+    output = None
+
+    def __init__(self, components):
+        self._layout = [(c.name, ["time"] + [v.name for v in c.recorded], ["Real"] + [v.type for v in c.recorded])
+                        for c in components]
+        self._blocks = [[] for _ in components]
+
+    def write_rows(self, index, rows):
+        self._blocks[index].append(rows)
+
+    def flush_if_due(self):
+        pass
+
+    def close(self):
+        pass
+
+    def tables(self):
+        """{component: {column: array}} of every row recorded so far."""
+        return {name: typed_columns(columns, types, np.concatenate(blocks) if blocks
+                                    else np.zeros((0, len(columns))))
+                for (name, columns, types), blocks in zip(self._layout, self._blocks)}
+
+
+def _holds_results(folder):
+    return folder.is_dir() and any(p.name != ".lock" for p in folder.iterdir())
+
+
 class Recorder:
     """One table per component; `write_rows(index, rows)` appends rows (time first).
 
-    Raises InputError when `output` cannot be a results folder (a file, unwritable) or
-    another run is writing to it."""
+    Raises InputError when `output` cannot be a results folder (a file, unwritable),
+    another run is writing to it, or it holds anything already and `overwrite` is false
+    (results are never replaced without being asked to)."""
 
-    def __init__(self, output, components, fmt="csv"):
+    def __init__(self, output, components, fmt="csv", overwrite=False):
         if fmt not in FORMATS:
             raise ValueError(fmt)
         self.output = Path(output)
         try:
+            if not overwrite and _holds_results(self.output):
+                raise InputError(f"--output {output}: holds results already (a folder of its own for each run, "
+                                 "or --overwrite to replace them)")
             self.output.mkdir(parents=True, exist_ok=True)
             self._lock = lock_folder(self.output, "another run is writing to this folder")
         except (FileExistsError, NotADirectoryError):
@@ -277,6 +322,7 @@ def write_metadata(output, metadata, reserve=False):
 
 
 def _read_parquet(path):
+    require("pyarrow", f"{path.name}: reading Parquet tables")
     import pyarrow as pa
     import pyarrow.parquet as pq
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmurig.master import InputError
+from fmurig.master import InputError, require
 
 ARCHITECTURES = ("pantilt_vision_pid", "pantilt_encoder_cascade", "pantilt_gyro_fuzzy")
 LABELS = {"pantilt_vision_pid": "type 1 vision PID", "pantilt_encoder_cascade": "type 2 encoder cascade",
@@ -38,7 +38,8 @@ def _run(system, parameter_set, stop_time, output, algorithm="feedthrough", late
 
     settings = {**(overrides or {}), **({"Camera.extra_latency": latency} if latency else {})}
     return master.run(system, parameter_set=parameter_set, stop_time=stop_time, algorithm=algorithm,
-                            overrides=settings, record=["PanTilt.u1", "PanTilt.u2"], output=output)
+                      overrides=settings, record=["PanTilt.u1", "PanTilt.u2"], output=output,
+                      overwrite=True)   # the comparison's own folder, made again
 
 
 def compare(parameter_set="ship", stop_time=None, output=None, systems=None, log=print,
@@ -46,6 +47,7 @@ def compare(parameter_set="ship", stop_time=None, output=None, systems=None, log
     """Run each system (names of built systems or archive paths) under one condition;
     returns ({system name: metrics}, table path, figure path). `overrides` ({'COMP.VAR': value})
     and `latency` (the camera's extra latency [s]) apply to every system."""
+    require("matplotlib", "compare's overlay plot")
     from fmurig.master import RESULTS
 
     output = Path(output) if output else RESULTS / f"compare_{parameter_set}"
@@ -80,6 +82,7 @@ def robustness(parameter_set="ship", stop_time=None, output=None, systems=None, 
                algorithms=("feedthrough",), latencies=(0.0,), overrides=None):
     """Every system under every (algorithm, latency); returns ({(algorithm, latency):
     {system: metrics}}, table path)."""
+    require("matplotlib", "the robustness table's plot")
     from fmurig.master import RESULTS
 
     if not algorithms or not latencies:

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmurig.master import RESULTS
+from fmurig.master import RESULTS, require
 
 
 def _plot(path, time, series, title):
@@ -59,11 +59,12 @@ def gyro_fuzzy_on_a_ship(fmu_dir, out):
     from fmurig.studies.plotting import plot_results
 
     result = master.run(fmu_dir / "pantilt_gyro_fuzzy.ssp", parameter_set="ship",
-                              output=out / "pantilt_gyro_fuzzy_ship")
+                        output=out / "pantilt_gyro_fuzzy_ship", overwrite=True)   # the demo's own folder
     return result.output, plot_results(result.output)
 
 
 def run(fmu_dir=Path("fmus"), out=RESULTS / "demo", log=print):
+    require("matplotlib", "the demo's plots")
     from fmurig.studies.compare import compare, format_table
 
     out = Path(out)

@@ -2,22 +2,23 @@
 import re
 from pathlib import Path
 
-from fmurig.master import InputError, new_file, read_json
+from fmurig.master import InputError, new_file, read_json, require
 
 
 def plot_results(results, output=None, warn=None):
     """Write `<output>/<component>.png` for each component of a run; returns the paths.
     `warn(message)` hears of a completed run's table that ends before the run did."""
+    require("matplotlib", "plots")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from fmurig.master import RunResult
+    from fmurig.master import Result
 
     results = Path(results)
     if not (results / "run.json").is_file():
         raise InputError(f"{results}: no run.json (not a results folder)")
-    result = RunResult(results)
+    result = Result.load(results)
     metadata = result.metadata
     numbers = (int, float)
     if not (isinstance(metadata.get("base_step"), numbers) and isinstance(metadata["step_sizes"], dict)
@@ -52,6 +53,8 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
     and ±1 standard deviation per value, every run as a dot; binned for continuous values),
     one curve per value of a second varied parameter `group` if given, and its histogram
     over the completed runs. Returns the paths."""
+    require("matplotlib", "plots")
+    require("pyarrow", "a sweep's table")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

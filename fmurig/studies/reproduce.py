@@ -20,7 +20,6 @@ closed-loop step responses computed with scipy.signal.
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
 
 from fmurig.studies.metrics import recovery_time, rms, step_metrics
 
@@ -33,6 +32,8 @@ THESIS_ESTIMATE = "4/(ζωn) = 0.5 s, overshoot about 5 %"
 
 def continuous_step(kp, ki, kd, inertia, time):
     """Step response of 1/(J·s²) under u = kp·E + ki·∫E − kd·ẏ (Q4.14–4.15)."""
+    from scipy import signal
+
     if ki:
         loop = signal.lti([kp, ki], [inertia, kd, kp, ki])
     else:
@@ -56,7 +57,8 @@ class Reproduction:
 
         self.log(f"running {label}")
         return master.run(system, parameter_set=parameter_set, stop_time=stop_time,
-                                overrides=overrides, output=self.output / "runs" / label)
+                          overrides=overrides, output=self.output / "runs" / label,
+                          overwrite=True)   # the reproduction's own folder, made again
 
     def row(self, figure, case, **values):
         self.rows.append({"figure": figure, "case": case, **values})
@@ -227,6 +229,10 @@ def _cell(value, csv=False):
 
 def quadrotor(output=None, log=print):
     """Run every case; returns (figure paths, table csv, table md)."""
+    from fmurig.master import require
+
+    require("matplotlib", "reproduce's figures")
+    require("scipy", "reproduce's step responses")
     from fmurig.master import RESULTS
 
     output = Path(output) if output else RESULTS / "quadrotor"

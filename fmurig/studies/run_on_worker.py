@@ -61,13 +61,13 @@ def execute_run(archive, sha256, definition, spec, traces=False, checkpoint=None
             if checkpoint is not None:
                 start = definition["from_checkpoint"]
                 result = master.run(path, resume=_archive_on_worker(checkpoint, start["sha256"], ".checkpoint"),
-                                          stop_time=definition["stop_time"], overrides=spec.overrides,
-                                          output=workdir / "run", format="parquet")
+                                    stop_time=definition["stop_time"], overrides=spec.overrides,
+                                    output=workdir / "run", format="parquet")
             else:
                 result = master.run(path, parameter_set=definition["parameter_set"],
-                                          stop_time=definition["stop_time"], overrides=spec.overrides,
-                                          step_sizes=spec.step_sizes, record=records,
-                                          output=workdir / "run", format="parquet")
+                                    stop_time=definition["stop_time"], overrides=spec.overrides,
+                                    step_sizes=spec.step_sizes, record=records,
+                                    output=workdir / "run", format="parquet")
         except RunInterrupted:
             raise   # not an outcome of the run: the sweep stops and resume runs it again
         except (InputError, RunFailure) as exc:

@@ -100,8 +100,10 @@ class Sweep:
 
     def __init__(self, system, parameter_set=None, variations=(), samples=1, seed=0, metrics=None,
                  stop_time=None, output=None, traces=False, from_checkpoint=None):
-        from fmurig.master import RESULTS, build_plan, load_system, read_checkpoint, resolve_system
+        from fmurig.master import RESULTS, build_plan, load_system, read_checkpoint, require, resolve_system
 
+        for module in ("dask", "distributed", "pyarrow"):
+            require(module, "sweeps")
         if not isinstance(seed, int) or not 0 <= seed < 2 ** 63:
             raise InputError(f"--seed {seed}: a sweep seed is a whole number from 0 to 2**63 - 1")
         self.archive = resolve_system(system)

@@ -101,8 +101,8 @@ def ziegler_nichols_experiment(system, axis, measure=None, duration=10.0, start_
 
         def trial(kp):
             result = master.run(path, parameter_set=parameter_set, stop_time=duration,
-                                      overrides=experiment_overrides(description, controller, axis, kp, offset),
-                                      output=Path(temp) / f"trial{len(trials)}")
+                                overrides=experiment_overrides(description, controller, axis, kp, offset),
+                                output=Path(temp) / f"trial{len(trials)}")
             table = result[component]
             sigma, period = growth_rate(table["time"], table[variable], skip=duration / 5)
             trials.append((kp, sigma, period))

@@ -275,7 +275,7 @@ def _model_description(system_name, guid, plan, exposed):
     return xml_bytes(root)
 
 
-def _reference_layer(path, plan, exposed, temp):
+def _reference_layer(path, plan, exposed):
     """The FMI-LS-REF layer of the exported FMU: its outputs over its DefaultExperiment as
     `fmurig run` (the Python master, not the exported loader) records them, at most
     MAX_ROWS rows; inputs stay at their start values, as in `fmurig run`."""
@@ -283,7 +283,7 @@ def _reference_layer(path, plan, exposed, temp):
 
     from fmurig.master.api import run
 
-    result = run(path, plan.parameter_set, algorithm=plan.algorithm, output=Path(temp) / "reference-run")
+    result = run(path, parameter_set=plan.parameter_set, algorithm=plan.algorithm)   # kept in memory
     steps = plan.total_ticks
     factor = -(-steps // MAX_ROWS)
     ticks = np.arange(0, steps + 1, factor)
@@ -337,7 +337,7 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
             raise InputError(str(exc)) from None
         entries[f"binaries/linux64/{identifier}.so"] = binary.read_bytes()
         if reference:
-            entries.update(_reference_layer(path, plan, exposed, temp))
+            entries.update(_reference_layer(path, plan, exposed))
         target = Path(output) if output else Path("fmus") / f"{identifier}.fmu"
         if target.is_dir():
             raise InputError(f"--output {target}: is a folder, not the FMU's file name")

@@ -5,7 +5,7 @@ DefaultExperiment — and, for an FMU with inputs, `reference/<FMU>_in.csv`, the
 drives them (`drive`). The files are committed and reviewed: the build copies them into
 `extra/org.fmi-standard.fmi-ls-ref/` and never writes them, so a change in the numbers
 is a failing `fmurig validate` and a diff to read. After a deliberate change of a model,
-rewrite them with `python -m toolchain.references [FMU ...]` (FMPy runs each built FMU
+rewrite them with `python -m fmurig.toolchain.references [FMU ...]` (FMPy runs each built FMU
 in fmus/) and review the diff against the tests' independent references
 (docs/conformance.md).
 """

@@ -1,6 +1,6 @@
 """The FMU shape shared by VisionPID, JointPID and RateStabilizer: one P3.9 PID per motor.
 
-At each sample instant (every `sample_period` Δ, fmucore.sampling) the subclass's
+At each sample instant (every `sample_period` Δ, fmurig.fmu.sampling) the subclass's
 `errors()` are read from the inputs present, and the saturated commands u1, u2 become
 the outputs one sample later. Each has an `in_view` input; a loop closed on the camera
 (`follows_view`: VisionPID, JointPID) outputs 0 out of view and resets both sums

@@ -9,4 +9,4 @@ if sys.argv[1:2] == ["fmpy"]:
 elif sys.argv[1:2] == ["libcosim"]:
     print(json.dumps(_libcosim_run(sys.argv[2], float(sys.argv[3]), int(sys.argv[4]))))
 else:
-    sys.exit("usage: python -m toolchain.conformance fmpy|libcosim ...")
+    sys.exit("usage: python -m fmurig.toolchain.conformance fmpy|libcosim ...")

@@ -1,6 +1,6 @@
 """The checks that run the FMU over an experiment: the hosts agreeing, the reference
 results, robustness and what the FMU wrote (docs/conformance.md); FMPy and libcosim run in
-child processes of their own (`python -m toolchain.conformance fmpy|libcosim ...`), bounded
+child processes of their own (`python -m fmurig.toolchain.conformance fmpy|libcosim ...`), bounded
 like the C host."""
 import bisect
 import json
@@ -11,6 +11,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from fmurig.master.extras import available
 from fmurig.toolchain import fmi_host
 from fmurig.toolchain.conformance.host import (_crash, _near, _needs_steps, _record, _rows, _run, _short_stop, _simulate,
                                         has_jumps)
@@ -34,7 +35,7 @@ def _outcome(name, findings, passed):
 
 
 def _child(subject, arguments, limit):
-    """A `python -m toolchain.conformance` child in the FMU's working folder: (JSON answer
+    """A `python -m fmurig.toolchain.conformance` child in the FMU's working folder: (JSON answer
     or None, what went wrong or None)."""
     remaining = subject.remaining()
     temporary = subject.workdir / "tmp"     # where FMPy or libcosim unpack, inside the checks' folder
@@ -87,6 +88,10 @@ def check_hosts_agree(subject):
         if differing:
             findings.append((WARN, f"{', '.join(repr(c) for c in differing[:5])} differ between the C host and FMPy "
                                    "(same set-up: tolerance, start and stop time, step)"))
+    if not available("libcosimpy"):
+        findings.append((INFO, f"C host = FMPy bit for bit at {len(ours['time'])} points; libcosim not tried: "
+                               "libcosimpy is not installed (pip install 'fmurig[peers]')"))
+        return _outcome(name, findings, f"C host = FMPy bit for bit at {len(ours['time'])} points")
     steps = max(1, min(LIBCOSIM_STEPS, int(round((subject.stop - subject.start) / subject.step)) - 1))
     answer, problem = _child(subject, ["libcosim", str(subject.path.resolve()), repr(subject.step), str(steps)],
                              60 + subject.call_timeout * steps)
