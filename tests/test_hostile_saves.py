@@ -105,14 +105,16 @@ def test_checkpoints_are_not_written_through_planted_links(fmu_dir, tmp_path):
     output.mkdir()
     elsewhere.mkdir()
     (output / "checkpoints").symlink_to(elsewhere)
-    result = _fmurig("run", fmu_dir / f"{SYSTEM}.ssp", "--stop-time", 0.1, "--checkpoint-at", 0.05, "--output", output)
+    result = _fmurig("run", fmu_dir / f"{SYSTEM}.ssp", "--stop-time", 0.1, "--checkpoint-at", 0.05, "--output", output,
+                     "--overwrite")
     assert result.returncode == 0, result.stderr
     assert not (output / "checkpoints").is_symlink() and (output / "checkpoints" / "0.05").is_file()
     assert list(elsewhere.iterdir()) == []
     victim = tmp_path / "victim.txt"
     victim.write_text("keep me\n")
     (output / "checkpoints" / ".0.05.partial").symlink_to(victim)
-    result = _fmurig("run", fmu_dir / f"{SYSTEM}.ssp", "--stop-time", 0.1, "--checkpoint-at", 0.05, "--output", output)
+    result = _fmurig("run", fmu_dir / f"{SYSTEM}.ssp", "--stop-time", 0.1, "--checkpoint-at", 0.05, "--output", output,
+                     "--overwrite")
     assert result.returncode == 0, result.stderr
     assert victim.read_text() == "keep me\n"
     written = output / "checkpoints" / "0.05"

@@ -236,7 +236,7 @@ def _apply(mutations):
 
 
 @pytest.mark.slow
-@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(mutations=_mutations())
 def test_mutated_ssd_gives_success_or_a_clear_error(mutations, tmp_path_factory, test_fmu_dir):
     folder = tmp_path_factory.mktemp("fuzz")

@@ -74,7 +74,7 @@ def test_a_link_planted_in_the_output_folder_is_replaced_never_written_through(t
     out = tmp_path / "out"
     out.mkdir()
     (out / planted).symlink_to(victim)
-    code, err = _cli(capsys, "run", archive, "--stop-time", "0.01", "--output", out)
+    code, err = _cli(capsys, "run", archive, "--stop-time", "0.01", "--output", out, "--overwrite")
     assert code == 0, err
     assert victim.read_text() == "precious\n"
     assert not (out / planted).is_symlink()
@@ -90,7 +90,8 @@ def test_a_link_planted_where_a_parquet_table_goes_is_not_followed(test_fmu_dir,
     out.mkdir()
     (out / "clock.parquet").symlink_to(victim)
     (out / ".clock.parquet.partial").symlink_to(victim)
-    code, err = _cli(capsys, "run", archive, "--stop-time", "0.01", "--output", out, "--format", "parquet")
+    code, err = _cli(capsys, "run", archive, "--stop-time", "0.01", "--output", out, "--format", "parquet",
+                     "--overwrite")
     assert code == 0, err
     assert victim.read_bytes() == b"precious" and not (out / "clock.parquet").is_symlink()
 
