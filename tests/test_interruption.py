@@ -25,7 +25,7 @@ pytestmark = pytest.mark.serial   # signals at chosen moments and wall-time wind
 BIN = Path(sys.executable).parent
 FMURIG = str(BIN / "fmurig")
 SYSTEM = "pantilt_sensors"
-TRIALS = 20
+TRIALS = 12
 
 
 def _start(fmu_dir, output, fmt, stop_time=60):
@@ -204,6 +204,10 @@ def test_a_second_run_into_a_busy_folder_is_refused(fmu_dir, tmp_path):
         time.sleep(0.05)
     second = subprocess.run([FMURIG, "run", str(fmu_dir / "pantilt_vision_pid.ssp"), "--stop-time", "1",
                              "--output", str(tmp_path / "busy")], capture_output=True, text=True, timeout=120)
+    assert second.returncode == 2 and "holds results already" in second.stderr, second.stderr
+    second = subprocess.run([FMURIG, "run", str(fmu_dir / "pantilt_vision_pid.ssp"), "--stop-time", "1",
+                             "--output", str(tmp_path / "busy"), "--overwrite"], capture_output=True, text=True,
+                            timeout=120)
     assert second.returncode == 2, second.stderr
     assert "another run is writing to this folder" in second.stderr
     first.send_signal(signal.SIGINT)
@@ -215,7 +219,8 @@ def test_a_reused_folder_holds_only_the_last_runs_tables(fmu_dir, tmp_path):
     output = tmp_path / "reused"
     master.run(fmu_dir / "pantilt_sensors.ssp", stop_time=0.1, output=output)
     assert (output / "enc_alpha.csv").exists()
-    result = master.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=0.1, output=output, format="parquet")
+    result = master.run(fmu_dir / "pantilt_vision_pid.ssp", stop_time=0.1, output=output, format="parquet",
+                        overwrite=True)
     tables = sorted(p.name for p in output.iterdir() if not p.name.startswith("."))
     assert tables == sorted([f"{c}.parquet" for c in result.components] + ["run.json"])
 

@@ -2,7 +2,9 @@
 gains track with 0–2 extra camera frames under both algorithms, stay well ahead of
 type 1, and the shipped archive keeps the target in view in libcosim; the linearized
 outer loop predicts which gains are stable."""
+import re
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,6 +27,17 @@ def _pointing(fmu_dir, tmp_path, system, parameter_set, algorithm="feedthrough",
     return plant["time"], plant["pointing_error"], result["Camera"]["in_view"]
 
 
+def _readme_robustness(parameter_set):
+    """{(algorithm, latency): [(RMS, max) mrad per architecture: type 1, 2, 3]}: the table
+    `fmurig compare --parameter-set SET --algorithm feedthrough jacobi --latency 0 0.04 0.08`
+    printed, as the README shows it under its `<!-- robustness SET -->` mark."""
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = text.split(f"<!-- robustness {parameter_set} -->", 1)[1].split("\n\n", 1)[0]
+    rows = re.findall(r"^\| (feedthrough|jacobi), extra latency ([0-9.]+) ms \| (.+) \|$", block, re.M)
+    return {(algorithm, float(ms) / 1e3): [tuple(float(x) for x in cell.split(" / ")) for cell in cells.split(" | ")]
+            for algorithm, ms, cells in rows}
+
+
 def _rms(t, e, start, stop=np.inf):
     window = (t >= start) & (t < stop)
     return float(np.sqrt(np.mean(e[window] ** 2)))
@@ -36,11 +49,16 @@ def test_type3_holds_its_accuracy_with_latency_and_under_jacobi(fmu_dir, tmp_pat
     limits = {("feedthrough", 0.0): 2e-3, ("feedthrough", 0.04): 2e-3, ("jacobi", 0.0): 2e-3,
               ("feedthrough", 0.08): 5e-3}
     type3 = {}
+    readme = _readme_robustness(parameter_set)
+    assert len(readme) == 6, readme
     for (algorithm, latency), limit in limits.items():
         t, e, _ = _pointing(fmu_dir, tmp_path, "pantilt_gyro_fuzzy", parameter_set, algorithm, latency)
         type3[(algorithm, latency)] = rms = _rms(t, e, 1.0)
         assert rms <= limit, (algorithm, latency, rms)
         assert _rms(t, e, STOP - 5.0) <= _rms(t, e, 1.0, 6.0), f"{algorithm}, {latency} s: the error grows"
+        shown = readme[(algorithm, latency)][2]   # the README's numbers are these runs'
+        assert abs(shown[0] - 1e3 * rms) <= 0.0051 and abs(shown[1] - 1e3 * e[t >= 1.0].max()) <= 0.0051, \
+            (algorithm, latency, shown, 1e3 * rms)
     # on a ship the gyro loop rejects the base motion that type 1 only sees through the
     # camera; on a fixed base both are left with the target's acceleration, which the
     # latency margin bounds for type 3 (its acceleration constant M3·a·M1/Δ ≲ 25 s⁻² for
@@ -49,6 +67,8 @@ def test_type3_holds_its_accuracy_with_latency_and_under_jacobi(fmu_dir, tmp_pat
     for latency in (0.0, 0.04):
         t, e, _ = _pointing(fmu_dir, tmp_path, "pantilt_vision_pid", parameter_set, latency=latency)
         assert _rms(t, e, 1.0) >= better * type3[("feedthrough", latency)], latency
+        shown = readme[("feedthrough", latency)][0]
+        assert abs(shown[0] - 1e3 * _rms(t, e, 1.0)) <= 0.0051, (latency, shown)
 
 
 # the latency margin is two frames; Jacobi shows every frame one frame later

@@ -18,6 +18,7 @@ loader repeats that tick's pass when such an input is set), under Jacobi never; 
 initial value depends on the inputs and parameters of every component upstream.
 """
 import hashlib
+import os
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
@@ -304,6 +305,20 @@ def _reference_text(value):
     return repr(number) if not number.is_integer() or isinstance(value, float) else str(int(number))
 
 
+def _check_target(target):
+    """InputError if the FMU cannot be written to `target` (a folder, under a file, a folder
+    without write permission)."""
+    if target.is_dir():
+        raise InputError(f"--output {target}: is a folder, not the FMU's file name")
+    ancestor = target.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise InputError(f"--output {target}: cannot be written ({ancestor} is not a folder)")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise InputError(f"--output {target}: cannot be written (no permission in {ancestor})")
+
+
 def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=None, reference=True):
     """Write `system` as one FMU (default `fmus/<system>.fmu`); returns its path. With
     `reference`, the FMU carries reference results from a `fmurig run` of the system."""
@@ -311,6 +326,8 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
     with tempfile.TemporaryDirectory(prefix="fmurig_export_") as temp:
         description = load_system(path, temp)
         plan = build_plan(description, parameter_set, algorithm=algorithm)
+        target = Path(output) if output else Path("fmus") / f"{description.name}.fmu"
+        _check_target(target)   # before the compiler and the reference run
         exposed = _exposures(plan, expose)
         names = {e.name for e in exposed}
         exposed += [p for p in _parameters(plan, description) if p.name not in names]
@@ -338,9 +355,6 @@ def export(system, parameter_set=None, algorithm=FEEDTHROUGH, expose=(), output=
         entries[f"binaries/linux64/{identifier}.so"] = binary.read_bytes()
         if reference:
             entries.update(_reference_layer(path, plan, exposed))
-        target = Path(output) if output else Path("fmus") / f"{identifier}.fmu"
-        if target.is_dir():
-            raise InputError(f"--output {target}: is a folder, not the FMU's file name")
         try:
             target.parent.mkdir(parents=True, exist_ok=True)
             return write_reproducible_zip(target, entries)
