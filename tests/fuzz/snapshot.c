@@ -8,7 +8,7 @@
  * snapshot once; `snapshot COUNT SEED` then restores COUNT mutations of that snapshot
  * (bytes flipped, lengths and counts rewritten, cut, extended) and checks that the loop is
  * left as it was whenever the restore is refused. With -DLIBFUZZER it is a libFuzzer target.
- * Built with -fsanitize=address,undefined by tests/test_saved_state.py.
+ * Built with -fsanitize=address,undefined by tests/fmus/test_saved_state.py.
  */
 #include <stdint.h>
 #include <stdio.h>

@@ -2,7 +2,7 @@
  * Fuzz target for the FMU-state frame reader (fmurig/fmu/fmu_state.h), the parser every
  * fmurig binary runs on the bytes of fmi2DeSerializeFMUstate.
  *
- * Built with AddressSanitizer and UndefinedBehaviorSanitizer by tests/test_saved_state.py:
+ * Built with AddressSanitizer and UndefinedBehaviorSanitizer by tests/fmus/test_saved_state.py:
  * each input is copied into a heap block of exactly its size, so a read past it stops the
  * program. With libFuzzer (clang -fsanitize=fuzzer,address,undefined -DLIBFUZZER) it is a
  * libFuzzer target; otherwise `state_frame COUNT SEED` runs the crafted inputs of the

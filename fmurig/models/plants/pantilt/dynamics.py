@@ -23,7 +23,7 @@ with joint torques τk = nk·Ktk·ik − bk·q̇k − tck·tanh(q̇k/ω_c) and a
 
 These equal Lagrange's equations for
 T = ½ω1ᵀI1ω1 + ½ω2ᵀI2ω2 + ½Jr1(ω0z + n1α̇)² + ½Jr2(ω1x + n2β̇)²
-(checked symbolically in tests/test_pantilt_dynamics.py).
+(checked symbolically in tests/models/test_pantilt_dynamics.py).
 """
 import math
 from dataclasses import dataclass

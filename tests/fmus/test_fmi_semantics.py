@@ -496,7 +496,7 @@ def test_an_exported_system_of_600_components_keeps_every_start_value(fmu_dir, t
 
 
 def test_the_worked_examples_of_the_docs_run(fmu_dir, tmp_path):
-    page = (Path(__file__).resolve().parent.parent / "docs" / "fmi_semantics.md").read_text()
+    page = (Path(__file__).resolve().parents[2] / "docs" / "fmi_semantics.md").read_text()
     blocks = [block.split("```", 1)[0].replace('"fmus/', f'"{fmu_dir}/') for block in page.split("```python\n")[1:]]
     assert len(blocks) == 2
     outputs = []

@@ -18,7 +18,7 @@ from fmurig import master
 from fmurig.master.checkpoints import MAGIC
 from fmurig.master.errors import InputError, RunFailure
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SYSTEM = "quadrotor_identified_pid"
 MINE = """<?xml version="1.0" encoding="UTF-8"?>
 <ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="mine">

@@ -19,7 +19,7 @@ from fmurig.studies.variations import load_study, parse_variation, run_seed, run
 pytestmark = pytest.mark.serial   # local Dask clusters of two worker processes: run alone
 
 BIN = Path(sys.executable).parent
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SYSTEM = "quadrotor_double_integrator_pid"
 
 

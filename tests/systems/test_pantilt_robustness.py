@@ -31,7 +31,7 @@ def _readme_robustness(parameter_set):
     """{(algorithm, latency): [(RMS, max) mrad per architecture: type 1, 2, 3]}: the table
     `fmurig compare --parameter-set SET --algorithm feedthrough jacobi --latency 0 0.04 0.08`
     printed, as the README shows it under its `<!-- robustness SET -->` mark."""
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     block = text.split(f"<!-- robustness {parameter_set} -->", 1)[1].split("\n\n", 1)[0]
     rows = re.findall(r"^\| (feedthrough|jacobi), extra latency ([0-9.]+) ms \| (.+) \|$", block, re.M)
     return {(algorithm, float(ms) / 1e3): [tuple(float(x) for x in cell.split(" / ")) for cell in cells.split(" | ")]

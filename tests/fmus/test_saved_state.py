@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from fmurig.toolchain import fmi_host
 from fmurig.toolchain.export import export
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 FUZZ = ROOT / "tests" / "fuzz" / "state_frame.c"
 
 

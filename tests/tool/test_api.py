@@ -13,7 +13,7 @@ import pytest
 import fmurig
 from fmurig.master.plan import ALGORITHMS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FMURIG = [sys.executable, "-m", "fmurig"]
 
 

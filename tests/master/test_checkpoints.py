@@ -16,7 +16,7 @@ from fmurig import master
 from fmurig.master.checkpoints import MAGIC
 from ssp_writer import ssd_text, write_archive
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _fmurig(*args, cwd=None):

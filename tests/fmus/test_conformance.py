@@ -153,7 +153,7 @@ def test_a_binary_needing_a_library_this_machine_lacks_is_a_warning_not_a_defect
     binary = tmp_path / "Decay.so"
     subprocess.run(["gcc", "-shared", "-fPIC", "-DMODEL=1", "-DDEFECT=0", '-DGUID="{00000001-0000-4000-8000-000000000000}"',
                     f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-Wl,--no-as-needed", f"-L{tmp_path}", "-labsent",
-                    str(Path(__file__).parent / "conformance_fmus" / "models.c"), "-o", str(binary), "-lm"], check=True)
+                    str(Path(__file__).parents[1] / "conformance_fmus" / "models.c"), "-o", str(binary), "-lm"], check=True)
     (tmp_path / "libabsent.so").unlink()
     needing = tmp_path / "Needing.fmu"
     with zipfile.ZipFile(fmus["Decay"]) as source, zipfile.ZipFile(needing, "w") as copy:
