@@ -10,7 +10,6 @@ venv: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e ".[all,test]"
 	touch $(STAMP)
 
@@ -23,7 +22,7 @@ demo: build
 # two processes for most tests, then the timing-sensitive ones (marked serial) alone; the
 # slowest are listed at the end (those over ~20 s are marked slow)
 test: build
-	$(BIN)/python -m pytest -q -n 2 -m "not serial" --durations=15
+	$(BIN)/python -m pytest -q -n 3 -m "not serial" --durations=15
 	$(BIN)/python -m pytest -q -m serial --durations=5
 
 clean:

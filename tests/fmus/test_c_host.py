@@ -1,6 +1,7 @@
 """Every FMU in a host with no Python: the project's plain C FMI host loads
 each FMU's binary in a clean environment, as C/C++ tools do, and the FMU starts its own
-CPython. Results equal fmpy's bit for bit; so with FMURIG_PYTHON set to a second CPython
+CPython. That its results equal FMPy's bit for bit is `fmurig validate`'s "hosts agree"
+(tests/fmus/test_fmi_quality.py, every FMU); here: so with FMURIG_PYTHON set to a second CPython
 install; several FMUs freed and unloaded in any order, and reloaded, stay safe; wrong
 arguments to fmi2Instantiate give NULL with a reason; no FMU needs numpy."""
 import math
@@ -80,14 +81,6 @@ def _assert_bit_equal(columns, reference, name):
         ours = np.asarray(columns[column], dtype=reference[column].dtype)
         assert np.array_equal(ours, reference[column]), \
             f"{name}.{column}: max |Δ| {np.max(np.abs(ours - reference[column]))}"
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_clean_c_host_equals_fmpy_bit_for_bit(fmu_dir, fmpy_reference, tmp_path, name):
-    columns, run = fmi_host.simulate(fmu_dir / f"{name}.fmu", tmp_path,
-                                     env=fmi_host.clean_environment(home=tmp_path))
-    assert run.returncode == 0 and not run.failures(), run.describe()
-    _assert_bit_equal(columns, fmpy_reference[name], name)
 
 
 @pytest.mark.skipif(SECOND_PYTHON is None, reason="no second CPython install with a shared library")

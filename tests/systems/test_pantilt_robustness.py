@@ -27,13 +27,21 @@ def _pointing(fmu_dir, tmp_path, system, parameter_set, algorithm="feedthrough",
     return plant["time"], plant["pointing_error"], result["Camera"]["in_view"]
 
 
-def _readme_robustness(parameter_set):
-    """{(algorithm, latency): [(RMS, max) mrad per architecture: type 1, 2, 3]}: the table
+ROBUSTNESS = ["--algorithm", "feedthrough", "jacobi", "--latency", "0", "0.04", "0.08"]
+
+
+def _readme_table(parameter_set):
+    """The table the README shows under its `<!-- robustness SET -->` mark: what
     `fmurig compare --parameter-set SET --algorithm feedthrough jacobi --latency 0 0.04 0.08`
-    printed, as the README shows it under its `<!-- robustness SET -->` mark."""
+    printed."""
     text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-    block = text.split(f"<!-- robustness {parameter_set} -->", 1)[1].split("\n\n", 1)[0]
-    rows = re.findall(r"^\| (feedthrough|jacobi), extra latency ([0-9.]+) ms \| (.+) \|$", block, re.M)
+    return text.split(f"<!-- robustness {parameter_set} -->\n", 1)[1].split("\n\n", 1)[0].strip()
+
+
+def _readme_robustness(parameter_set):
+    """{(algorithm, latency): [(RMS, max) mrad per architecture: type 1, 2, 3]} of that table."""
+    rows = re.findall(r"^\| (feedthrough|jacobi), extra latency ([0-9.]+) ms \| (.+) \|$",
+                      _readme_table(parameter_set), re.M)
     return {(algorithm, float(ms) / 1e3): [tuple(float(x) for x in cell.split(" / ")) for cell in cells.split(" | ")]
             for algorithm, ms, cells in rows}
 
@@ -44,7 +52,7 @@ def _rms(t, e, start, stop=np.inf):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("parameter_set", ("ship", "nominal"))
+@pytest.mark.parametrize("parameter_set", ("nominal",))   # ship: test_the_readmes_robustness_table_is_the_commands
 def test_type3_holds_its_accuracy_with_latency_and_under_jacobi(fmu_dir, tmp_path, parameter_set):
     limits = {("feedthrough", 0.0): 2e-3, ("feedthrough", 0.04): 2e-3, ("jacobi", 0.0): 2e-3,
               ("feedthrough", 0.08): 5e-3}
@@ -138,19 +146,35 @@ def test_the_linearized_outer_loop_predicts_the_latency_margins():
     assert max(_loop_radius(SHIPPED["M2"], SHIPPED["M3"], frames) for frames in (0, 1, 2)) < 0.96
 
 
-def test_compare_makes_the_robustness_table_in_one_command(fmu_dir, tmp_path, capsys, monkeypatch):
+@pytest.mark.slow
+def test_the_readmes_robustness_table_is_the_commands(fmu_dir, tmp_path, capsys, monkeypatch):
+    """The README's command, run: its table is the README's, row for row; and type 3 on the
+    ship keeps its accuracy up to two frames of latency (one under Jacobi) where type 1
+    is at least five times worse (the gyro loop rejects the base motion type 1 sees only
+    through the camera)."""
     import csv
 
-    from fmurig.studies import compare as compare_module
     from fmurig.cli import main
+    from fmurig.studies import compare as compare_module
 
     monkeypatch.setattr(compare_module, "ARCHITECTURES", tuple(str(fmu_dir / f"{s}.ssp")
                                                                for s in compare_module.ARCHITECTURES))
-    code = main(["compare", "--parameter-set", "ship", "--stop-time", "1.2", "--algorithm", "feedthrough",
-                 "jacobi", "--latency", "0", "0.04", "--output", str(tmp_path / "rob")])
+    code = main(["compare", "--parameter-set", "ship", *ROBUSTNESS, "--output", str(tmp_path / "rob")])
     out = capsys.readouterr().out
-    assert code == 0 and "| jacobi, extra latency 40 ms |" in out
+    assert code == 0
+    printed = out[out.index("| condition |"):].split("\n\n")[0].strip()
+    printed = "\n".join(line for line in printed.splitlines() if line.startswith("|"))
+    assert printed == _readme_table("ship")
     rows = list(csv.DictReader(open(tmp_path / "rob" / "robustness.csv")))
-    assert len(rows) == 3 * 4
-    assert {r["system"] for r in rows} == {"pantilt_vision_pid", "pantilt_encoder_cascade", "pantilt_gyro_fuzzy"}
+    assert len(rows) == 3 * 6
+    rms = {(r["system"], r["algorithm"], float(r["extra_latency_s"])): float(r["rms_error_rad"]) for r in rows}
+    for (algorithm, latency), limit in {("feedthrough", 0.0): 2e-3, ("feedthrough", 0.04): 2e-3,
+                                        ("jacobi", 0.0): 2e-3, ("feedthrough", 0.08): 5e-3}.items():
+        assert rms[("pantilt_gyro_fuzzy", algorithm, latency)] <= limit, (algorithm, latency)
+        plant = master.Result.load(tmp_path / "rob" / f"pantilt_gyro_fuzzy_{algorithm}_{latency:g}s")["PanTilt"]
+        t, e = plant["time"], plant["pointing_error"]
+        assert _rms(t, e, STOP - 5.0) <= _rms(t, e, 1.0, 6.0), f"{algorithm}, {latency} s: the error grows"
+    for latency in (0.0, 0.04):
+        assert rms[("pantilt_vision_pid", "feedthrough", latency)] >= 5 * rms[("pantilt_gyro_fuzzy", "feedthrough",
+                                                                              latency)]
     assert main(["compare", "--latency", "-0.04", "0", "--output", str(tmp_path / "bad")]) == 2
