@@ -19,7 +19,8 @@ build: $(STAMP)
 demo: build
 	$(BIN)/fmurig demo
 
-# two processes for most tests, then the timing-sensitive ones (marked serial) alone; the
+# three processes for most tests (many wait on child FMU hosts: three keep two cores busy), then
+# the timing-sensitive ones (marked serial) alone; the
 # slowest are listed at the end (those over ~20 s are marked slow)
 test: build
 	$(BIN)/python -m pytest -q -n 3 -m "not serial" --durations=15
