@@ -23,7 +23,7 @@ demo: build
 # the timing-sensitive ones (marked serial) alone; the
 # slowest are listed at the end (those over ~20 s are marked slow)
 test: build
-	$(BIN)/python -m pytest -q -n 3 -m "not serial" --durations=15
+	$(BIN)/python -m pytest -q -n 3 --dist loadgroup -m "not serial" --durations=15
 	$(BIN)/python -m pytest -q -m serial --durations=5
 
 clean:

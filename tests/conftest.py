@@ -68,3 +68,15 @@ def _build_test_models(base):
 def test_fmu_dir():
     """The purpose-built FMUs of tests/testmodels, built with the project's build."""
     return shared_build("testmodels", _build_test_models) / "fmus"
+
+
+# module fixtures that take seconds to make: the tests using one run on one xdist worker
+# (`--dist loadgroup`), so each is made once per session, not once per worker
+SHARED_MODULE_FIXTURES = ("reproduction", "lagrange_residual", "damaged")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        shared = [name for name in SHARED_MODULE_FIXTURES if name in getattr(item, "fixturenames", ())]
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(shared[0]))

@@ -51,7 +51,7 @@ def _value(rows, figure, case, column):
     return float(rows[(figure, case)][column])
 
 
-@pytest.mark.slow   # the reproduction takes about a minute
+@pytest.mark.slow   # the reproduction takes about half a minute
 def test_reproduce_writes_every_figure(reproduction):
     out, _, stdout = reproduction
     for name in ("fig_4_8_pd_inertia", "fig_4_11_pd_vs_pid_disturbance", "fig_4_12_pid_inertia_disturbance",
@@ -62,7 +62,7 @@ def test_reproduce_writes_every_figure(reproduction):
     assert (out / "table.md").read_text().startswith("| figure | case |")
 
 
-@pytest.mark.slow   # the reproduction takes about a minute
+@pytest.mark.slow   # the reproduction takes about half a minute
 def test_continuous_figures_match_python_control(reproduction):
     _, rows, _ = reproduction
     t = np.linspace(0.0, 3.0, 1501)
@@ -73,7 +73,7 @@ def test_continuous_figures_match_python_control(reproduction):
         assert _value(rows, law, case, "continuous_overshoot_pct") == pytest.approx(info["Overshoot"], abs=0.01)
 
 
-@pytest.mark.slow   # the reproduction takes about a minute
+@pytest.mark.slow   # the reproduction takes about half a minute
 def test_sampled_loops_stay_close_to_the_design_and_stable_at_40_percent(reproduction):
     _, rows, _ = reproduction
     for figure, law in (("Fig. 4.8", "pd"), ("Fig. 5.7", "lyapunov"), ("4.12 (no disturbance)", "pid")):
@@ -86,7 +86,7 @@ def test_sampled_loops_stay_close_to_the_design_and_stable_at_40_percent(reprodu
         rows[("Fig. 4.8", "pd, J at 140 %")]["settling_2pct_s"]
 
 
-@pytest.mark.slow   # the reproduction takes about a minute
+@pytest.mark.slow   # the reproduction takes about half a minute
 def test_disturbance_rows_show_d_over_kp_and_the_slow_integral(reproduction):
     _, rows, _ = reproduction
     d_over_kp = 1000.0 / KP
@@ -97,7 +97,7 @@ def test_disturbance_rows_show_d_over_kp_and_the_slow_integral(reproduction):
     assert -_value(rows, *pid, "error_at_60s") < 0.2 * d_over_kp
 
 
-@pytest.mark.slow   # the reproduction takes about a minute
+@pytest.mark.slow   # the reproduction takes about half a minute
 def test_larger_integral_gain_trades_overshoot_for_disturbance_rejection(reproduction):
     _, rows, _ = reproduction
     cases = [rows[("ki trade-off", f"PID, ki = {r}·J")] for r in ("3.84", "20", "50", "100")]
@@ -113,7 +113,7 @@ def test_larger_integral_gain_trades_overshoot_for_disturbance_rejection(reprodu
     assert recovery == sorted(recovery, reverse=True)
 
 
-@pytest.mark.slow   # the reproduction takes about a minute
+@pytest.mark.slow   # the reproduction takes about half a minute
 def test_identified_plant_rows(reproduction):
     _, rows, _ = reproduction
     pid = rows[("6.3", "pid, identified plant, IMU noise, roll step 0.2 rad at 0.5 s")]
