@@ -43,11 +43,32 @@ def shared_build(name, build):
     return folder
 
 
+def _build_fmus(dest):
+    """Every FMU and system, built into `dest` as `fmurig build` builds: starting from what
+    `make build` left in fmus/, so that only what changed since is built again (the
+    build's inputs are hashed; tests/fmus/test_fmi_quality.py checks that it is exact)."""
+    import json
+
+    from fmurig.toolchain.build import MANIFEST, build_all
+
+    made = ROOT / "fmus"
+    try:
+        outputs = list(json.loads((made / MANIFEST).read_text()))
+    except (OSError, ValueError):
+        outputs = []
+    for name in outputs:   # the build's own outputs only (not an exported FMU a user put there)
+        source = made / name
+        if source.is_file() and not source.is_symlink() and ".." not in Path(name).parts:
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, dest / name)
+    if outputs:
+        shutil.copy2(made / MANIFEST, dest / MANIFEST)
+    build_all(dest, log=lambda *_: None)
+
+
 @pytest.fixture(scope="session")
 def fmu_dir():
-    from fmurig.toolchain.build import build_all
-
-    return shared_build("fmus", lambda dest: build_all(dest, log=lambda *_: None))
+    return shared_build("fmus", _build_fmus)
 
 
 def _build_test_models(base):

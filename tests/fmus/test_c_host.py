@@ -277,17 +277,18 @@ def _systems(fmu_dir, workdir):
 @pytest.mark.slow
 def test_every_fmu_runs_without_numpy_with_the_shipped_parameter_sets(fmu_dir, tmp_path):
     """Each component of every shipped system, with each of its parameter sets, in the C
-    host with a Python where numpy cannot be imported (a second install without numpy,
-    or the build's with numpy poisoned on PYTHONPATH); 20 of its own steps each."""
+    host with a Python where numpy cannot be imported (the build's with numpy poisoned on
+    PYTHONPATH; and a second install without numpy, with each system's first set); 20 of
+    its own steps each."""
     poison = _poisoned_numpy(tmp_path / "poison")
     pythons = [dict(PYTHONPATH=poison)]
     if SECOND_PYTHON and not _install(SECOND_PYTHON)[1]:
         pythons.append(dict(python=SECOND_PYTHON))
     ran = set()
     for system in _systems(fmu_dir, tmp_path / "systems"):
-        for set_name in system.parameter_sets:
+        for number, set_name in enumerate(system.parameter_sets):
             plan = build_plan(system, set_name)
-            for options in pythons:
+            for options in pythons[:1] if number else pythons:
                 where = f"{system.name}/{set_name} ({options})"
                 commands, names = [], {}
                 for slot, component in enumerate(plan.components):

@@ -184,28 +184,12 @@ def test_feedthrough_dependencies_are_declared_honestly(fmu_dir):
 
 
 @pytest.mark.slow
-def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
-    """Reproducible builds: a second clean build into another folder gives the
-    same bytes for every FMU and system archive (GUIDs from the content, no build time,
-    fixed zip timestamps and order)."""
-    from fmurig.toolchain.build import build_all
-
-    again = tmp_path / "again"
-    build_all(again, log=lambda *_: None)
-    first = sorted(str(p.relative_to(fmu_dir)) for p in fmu_dir.rglob("*") if p.suffix in (".fmu", ".ssp"))
-    assert first == sorted(str(p.relative_to(again)) for p in again.rglob("*")
-                           if p.is_file() and p.name != ".fmurig-build.json")
-    assert len(first) == len(NAMES) + 20     # each system also in single-rate/
-    differing = [name for name in first if (fmu_dir / name).read_bytes() != (again / name).read_bytes()]
-    assert not differing
-    description = read_model_description(str(fmu_dir / "PanTilt.fmu"))
-    assert description.generationDateAndTime is None and len(description.guid) == 36
-
-
-def test_build_makes_again_only_what_changed(fmu_dir, tmp_path):
+def test_build_makes_again_only_what_changed_and_builds_are_byte_identical(fmu_dir, tmp_path):
     """`fmurig build` into a folder it built keeps every output whose inputs and bytes are
     unchanged; an FMU edited by hand and a deleted archive are made again, identical to
-    the first build (the build is reproducible); --force makes everything again."""
+    the first build; --force makes everything again, and that second clean build gives
+    the same bytes for every FMU and system archive (GUIDs from the content, no build
+    time, fixed zip timestamps and order)."""
     import shutil
 
     from fmurig.toolchain.build import _system_inputs, _tools_digest
@@ -238,3 +222,10 @@ def test_build_makes_again_only_what_changed(fmu_dir, tmp_path):
     (system / "nominal.ssv").write_text((system / "nominal.ssv").read_text() + "\n")
     assert _system_inputs(system, dest, tools) != unchanged
     assert not any(line.startswith("unchanged ") for line in build("--force"))
+    first = sorted(str(p.relative_to(fmu_dir)) for p in fmu_dir.rglob("*") if p.suffix in (".fmu", ".ssp"))
+    assert first == sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.suffix in (".fmu", ".ssp"))
+    assert len(first) == len(NAMES) + 20     # each system also in single-rate/
+    differing = [name for name in first if (fmu_dir / name).read_bytes() != (dest / name).read_bytes()]
+    assert not differing
+    description = read_model_description(str(fmu_dir / "PanTilt.fmu"))
+    assert description.generationDateAndTime is None and len(description.guid) == 36
