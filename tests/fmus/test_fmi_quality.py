@@ -18,16 +18,18 @@ BIN = Path(sys.executable).parent
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_fmurig_validate_finds_nothing_wrong(fmu_dir, name):
+def test_fmurig_validate_finds_nothing_wrong(fmu_dir, name, capsys):
     """The conformance battery is the one per-FMU oracle of the FMI promises (state machine,
-    reset, FMU state, dependencies, hosts, reference results); one FMU a test, so two
-    workers share them. A subprocess, as a user runs it."""
-    result = subprocess.run([str(BIN / "fmurig"), "validate", str(fmu_dir / f"{name}.fmu")],
-                            capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert "1 of 1 FMUs pass: 0 failed, 0 warned" in result.stdout, result.stdout
-    assert "  pass  loads in a host without Python: " in result.stdout
-    assert "  pass  reference results: " in result.stdout
+    reset, FMU state, dependencies, hosts, reference results); one FMU a test, so the
+    workers share them. The command's own entry point (its hosts run in child processes)."""
+    from fmurig.cli import main
+
+    code = main(["validate", str(fmu_dir / f"{name}.fmu")])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "1 of 1 FMUs pass: 0 failed, 0 warned" in out, out
+    assert "  pass  loads in a host without Python: " in out
+    assert "  pass  reference results: " in out
 
 
 def _with_model_description(source, target, edit):

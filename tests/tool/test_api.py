@@ -110,10 +110,8 @@ def test_the_api_type_checks_and_a_wrong_call_does_not(tmp_path):
     mypy = [sys.executable, "-m", "mypy", "--no-incremental", "--follow-imports=silent", "--ignore-missing-imports",
             "--cache-dir", str(tmp_path / "cache")]
     env = {**os.environ, "MYPYPATH": str(ROOT)}
-    package = subprocess.run([*mypy, "fmurig/__init__.py", "fmurig/api.py", "fmurig/master/result.py"],
-                             cwd=ROOT, capture_output=True, text=True, env=env)
-    assert package.returncode == 0, package.stdout
-    good = subprocess.run([*mypy, "good.py"], cwd=tmp_path, capture_output=True, text=True, env=env)
+    package = [str(ROOT / "fmurig" / name) for name in ("__init__.py", "api.py", "master/result.py")]
+    good = subprocess.run([*mypy, *package, "good.py"], cwd=tmp_path, capture_output=True, text=True, env=env)
     assert good.returncode == 0, good.stdout
     bad = subprocess.run([*mypy, "bad.py"], cwd=tmp_path, capture_output=True, text=True, env=env)
     assert bad.returncode == 1 and '"stop_time"' in bad.stdout and "gauss-seidel" in bad.stdout, bad.stdout

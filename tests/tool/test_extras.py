@@ -50,7 +50,7 @@ def test_the_core_runs_exports_and_validates(core_only, tmp_path, fmu_dir):
     exported = core_only(["-m", "fmurig", "export", "quadrotor_identified_pid", "--output", tmp_path / "q.fmu"],
                          tmp_path)
     assert exported.returncode == 0 and (tmp_path / "q.fmu").is_file(), exported.stderr
-    checked = core_only(["-m", "fmurig", "validate", fmu_dir / "Signal.fmu", tmp_path / "q.fmu"], tmp_path)
+    checked = core_only(["-m", "fmurig", "validate", tmp_path / "q.fmu"], tmp_path)
     assert checked.returncode == 0, checked.stdout + checked.stderr
     assert "libcosim not tried: libcosimpy is not installed (pip install 'fmurig[peers]')" in checked.stdout
 
