@@ -16,7 +16,6 @@ from fmurig.master.errors import InputError
 from fmurig.studies.sweep import Sweep
 from fmurig.studies.variations import load_study, parse_variation, run_seed, run_specs
 
-pytestmark = pytest.mark.serial   # local Dask clusters of two worker processes: run alone
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parents[2]
@@ -63,6 +62,7 @@ def _rows(path):
     return sorted(zip(*[table[c] for c in table]), key=lambda row: row[0]), list(table)
 
 
+@pytest.mark.serial   # a local Dask cluster of two worker processes: run alone
 def test_local_cluster_of_two_workers_equals_runs_in_process(fmu_dir, tmp_path):
     serial = _sweep(fmu_dir, tmp_path / "serial").run("serial")
     counts = []
@@ -121,6 +121,7 @@ def test_failed_runs_are_rows_and_resume_runs_only_what_is_missing(fmu_dir, tmp_
         _sweep(fmu_dir, tmp_path / "s", variations=["Plant.b_hat=[0.01]"]).run("serial")
 
 
+@pytest.mark.serial   # SIGINT at a chosen moment
 def test_an_interrupted_command_line_sweep_resumes(fmu_dir, tmp_path):
     out = tmp_path / "cli"
     command = [str(BIN / "fmurig"), "sweep", str(fmu_dir / f"{SYSTEM}.ssp"), "--vary",
