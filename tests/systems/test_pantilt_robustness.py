@@ -148,7 +148,8 @@ def test_the_linearized_outer_loop_predicts_the_latency_margins():
 
 @pytest.mark.slow
 def test_the_readmes_robustness_table_is_the_commands(fmu_dir, tmp_path, capsys, monkeypatch):
-    """The README's command, run: its table is the README's, row for row; and type 3 on the
+    """The README's command, run: its table is the README's, row for row (and its first
+    condition's rows are the README's `fmurig compare --parameter-set ship` table); type 3 on the
     ship keeps its accuracy up to two frames of latency (one under Jacobi) where type 1
     is at least five times worse (the gyro loop rejects the base motion type 1 sees only
     through the camera)."""
@@ -168,6 +169,12 @@ def test_the_readmes_robustness_table_is_the_commands(fmu_dir, tmp_path, capsys,
     rows = list(csv.DictReader(open(tmp_path / "rob" / "robustness.csv")))
     assert len(rows) == 3 * 6
     rms = {(r["system"], r["algorithm"], float(r["extra_latency_s"])): float(r["rms_error_rad"]) for r in rows}
+    # its first condition is `fmurig compare --parameter-set ship`'s runs: the README's first table
+    plain = {r["system"]: {c: float(r[c]) for c in compare_module.COLUMNS} for r in rows
+             if r["algorithm"] == "feedthrough" and float(r["extra_latency_s"]) == 0.0}
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    shown = readme.split("<!-- compare ship -->\n```\n", 1)[1].split("\n```", 1)[0]
+    assert shown == compare_module.format_table(plain)
     for (algorithm, latency), limit in {("feedthrough", 0.0): 2e-3, ("feedthrough", 0.04): 2e-3,
                                         ("jacobi", 0.0): 2e-3, ("feedthrough", 0.08): 5e-3}.items():
         assert rms[("pantilt_gyro_fuzzy", algorithm, latency)] <= limit, (algorithm, latency)

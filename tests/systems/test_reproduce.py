@@ -122,3 +122,24 @@ def test_identified_plant_rows(reproduction):
     assert float(lyapunov["settling_5pct_s"]) < 1.0 and float(lyapunov["rms_error_1_5_to_2s"]) < 0.01
     same = rows[("6.3 vs 6.5", "max |φ_PID − φ_Lyapunov|, stepped references, same noise (Q6.14–6.15: one law)")]
     assert float(same["max_difference"]) <= 1e-12
+
+
+@pytest.mark.slow   # the reproduction takes about half a minute
+def test_the_readmes_quadrotor_table_holds_the_reproductions_numbers(reproduction):
+    """The README's summary of `fmurig reproduce quadrotor`: each sampled-loop cell is the
+    reproduction's settling time (s) and overshoot (%) as rounded there."""
+    _, rows, _ = reproduction
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    table = {line.split(" | ")[0].strip("| "): [c.strip(" |") for c in line.split(" | ")[1:]]
+             for line in readme.splitlines() if line.startswith(("| PD ", "| PID |", "| Lyapunov without"))}
+
+    def cell(figure, case):
+        return _value(rows, figure, case, "settling_2pct_s"), _value(rows, figure, case, "overshoot_pct")
+
+    pd, pid = cell("Fig. 4.8", "pd, J at 100 %"), cell("4.12 (no disturbance)", "pid, J at 100 %")
+    assert table["PD (Fig. 4.8)"][2] == f"{pd[0]:.3f} s, {pd[1]:.2f} %"
+    assert table["PID"][2] == f"{pid[0]:.3f} s, {pid[1]:.2f} %"
+    assert table["Lyapunov without integral (Fig. 5.7)"][2].startswith(
+        "{0:.3f} s, {1:.2f} %".format(*cell("Fig. 5.7", "lyapunov, J at 100 %")))
+    low, high = cell("Fig. 4.8", "pd, J at 60 %"), cell("Fig. 4.8", "pd, J at 140 %")
+    assert table["PD at 60 % / 140 % J"][2] == f"{low[0]:.2f} s / {high[0]:.2f} s, {low[1]:.0f} / {high[1]:.1f} %"
