@@ -5,21 +5,24 @@ control, their master and their tools.
     result = fmurig.simulate("pantilt_sensors", stop_time=0.1)   # tables in memory
     result["PanTilt"]["alpha"], result.units["PanTilt"]["alpha"]
 
-The API (docs/api.md) is `simulate`, `load`, `sweep`, `compare`, `Result` and the errors;
+The API (docs/api.md) is `simulate`, `load`, `sweep`, `compare`, `frequency_response`,
+`Result` and the errors;
 the command line (`fmurig`, `python -m fmurig`) is its mirror. Importing fmurig loads
 nothing else: numpy, FMPy and the master come with the first call."""
 import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:   # what a type checker sees; at run time each name comes with its first use
-    from fmurig.api import compare, load, simulate, sweep
+    from fmurig.api import compare, frequency_response, load, simulate, sweep
     from fmurig.master.errors import InputError, RunFailure, RunInterrupted
     from fmurig.master.result import Result
 
 _WHERE = {"simulate": "fmurig.api", "load": "fmurig.api", "sweep": "fmurig.api", "compare": "fmurig.api",
+          "frequency_response": "fmurig.api",
           "Result": "fmurig.master.result", "InputError": "fmurig.master.errors",
           "RunFailure": "fmurig.master.errors", "RunInterrupted": "fmurig.master.errors"}
-__all__ = ["InputError", "Result", "RunFailure", "RunInterrupted", "compare", "load", "simulate", "sweep"]
+__all__ = ["InputError", "Result", "RunFailure", "RunInterrupted", "compare", "frequency_response", "load", "simulate",
+           "sweep"]
 
 
 def __getattr__(name):

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any, Literal, Union
 
 if TYPE_CHECKING:
     from fmurig.master.result import Result
+    from fmurig.studies.frequency_response import FrequencyResponse
 
 PathLike = Union[str, "os.PathLike[str]"]
 Value = Union[float, int, bool, str]
@@ -23,7 +24,8 @@ def simulate(system: PathLike, *, parameter_set: PathLike | None = None, stop_ti
              start_values: Mapping[str, Value] | None = None, step_sizes: Mapping[str, float] | None = None,
              algorithm: Algorithm = "feedthrough", record: Sequence[str] = (), output: PathLike | None = None,
              format: TableFormat = "csv", overwrite: bool = False, checkpoint_at: Sequence[float] = (),
-             resume: PathLike | None = None, progress: Callable[[int, int], None] | None = None) -> Result:
+             resume: PathLike | None = None, progress: Callable[[int, int], None] | None = None,
+             input_file: PathLike | None = None, interpolation: Literal["linear", "hold"] = "linear") -> Result:
     """Run `system` — a built system's name (`fmurig list`), an `.ssp` archive or an
     unpacked folder — and return its `Result`: `result["PanTilt"]["alpha"]` is a numpy
     array, `result.units["PanTilt"]["alpha"]` its unit, `result.metadata` the run's facts.
@@ -35,7 +37,8 @@ def simulate(system: PathLike, *, parameter_set: PathLike | None = None, stop_ti
     the folder holds results, unless `overwrite`), as `fmurig run` writes them; without it
     nothing is written. `checkpoint_at` (needs `output`) saves the system at those times;
     `resume` continues from a checkpoint file (`system` may then be None). `progress` is
-    called with (ticks done, ticks in all).
+    called with (ticks done, ticks in all). `input_file`: a CSV table driving open inputs
+    (a `time` column, one column per 'COMPONENT.VARIABLE'), `linear`ly interpolated or held.
 
     Raises `fmurig.InputError` for bad input (nothing run), `fmurig.RunFailure` when the
     run stops early (its `result` holds what was recorded) and `fmurig.RunInterrupted`
@@ -44,7 +47,8 @@ def simulate(system: PathLike, *, parameter_set: PathLike | None = None, stop_ti
 
     return master.run(system, parameter_set=parameter_set, stop_time=stop_time, overrides=start_values,
                       algorithm=algorithm, output=output, format=format, record=record, progress=progress,
-                      step_sizes=step_sizes, checkpoint_at=checkpoint_at, resume=resume, overwrite=overwrite)
+                      step_sizes=step_sizes, checkpoint_at=checkpoint_at, resume=resume, overwrite=overwrite,
+                      input_file=input_file, interpolation=interpolation)
 
 
 def load(folder: PathLike) -> Result:
@@ -79,3 +83,26 @@ def compare(parameter_set: str = "ship", *, stop_time: float | None = None, outp
     metrics, table, figure = run_comparison(parameter_set, stop_time, output, systems, log=lambda *_: None,
                                             algorithm=algorithm, latency=latency, overrides=start_values)
     return metrics, Path(table), Path(figure)
+
+
+def frequency_response(system: PathLike, *, input: str | None = None, output: str | None = None,
+                       open_loop: str | None = None, frequencies: Sequence[float | str], amplitude: float | None = None,
+                       at: float | None = None, periods: int = 4, settle: float = 2.0,
+                       parameter_set: PathLike | None = None, start_values: Mapping[str, Value] | None = None,
+                       step_sizes: Mapping[str, float] | None = None, algorithm: Algorithm = "feedthrough",
+                       check_linearity: bool = False, folder: PathLike | None = None, overwrite: bool = False,
+                       workers: int | None = None, scheduler: str | None = None) -> FrequencyResponse:
+    """The frequency response of a path (`input` → `output`) or the loop gain at a connection
+    (`open_loop="FROM=TO"`), by simulation from the state at `at` (`fmurig frequency-response`,
+    docs/frequency_response.md). `frequencies` in Hz (or 'START:STOP:N' texts). Returns a
+    `FrequencyResponse`: `.rows` (frequency, magnitude, phase [deg], real, imag, and the
+    checks distortion, transient, linearity), `.response` (complex), `.margins` for a loop
+    (gain_margin, gain_margin_db, phase_margin [deg], delay_margin [s], their crossover
+    frequencies [Hz]); written to `folder` if given."""
+    from fmurig.studies.frequency_response import frequency_response as measure
+
+    return measure(system, input=input, output=output, open_loop=open_loop, frequencies=frequencies,
+                   amplitude=amplitude, at=at, periods=periods, settle=settle, parameter_set=parameter_set,
+                   start_values=start_values, step_sizes=step_sizes, algorithm=algorithm,
+                   check_linearity=check_linearity, folder=folder, overwrite=overwrite, workers=workers,
+                   scheduler=scheduler, log=lambda *_: None)

@@ -97,6 +97,12 @@ def _run(p):
                    help="continue a run from a checkpoint file (SYSTEM may be left out: the checkpoint names "
                    "its archive; parameter set, overrides, --step-size, --record and --algorithm come from it; "
                    "--set then changes tunable parameters and open inputs at the checkpoint's time)")
+    p.add_argument("--input-file", metavar="FILE.csv",
+                   help="drive open inputs from a table: a 'time' column [s] and one column per input, headed "
+                   "COMPONENT.VARIABLE or 'COMPONENT.VARIABLE [unit]' (docs/master_timing.md, \"Driven inputs\")")
+    p.add_argument("--interpolation", choices=("linear", "hold"), default="linear",
+                   help="between the input file's times: the straight line through the two samples around the "
+                   "tick's time (default, as FMPy interpolates a Real input), or the last sample held")
 
 
 def _export(p):
@@ -196,6 +202,39 @@ def _plot_sweep(p):
     p.add_argument("--output", help="figure folder (default SWEEP/plots)")
 
 
+def _frequency_response(p):
+    p.add_argument("system", help="a .ssp archive, an unpacked folder or a built system's name")
+    p.add_argument("--input", metavar="COMPONENT.VARIABLE",
+                   help="where the sinusoid is added: an open input, or the end of a connection (the loop stays closed)")
+    p.add_argument("--output", metavar="COMPONENT.VARIABLE", help="the variable measured")
+    p.add_argument("--open-loop", metavar="FROM=TO",
+                   help="a connection COMP.OUTPUT=COMP.INPUT: inject at its end, measure at its start, report the "
+                   "loop gain L(jω), the gain, phase and delay margins and the crossover frequencies")
+    p.add_argument("--frequencies", nargs="+", action="extend", required=True, metavar="F",
+                   help="frequencies [Hz], or START:STOP:N for N log-spaced ones (below the path's Nyquist frequency)")
+    p.add_argument("--amplitude", type=_number,
+                   help="sinusoid amplitude in the input's unit (default: 1 %% of its declared range)")
+    p.add_argument("--at", type=_number, help="the operating point: the state at this time [s] (default: the "
+                   "system's stop time)")
+    p.add_argument("--periods", type=int, default=4, help="periods measured at each frequency (at least 2)")
+    p.add_argument("--settle", type=_number, default=2.0,
+                   help="seconds run at each frequency before measuring (the transient's decay)")
+    p.add_argument("--check-linearity", action="store_true",
+                   help="measure each frequency again at half the amplitude and report the difference")
+    p.add_argument("--parameter-set", help="parameter set of the system (default: its first)")
+    p.add_argument("--set", action="append", metavar="COMPONENT.VARIABLE=VALUE",
+                   help="override a parameter or input start value (repeatable)")
+    p.add_argument("--step-size", action="append", metavar="COMPONENT=SECONDS",
+                   help="replace a component's communication step")
+    p.add_argument("--algorithm", default=next(iter(algorithms())), choices=list(algorithms()),
+                   help="master algorithm (as for run)")
+    p.add_argument("--folder", help="results folder: table, JSON, Bode and Nyquist figures "
+                   "(default results/<system>/frequency_response)")
+    p.add_argument("--overwrite", action="store_true", help="replace the results in the folder")
+    p.add_argument("--workers", type=int, help="spread the frequencies over a local Dask cluster of this size")
+    p.add_argument("--scheduler", help="or over the Dask cluster at this address")
+
+
 def _reproduce(p):
     p.add_argument("thesis", choices=("quadrotor",), help="which thesis")
     p.add_argument("--output", help="folder for runs, figures and table (default results/quadrotor)")
@@ -226,6 +265,8 @@ COMMANDS = [
     ('compare', "the three pan-tilt architectures on one parameter set", _compare, 'compare'),
     ('sweep', "many runs of a system over varied parameters, on a Dask cluster", _sweep, 'sweep'),
     ('plot-sweep', "figures of a sweep: metric vs. a parameter, histograms", _plot_sweep, 'plot_sweep'),
+    ('frequency-response', "frequency response and loop margins of a system, by simulation "
+     "(docs/frequency_response.md)", _frequency_response, 'frequency_response'),
     ('reproduce', "regenerate a thesis's simulation results as figures and a table", _reproduce, 'reproduce'),
     ('demo', "run the built FMUs and systems, write plots and tables to results/demo", _demo, 'demo'),
 ]

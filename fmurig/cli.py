@@ -166,7 +166,8 @@ def _run_deferred(args):
                             format=args.format, overwrite=args.overwrite,
                             record=args.record or (), progress=progress,
                             step_sizes=pairs(args.step_size, "--step-size"),
-                            checkpoint_at=args.checkpoint_at or (), resume=args.resume)
+                            checkpoint_at=args.checkpoint_at or (), resume=args.resume,
+                            input_file=args.input_file, interpolation=args.interpolation)
     print(_summary(result))
     return 0
 
@@ -271,6 +272,27 @@ def _sweep(args):
     status = pq.read_table(table, columns=["status"]).column("status").to_pylist()
     print(f"{status.count('completed')} completed, {len(status) - status.count('completed')} failed; "
           f"table: {table}")
+    return 0
+
+
+def _frequency_response(args):
+    from pathlib import Path
+
+    from fmurig import master
+    from fmurig.studies.frequency_response import format_result, frequency_response
+
+    folder = args.folder or master.RESULTS / Path(args.system).stem / "frequency_response"
+    result = frequency_response(args.system, input=args.input, output=args.output, open_loop=args.open_loop,
+                                frequencies=args.frequencies, amplitude=args.amplitude, at=args.at,
+                                periods=args.periods, settle=args.settle, parameter_set=args.parameter_set,
+                                start_values=pairs(args.set, "--set"), step_sizes=pairs(args.step_size, "--step-size"),
+                                algorithm=args.algorithm, check_linearity=args.check_linearity, folder=folder,
+                                overwrite=args.overwrite, workers=args.workers, scheduler=args.scheduler,
+                                log=lambda *_: None)
+    print(format_result(result))
+    print(f"table: {Path(folder) / 'frequency_response.csv'}")
+    for figure in result.figures:
+        print(f"plot:  {figure}")
     return 0
 
 

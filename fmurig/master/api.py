@@ -15,6 +15,7 @@ from fmurig.master.checkpoints import file_name, read_checkpoint, write_checkpoi
 from fmurig.master.errors import InputError, RunFailure, RunInterrupted
 from fmurig.master.extras import require
 from fmurig.master.files import plain_name
+from fmurig.master.inputs import file_digest, read_input_file
 from fmurig.master.interrupts import DeferredSignals, remove_on_forced_stop
 from fmurig.master.master import Master
 from fmurig.master.plan import FEEDTHROUGH, build_plan
@@ -87,7 +88,7 @@ def _seeds(plan):
 
 def run(system, *, parameter_set=None, stop_time=None, overrides=None, algorithm=FEEDTHROUGH,
         output=None, format="csv", record=(), progress=None, step_sizes=None, checkpoint_at=(), resume=None,
-        overwrite=False):
+        overwrite=False, input_file=None, interpolation="linear"):
     """Run `system` and return its `Result`.
 
     `output`: the results folder (refused if it holds results already, unless `overwrite`),
@@ -120,6 +121,9 @@ def run(system, *, parameter_set=None, stop_time=None, overrides=None, algorithm
         parameter_set, algorithm = header["parameter_set"], header["algorithm"]
         record, step_sizes = header["record"], header["step_sizes"]
         stop_time = stop_time if stop_time is not None else header["stop_time"]
+        if input_file is not None:
+            raise InputError("--input-file with --resume: the checkpoint's run had its own (or none); it is used")
+        interpolation = (header.get("input_file") or {}).get("interpolation", interpolation)
     path = resolve_system(system)
     # from here on a signal is noted, and answered at the next safe point
     with DeferredSignals() as signals, tempfile.TemporaryDirectory(prefix="fmurig_run_") as workdir:
@@ -127,7 +131,7 @@ def run(system, *, parameter_set=None, stop_time=None, overrides=None, algorithm
         try:
             return _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output,
                         format, record, progress, step_sizes, checkpoint_at, checkpoint,
-                        changes if checkpoint is not None else None, overwrite)
+                        changes if checkpoint is not None else None, overwrite, input_file, interpolation)
         finally:
             remove_on_forced_stop(workdir, keep=False)
 
@@ -214,16 +218,33 @@ def _parameter_file_of(checkpoint, workdir):
     return str(target)
 
 
+def _input_file_of(checkpoint, workdir):
+    """The checkpoint's own copy of its run's input file, written into `workdir`, or None."""
+    copy = checkpoint.header.get("input_file")
+    if copy is None:
+        return None
+    data = copy["text"].encode("utf-8")
+    if hashlib.sha256(data).hexdigest() != copy["sha256"]:
+        raise InputError(f"--resume {checkpoint.path}: its copy of the input file {copy['name']} is damaged")
+    target = Path(workdir) / "input-file" / plain_name(copy["name"], f"--resume {checkpoint.path}: input file")
+    target.parent.mkdir()
+    target.write_bytes(data)
+    return target
+
+
 def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm, output, format, record,
-         progress, step_sizes, checkpoint_at=(), checkpoint=None, changes=None, overwrite=False):
+         progress, step_sizes, checkpoint_at=(), checkpoint=None, changes=None, overwrite=False, input_file=None,
+         interpolation="linear"):
     if checkpoint is not None:   # before the archive is parsed: a checkpoint names it, the user may not have
         sha256 = ssp.archive_sha256(path)
         if checkpoint.header["archive_sha256"] != sha256:
             raise InputError(f"--resume {checkpoint.path}: a checkpoint of {checkpoint.header['system']} (archive "
                              f"SHA-256 {checkpoint.header['archive_sha256'][:12]}…), not of {path} ({sha256[:12]}…)")
         parameter_set = _parameter_file_of(checkpoint, workdir)
+        input_file = _input_file_of(checkpoint, workdir)
     description = ssp.load(path, workdir)
-    plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes)
+    driving = read_input_file(input_file, interpolation) if input_file is not None else ()
+    plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes, driving)
     if checkpoint is not None:
         _check_resumable(plan, checkpoint, description)
         if checkpoint.tick >= plan.total_ticks:
@@ -246,13 +267,18 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format if output else None,
         "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+    if input_file is not None:
+        digest = file_digest(input_file)
+        metadata["input_file"] = {"path": str(input_file), "sha256": digest["sha256"], "interpolation": interpolation,
+                                  "inputs": [d.component.name + "." + d.variable.name for d in plan.drives]}
     if checkpoint is not None:
         metadata["resumed_from"] = {"checkpoint": str(checkpoint.path), "time": checkpoint.time,
                                     "changes": {f"{c.name}.{v.name}": value for c, v, value in changes}}
     given = {key: metadata[key] for key in ("system", "archive", "archive_sha256", "overrides", "seeds",
                                             "algorithm", "base_step", "start_time", "stop_time")}
     given.update(archive=str(Path(path).resolve()), parameter_set=parameter_set, record=list(record),
-                 step_sizes=dict(step_sizes or {}), parameter_file=_parameter_file(plan, parameter_set))
+                 step_sizes=dict(step_sizes or {}), parameter_file=_parameter_file(plan, parameter_set),
+                 input_file=dict(file_digest(input_file), interpolation=interpolation) if input_file else None)
     ticks, on_checkpoint = _checkpointing(plan, [t for t in checkpoint_at if checkpoint is None
                                                  or t > checkpoint.time], output, given)
     recorder = Recorder(output, plan.components, format, overwrite) if output else MemoryRecorder(plan.components)

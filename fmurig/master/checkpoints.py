@@ -175,6 +175,10 @@ def _header_problem(header):
     if copy is not None and not (isinstance(copy, dict) and set(copy) == {"name", "sha256", "text"}
                                  and all(isinstance(v, str) for v in copy.values())):
         return "'parameter_file' is not a parameter-set file's name, SHA-256 and text"
+    copy = header.get("input_file")
+    if copy is not None and not (isinstance(copy, dict) and set(copy) == {"name", "sha256", "text", "interpolation"}
+                                 and all(isinstance(v, str) for v in copy.values())):
+        return "'input_file' is not an input file's name, SHA-256, text and interpolation"
     if len(header["archive_sha256"]) != 64 or any(c not in "0123456789abcdef" for c in header["archive_sha256"]):
         return "'archive_sha256' is not a SHA-256"
     return None

@@ -10,7 +10,7 @@ EXTRAS = {
     "pyarrow": ("parquet", "Parquet tables"),
     "dask": ("sweep", "sweeps"), "distributed": ("sweep", "sweeps"),
     "matplotlib": ("plots", "plots"), "scipy": ("plots", "the reproduced figures' step responses"),
-    "libcosimpy": ("peers", "libcosim"),
+    "libcosimpy": ("peers", "libcosim"), "control": ("control", "stability margins"),
 }
 
 

@@ -148,8 +148,9 @@ class Master:
             where = f"after t={self.time:.9g} s" if done else "before the first step"
             raise RunInterrupted(f"interrupted by {self.signals.name} {where}", self.signals.signal)
 
-    def _step(self):
-        total, loop = self.plan.total_ticks, self.loop
+    def _step(self, last=None):
+        """Run the ticks up to `last` (default: the stop), recording as they go."""
+        total, loop = self.plan.total_ticks if last is None else last, self.loop
         checkpoints = [tick for tick in self.checkpoints if tick > loop.tick]
         while loop.tick <= total:
             if checkpoints and loop.tick == checkpoints[0]:
@@ -164,37 +165,65 @@ class Master:
                 self._collect()
             self._check_signals()
             if self.progress is not None:
-                self.progress(self.ticks_done, total)
+                self.progress(self.ticks_done, self.plan.total_ticks)
 
     def run(self):
         """Run to the stop time; raises RunFailure (results so far stay recorded) or
         RunInterrupted (every table complete up to `ticks_done`)."""
-        started = time.perf_counter()
+        with self:
+            self._step()
+
+    # -- a system stepped on request (the frequency-response study) -------------
+    def __enter__(self):
+        """Instantiate and initialize (the time then is the start, or the resumed one)."""
+        self.started = time.perf_counter()
         try:
             self._instantiate()
             self._check_signals()
             self._initialize()
             self._check_signals()
-            self._step()
-        except RunInterrupted:
+        except BaseException as exc:
+            self.__exit__(type(exc), exc, None)
             raise
-        except RunFailure:
+        return self
+
+    def advance(self, tick):
+        """Run the ticks up to `tick` (inclusive), recording; RunFailure, RunInterrupted."""
+        self._step(tick)
+
+    def snapshot(self):
+        """The whole system's state before the next tick (bytes)."""
+        return self.loop.snapshot()
+
+    def drive(self, index, times, values):
+        """Replace driven input `index`'s table (plan.drives[index]), held between its times."""
+        drive = self.plan.drives[index]
+        self.loop.set_signal(index, times, values + drive.offset, linear=False, added=drive.on_connection)
+
+    def restore(self, snapshot):
+        """Back to a `snapshot` of this run; the recorded rows are kept."""
+        self.loop.restore(snapshot)
+        self.ticks_done = self.loop.tick - 1
+        self.time = self.loop.time_at(max(self.ticks_done, 0))
+
+    def __exit__(self, kind, exc, traceback):
+        """Terminate and free the components (the rows so far stay with the recorder)."""
+        if isinstance(exc, RunFailure) and not isinstance(exc, RunInterrupted):
             self.ticks_done = max(self.loop.tick - 1, 0) if self.loop is not None else 0
-            raise
-        finally:
-            self.wall_time = time.perf_counter() - started
+        self.wall_time = time.perf_counter() - self.started
+        if self.loop is not None:
+            self.component_seconds = {c.name: self.loop.seconds(c.index) for c in self.plan.components}
+            warned = self.loop.warned()
+            self.loop.terminate()
+            with self.recording:
+                self.loop.close()
+        self.warnings = [f"{c.name}: {m}" for c, i in zip(self.plan.components, self.instances)
+                         for m in i.warnings()]
+        if self.loop is not None and warned and not self.warnings:
+            self.warnings = ["a component answered fmi2Warning (without a message)"]
+        for instance in self.instances:
             if self.loop is not None:
-                self.component_seconds = {c.name: self.loop.seconds(c.index) for c in self.plan.components}
-                warned = self.loop.warned()
-                self.loop.terminate()
-                with self.recording:
-                    self.loop.close()
-            self.warnings = [f"{c.name}: {m}" for c, i in zip(self.plan.components, self.instances)
-                             for m in i.warnings()]
-            if self.loop is not None and warned and not self.warnings:
-                self.warnings = ["a component answered fmi2Warning (without a message)"]
-            for instance in self.instances:
-                if self.loop is not None:
-                    instance.free()
-                else:
-                    instance.close()
+                instance.free()
+            else:
+                instance.close()
+        return False

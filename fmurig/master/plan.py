@@ -13,6 +13,7 @@ from pathlib import Path
 from fmurig.master import core_header
 from fmurig.master.bindings import read_parameter_file
 from fmurig.master.errors import InputError
+from fmurig.master.inputs import resolve
 from fmurig.master.variables import dependencies, model_description, number_or_none, variables_of
 from fmurig.master.values import bound_value, parse_override, parse_step_size, parse_value, settable
 
@@ -37,6 +38,7 @@ class ComponentPlan:
     recorded: list
     start_values: dict = field(default_factory=dict)   # variable name -> typed value
     inputs: list = field(default_factory=list)         # [(Variable, source component, source output position)]
+    drives: list = field(default_factory=list)         # [inputs.Drive] of its driven inputs
 
     @property
     def feedthrough(self):
@@ -56,6 +58,7 @@ class Plan:
     passes: list              # component indices in feedthrough order (may repeat)
     total_ticks: int
     boundary: list = field(default_factory=list)   # [SystemConnection]: the system's own connectors
+    drives: list = field(default_factory=list)     # [inputs.Drive]: inputs driven by tables
 
 
 @dataclass
@@ -192,12 +195,13 @@ def _mapping(value, what):
 
 
 def build_plan(system, parameter_set=None, overrides=None, algorithm=FEEDTHROUGH,
-               stop_time=None, record=(), step_sizes=None):
+               stop_time=None, record=(), step_sizes=None, signals=()):
     """Validate `system` and the run's options; returns the `Plan`.
 
     `overrides` maps 'COMPONENT.VARIABLE' to a start value (a number, bool or str of the
     variable's type, or the text of one as the command line gives it); `step_sizes` maps
-    a component to the seconds replacing its step size hint."""
+    a component to the seconds replacing its step size hint; `signals` are the
+    `inputs.InputSignal`s driving inputs."""
     overrides, step_sizes = _mapping(overrides, "overrides"), _mapping(step_sizes, "step_sizes")
     if algorithm not in ALGORITHMS:
         raise InputError(f"--algorithm '{algorithm}': choose one of {', '.join(ALGORITHMS)}")
@@ -321,6 +325,9 @@ def build_plan(system, parameter_set=None, overrides=None, algorithm=FEEDTHROUGH
         if variable not in by_name[component].recorded:
             by_name[component].recorded.append(variable)
 
+    drives = resolve(signals, by_name, driven)
+    for drive in drives:
+        drive.component.drives.append(drive)
     passes = []
     if algorithm == FEEDTHROUGH:
         loop = _find_loop(components)
@@ -328,7 +335,7 @@ def build_plan(system, parameter_set=None, overrides=None, algorithm=FEEDTHROUGH
             raise InputError("algebraic loop through direct feedthrough: " + " -> ".join(loop))
         passes = _feedthrough_passes(components)
     return Plan(system, components, system.base_step, system.start_time, stop, algorithm,
-                chosen, parsed_overrides, passes, total_ticks, boundary)
+                chosen, parsed_overrides, passes, total_ticks, boundary, drives)
 
 
 def _end(system, by_name, element, connector, what):

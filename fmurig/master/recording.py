@@ -224,6 +224,12 @@ class MemoryRecorder:
                                     else np.zeros((0, len(columns))))
                 for (name, columns, types), blocks in zip(self._layout, self._blocks)}
 
+    def take(self):
+        """`tables()`, then forget those rows."""
+        tables = self.tables()
+        self._blocks = [[] for _ in self._blocks]
+        return tables
+
 
 def _holds_results(folder):
     return folder.is_dir() and any(p.name != ".lock" for p in folder.iterdir())

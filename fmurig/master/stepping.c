@@ -60,7 +60,15 @@ typedef struct {
     int *places;      /* outputs: output position; inputs: value index; extras: column */
     double *reals;    /* call buffer for Real */
     int *ints;        /* call buffer for Integer and Boolean */
+    int n_driven;     /* inputs: members a signal drives, and which signal */
+    int *driven_member, *driven_signal;
 } Group;
+
+typedef struct {
+    double *times, *values;
+    long n, cursor;   /* cursor: the last sample at or before the time last asked */
+    int linear, additive;
+} Signal;
 
 typedef struct {
     void *component;
@@ -92,6 +100,8 @@ struct Loop {
     int *passes;
     Start *starts;    /* applied, then dropped, by loop_exit_initialization */
     int n_starts, room_starts;
+    Signal *signals;
+    int n_signals;
     long total, k;
     long settled;     /* the tick whose steps 1–2 loop_settle has done, or -1 */
     long recorded;    /* the last tick whose rows every component has recorded, or -1 */
@@ -205,6 +215,88 @@ int loop_start(Loop *loop, int index, int type, unsigned vr, double value, const
     return loop->n_starts++;
 }
 
+/* Sets signal `signal`'s table (copied; times strictly increasing, n = 0: not driving);
+   returns 0, or -1 out of memory. */
+int loop_signal(Loop *loop, int signal, long n, const double *times, const double *values, int linear,
+                int additive)
+{
+    if (signal >= loop->n_signals) {
+        Signal *grown = realloc(loop->signals, (size_t)(signal + 1) * sizeof *grown);
+        if (!grown)
+            return -1;
+        memset(grown + loop->n_signals, 0, (size_t)(signal + 1 - loop->n_signals) * sizeof *grown);
+        loop->signals = grown;
+        loop->n_signals = signal + 1;
+    }
+    Signal *sg = &loop->signals[signal];
+    double *new_times = malloc((n > 0 ? n : 1) * sizeof(double)), *new_values = malloc((n > 0 ? n : 1) * sizeof(double));
+    if (!new_times || !new_values) {
+        free(new_times);
+        free(new_values);
+        return -1;
+    }
+    if (n > 0) {
+        memcpy(new_times, times, n * sizeof(double));
+        memcpy(new_values, values, n * sizeof(double));
+    }
+    free(sg->times);
+    free(sg->values);
+    *sg = (Signal){new_times, new_values, n, 0, linear, additive};
+    return 0;
+}
+
+/* Member `member` of input group `group` of component `index` takes signal `signal`. */
+int loop_drive(Loop *loop, int index, int group, int member, int signal)
+{
+    Group *g = &loop->slots[index].inputs[group];
+    int *members = realloc(g->driven_member, (size_t)(g->n_driven + 1) * sizeof(int));
+    if (!members)
+        return -1;
+    g->driven_member = members;
+    int *signals = realloc(g->driven_signal, (size_t)(g->n_driven + 1) * sizeof(int));
+    if (!signals)
+        return -1;
+    g->driven_signal = signals;
+    members[g->n_driven] = member;
+    signals[g->n_driven++] = signal;
+    return 0;
+}
+
+/* The signal's value at t: its first value before its first time, its last after its
+   last; between, the sample at or before t (held) or the line through the two around t.
+   A time within a millionth of a base step counts as reached (ticks are start + k·h). */
+static double signal_at(Signal *sg, double t, double h)
+{
+    const double reached = t + 1e-6 * h;
+    if (sg->cursor >= sg->n || sg->times[sg->cursor] > reached)
+        sg->cursor = 0;   /* restored to an earlier time */
+    while (sg->cursor + 1 < sg->n && sg->times[sg->cursor + 1] <= reached)
+        sg->cursor++;
+    long c = sg->cursor;
+    if (!sg->linear || c + 1 >= sg->n || sg->times[c] >= reached)
+        return sg->values[c];
+    double w = (t - sg->times[c]) / (sg->times[c + 1] - sg->times[c]);
+    return sg->values[c] + w * (sg->values[c + 1] - sg->values[c]);
+}
+
+static void drive(Loop *loop, Group *g, double t)
+{
+    for (int d = 0; d < g->n_driven; d++) {
+        if (g->driven_signal[d] >= loop->n_signals)
+            continue;
+        Signal *sg = &loop->signals[g->driven_signal[d]];
+        if (!sg->n)
+            continue;
+        int i = g->driven_member[d];
+        double base = g->type == REAL ? g->reals[i] : (double)g->ints[i];
+        double v = (sg->additive ? base : 0.0) + signal_at(sg, t, loop->h);
+        if (g->type == REAL)
+            g->reals[i] = v;
+        else
+            g->ints[i] = g->type == BOOLEAN ? v != 0.0 : (int)lround(v);
+    }
+}
+
 static void drop_starts(Loop *loop)
 {
     for (int i = 0; i < loop->n_starts; i++)
@@ -285,6 +377,8 @@ static int write_inputs(Loop *loop, int index)
             }
             buffer = g->ints;
         }
+        if (g->n_driven)
+            drive(loop, g, loop->start + (double)loop->k * loop->h);
         int status = ((SetFunction)g->function)(s->component, g->vrs, g->n, buffer);
         if (failing(loop, status))
             return fail(loop, index, FAILED_SET, gi, status);
@@ -712,6 +806,8 @@ static void free_groups(Group *groups, int n)
         free(groups[gi].places);
         free(groups[gi].reals);
         free(groups[gi].ints);
+        free(groups[gi].driven_member);
+        free(groups[gi].driven_signal);
     }
 }
 
@@ -728,6 +824,11 @@ void loop_free(Loop *loop)
     }
     drop_starts(loop);
     free(loop->starts);
+    for (int j = 0; j < loop->n_signals; j++) {
+        free(loop->signals[j].times);
+        free(loop->signals[j].values);
+    }
+    free(loop->signals);
     free(loop->slots);
     free(loop->values);
     free(loop->passes);

@@ -51,6 +51,13 @@ int loop_group(Loop *loop, int index, int which, int type, void *function, int n
 void loop_passes(Loop *loop, int n, const int *order);
 int loop_start(Loop *loop, int index, int type, unsigned vr, double value, const char *text);
 
+/* -- inputs driven by a signal: a table of (time, value), held or linearly interpolated
+   at the tick's time, replacing the input's value or added to it (what the connection or
+   the start value gives); `signal` numbers them from 0, data may be replaced between ticks */
+int loop_signal(Loop *loop, int signal, long n, const double *times, const double *values, int linear,
+                int additive);
+int loop_drive(Loop *loop, int index, int group, int member, int signal);
+
 /* -- initialization: setup and initialization mode, start values, propagation ---------- */
 int loop_enter_initialization(Loop *loop, double start, int stop_defined, double stop);
 int loop_exit_initialization(Loop *loop);

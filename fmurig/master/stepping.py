@@ -114,6 +114,7 @@ class SteppingLoop:
             offsets.append(total)
             total += len(plan.outputs)
         self.offsets = offsets
+        self.spare = total   # the value after the outputs, always 0
         self._handle = self._lib.loop_new(len(plans), total + 1, base_step, ALGORITHM_CODES[algorithm])
         if not self._handle:
             raise MemoryError("the master's loop")
@@ -152,6 +153,10 @@ class SteppingLoop:
         for variable, source, position in plan.inputs:
             inputs.setdefault(_FUNCTION_TYPE[variable.type], []).append(
                 (variable.vr, offsets[source.index] + position))
+        connected = {id(variable) for variable, _, _ in plan.inputs}
+        for drive in plan.drives:   # a driven open input reads the spare value (0), then its table
+            if id(drive.variable) not in connected:
+                inputs.setdefault(_FUNCTION_TYPE[drive.variable.type], []).append((drive.variable.vr, self.spare))
         groups = {}
         for kind, by_type, prefix in ((_OUTPUTS, outputs, "Get"), (_INPUTS, inputs, "Set"),
                                       (_EXTRAS, extras, "Get")):
@@ -163,7 +168,26 @@ class SteppingLoop:
                                              len(members), vrs, _ints([p for _, p in members]))
                 assert added == len(groups[kind]), "one group per FMI type"
                 groups[kind].append((name, f"{prefix.lower()}{typ}"))
+                if kind == _INPUTS:
+                    self._drive(index, added, typ, plan, [vr for vr, _ in members])
         self._groups.append(groups)
+
+    def _drive(self, index, group, typ, plan, vrs):
+        """Registers the driven members of input group `group` (FMI type `typ`, `vrs`)."""
+        for drive in plan.drives:
+            if _FUNCTION_TYPE[drive.variable.type] == typ:
+                member = vrs.index(drive.variable.vr)
+                if self._lib.loop_drive(self._handle, index, group, member, drive.index) < 0:
+                    raise MemoryError("the master's driven inputs")
+                self.set_signal(drive.index, drive.times, drive.values, drive.linear, drive.on_connection)
+
+    def set_signal(self, index, times, values, linear=True, added=False):
+        """Replace driven input `index`'s table (plan.drives[index]) between two ticks."""
+        times = np.ascontiguousarray(times, dtype=np.float64)
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        if self._lib.loop_signal(self._handle, index, len(times), times.ctypes.data_as(POINTER(c_double)),
+                                 values.ctypes.data_as(POINTER(c_double)), int(linear), int(added)) < 0:
+            raise MemoryError("the master's driven inputs")
 
     # -- calls ------------------------------------------------------------------
     def initialize(self, start, stop):
