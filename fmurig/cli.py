@@ -279,7 +279,8 @@ def _frequency_response(args):
     from pathlib import Path
 
     from fmurig import master
-    from fmurig.studies.frequency_response import format_result, frequency_response
+    from fmurig.studies.frequency_report import format_result
+    from fmurig.studies.frequency_response import frequency_response
 
     folder = args.folder or master.RESULTS / Path(args.system).stem / "frequency_response"
     result = frequency_response(args.system, input=args.input, output=args.output, open_loop=args.open_loop,

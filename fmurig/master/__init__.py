@@ -24,6 +24,7 @@ _WHERE = {
     "build_plan": "plan", "model_description": "variables", "settable": "values", "xsd_double": "values",
     "changeable": "values", "read_checkpoint": "checkpoints",
     "read_table": "recording", "load_system": "ssp", "require": "extras", "MissingExtra": "extras",
+    "InputSignal": "inputs", "Master": "master", "MemoryRecorder": "recording",
 }
 __all__ = sorted(_WHERE)
 

@@ -140,7 +140,7 @@ def resolve(signals, by_name, driven):
                              + (f"; '{name}' of {component_name} is {variable.causality}" if variable else "") + ")")
         connection = driven.get((component_name, name))
         if not signal.added and connection is not None:
-            raise InputError(f"{what}: names no open input — {connection} drives it")
+            raise InputError(f"{what}: names no open input — the connection {connection} drives it")
         if signal.target in seen:
             raise InputError(f"{what}: driven twice")
         seen.add(signal.target)

@@ -155,10 +155,7 @@ def measure(experiment, frequencies, snapshot=None, signals=None, on_row=None):
 
     import numpy as np
 
-    from fmurig.master import build_plan, load_system
-    from fmurig.master.inputs import InputSignal
-    from fmurig.master.master import Master
-    from fmurig.master.recording import MemoryRecorder
+    from fmurig.master import InputSignal, Master, MemoryRecorder, build_plan, load_system
 
     rows = []
     with tempfile.TemporaryDirectory(prefix="fmurig_frequency_") as workdir:
@@ -199,9 +196,13 @@ def measure(experiment, frequencies, snapshot=None, signals=None, on_row=None):
     return rows, snapshot
 
 
-def _unwrapped(rows):
-    """The rows by frequency, the phase continued from the lowest frequency's principal value."""
+def _unwrapped(rows, loop=False):
+    """The rows by frequency, the phase continued from the lowest frequency's principal
+    value — for a loop gain the one in (−360°, 0°], where margins are read."""
     ordered = sorted(rows, key=lambda r: r["frequency"])
+    if loop and ordered:
+        ordered[0]["phase"] = math.degrees(math.atan2(ordered[0]["imag"], ordered[0]["real"]))
+        ordered[0]["phase"] -= 360.0 if ordered[0]["phase"] > 0 else 0.0
     for previous, row in zip(ordered, ordered[1:]):
         row["phase"] -= 360.0 * round((row["phase"] - previous["phase"]) / 360.0)
     return ordered
@@ -221,8 +222,7 @@ def _experiment(system, input, output, open_loop, frequencies, amplitude, at, pe
     """The checked `Experiment` and the units (input, output) of the measured path."""
     import tempfile
 
-    from fmurig.master import build_plan, load_system, resolve_system
-    from fmurig.master.inputs import InputSignal
+    from fmurig.master import InputSignal, build_plan, load_system, resolve_system
 
     if (open_loop is None) == (input is None and output is None) or (open_loop is None and not (input and output)):
         raise InputError("frequency-response: give --input COMPONENT.VARIABLE and --output COMPONENT.VARIABLE, "
@@ -355,6 +355,7 @@ def frequency_response(system, *, input=None, output=None, open_loop=None, frequ
     """Measure the frequency response (module docstring); returns a `FrequencyResponse`,
     written to `folder` (table, JSON, Bode and, for a loop, Nyquist figures) if given."""
     from fmurig.master import DeferredSignals, RunInterrupted, require
+    from fmurig.studies.frequency_report import Writer
 
     frequencies = frequencies_from(frequencies) if not all(isinstance(f, (int, float)) for f in frequencies) \
         else frequencies_from([repr(float(f)) for f in frequencies])
@@ -366,7 +367,7 @@ def frequency_response(system, *, input=None, output=None, open_loop=None, frequ
         require("matplotlib", "Bode and Nyquist figures")
     if workers or scheduler:
         require("distributed", "frequency responses on Dask")
-    writer = _Writer(folder, overwrite, experiment, units) if folder is not None else None
+    writer = Writer(folder, overwrite, experiment, units) if folder is not None else None
     rows = []
 
     def on_row(row):
@@ -382,7 +383,7 @@ def frequency_response(system, *, input=None, output=None, open_loop=None, frequ
                 _on_dask(experiment, frequencies, snapshot, workers, scheduler, signals, on_row)
             else:
                 _, snapshot = measure(experiment, frequencies, signals=signals, on_row=on_row)
-            result = FrequencyResponse(experiment, _unwrapped(rows), units)
+            result = FrequencyResponse(experiment, _unwrapped(rows, experiment.loop), units)
             for _ in range(REFINEMENTS if experiment.loop else 0):
                 result.margins = margins(result.rows)
                 measured = [r["frequency"] for r in rows]
@@ -392,87 +393,15 @@ def frequency_response(system, *, input=None, output=None, open_loop=None, frequ
                 if not extra:
                     break
                 measure(experiment, extra, snapshot, signals=signals, on_row=on_row)
-                result.rows = _unwrapped(rows)
+                result.rows = _unwrapped(rows, experiment.loop)
             if experiment.loop:
                 result.margins = margins(result.rows)
         except RunInterrupted:
             if writer is not None:
-                writer.finish(FrequencyResponse(experiment, _unwrapped(rows), units, status="interrupted"))
+                interrupted = FrequencyResponse(experiment, _unwrapped(rows, experiment.loop), units, status="interrupted")
+                writer.finish(interrupted)
             raise
     if writer is not None:
         result.figures = writer.finish(result)
     return result
 
-
-class _Writer:
-    """The results folder: the table rewritten as each point arrives (an interrupted study
-    keeps what it measured), the JSON summary and the figures at the end."""
-
-    def __init__(self, folder, overwrite, experiment, units):
-        from fmurig.master import lock_folder, own_folder
-
-        try:
-            self.folder = own_folder(folder)
-        except OSError as exc:
-            raise InputError(f"--folder {folder}: cannot write there ({exc.strerror or exc})") from None
-        if not overwrite and any(p.name != ".lock" for p in self.folder.iterdir()):
-            raise InputError(f"--folder {folder}: holds results already (give --overwrite to replace them)")
-        self.lock = lock_folder(self.folder, "another study is writing there")
-        for name in (TABLE, SUMMARY, "bode.png", "nyquist.png"):
-            (self.folder / name).unlink(missing_ok=True)
-        self.experiment, self.units = experiment, units
-
-    def _unit(self, column):
-        ratio = "1" if self.units["input"] == self.units["output"] else f"{self.units['output']}/{self.units['input']}"
-        return COLUMN_UNITS.get(column, ratio if column in ("magnitude", "real", "imag") else "1")
-
-    def rows(self, rows):
-        from fmurig.master import replace_atomically
-
-        lines = [",".join(f"{c} [{self._unit(c)}]" for c in COLUMNS)]
-        for row in sorted(rows, key=lambda r: r["frequency"]):
-            lines.append(",".join("" if row[c] is None else repr(float(row[c])) for c in COLUMNS))
-        replace_atomically(self.folder / TABLE, "\n".join(lines) + "\n")
-
-    def finish(self, result):
-        import json
-
-        from fmurig.master import replace_atomically
-        from fmurig.studies.frequency_plots import bode_figure, nyquist_figure
-
-        try:
-            self.rows(result.rows)
-            summary = {"status": result.status, "experiment": result.experiment.__dict__, "units": result.units,
-                       "margins": result.margins, "points": result.rows}
-            replace_atomically(self.folder / SUMMARY, json.dumps(summary, indent=1, sort_keys=True, default=str) + "\n")
-            figures = []
-            if result.rows:
-                figures.append(bode_figure(result, self.folder / "bode.png"))
-                if result.experiment.loop:
-                    figures.append(nyquist_figure(result, self.folder / "nyquist.png"))
-            return figures
-        finally:
-            self.lock.close()
-
-
-def format_result(result):
-    """The points and, for a loop, the margins, as the command prints them."""
-    ratio = "1" if result.units["input"] == result.units["output"] else f"{result.units['output']}/{result.units['input']}"
-    lines = [f"{'f [Hz]':>10} {'|H| [' + ratio + ']':>14} {'|H| [dB]':>9} {'phase [deg]':>11} {'distortion':>10} "
-             f"{'transient':>9}" + (f" {'linearity':>9}" if result.experiment.check_linearity else "")]
-    for r in result.rows:
-        lines.append(f"{r['frequency']:10.4g} {r['magnitude']:14.5g} {r['magnitude_db']:9.2f} {r['phase']:11.2f} "
-                     f"{r['distortion']:10.1e} {r['transient']:9.1e}"
-                     + (f" {r['linearity']:9.1e}" if r["linearity"] is not None else ""))
-    m = result.margins
-    if result.experiment.loop:
-        def show(value, form, unit):
-            return "none in the measured range" if value is None else f"{value:{form}} {unit}"
-        lines += ["", f"gain margin     {show(m['gain_margin_db'], '.2f', 'dB')}"
-                  + (f" (×{m['gain_margin']:.3g}) at {m['phase_crossover_frequency']:.4g} Hz"
-                     if m["gain_margin_db"] is not None else ""),
-                  f"phase margin    {show(m['phase_margin'], '.2f', 'deg')}"
-                  + (f" at {m['gain_crossover_frequency']:.4g} Hz" if m["phase_margin"] is not None else ""),
-                  f"delay margin    {show(m['delay_margin'], '.4g', 's')}",
-                  f"stability margin {show(m['stability_margin'], '.3g', '')} (least |1 + L|)"]
-    return "\n".join(lines)
