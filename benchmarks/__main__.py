@@ -7,8 +7,8 @@ import re
 import time
 from pathlib import Path
 
-from benchmarks import (export, flagship, fmu_costs, host_threads, long_run, machine, startup, sweep_speedup,
-                        warm_start)
+from benchmarks import (export, flagship, fmu_costs, frequency_response, host_threads, long_run, machine, startup,
+                        sweep_speedup, warm_start)
 
 BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop", flagship),
               "fmu-costs": ("Cost of one FMU step", fmu_costs),
@@ -17,6 +17,7 @@ BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop"
               "sweep": ("Sweeps on a local Dask cluster", sweep_speedup),
               "startup": ("Start-up of the command line", startup),
               "warm-start": ("Warm-start sweeps from a checkpoint", warm_start),
+              "frequency-response": ("Frequency response of two loops", frequency_response),
               "long-run": ("One simulated hour of the flagship", long_run)}
 DEFAULT = tuple(BENCHMARKS)
 HEADER = ("# Benchmark results\n\nWritten by `python -m benchmarks` (see `benchmarks/__main__.py`). "
