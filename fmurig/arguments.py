@@ -123,8 +123,11 @@ def _export(p):
 
 
 def _plot(p):
-    p.add_argument("results", help="a results folder (with run.json)")
-    p.add_argument("--output", help="figure folder (default: RESULTS/plots)")
+    p.add_argument("results", nargs="+", help="results folders (with run.json): one, or several to overlay")
+    p.add_argument("--variables", nargs="+", action="extend", metavar="COMPONENT.VARIABLE",
+                   help="overlay these variables of every run in one figure, a panel per unit (Booleans and "
+                   "Integers as steps on their own); without it one run gives a figure per component")
+    p.add_argument("--output", help="figure folder (default: the first RESULTS/plots)")
 
 
 def _design(p):
@@ -199,6 +202,8 @@ def _plot_sweep(p):
     p.add_argument("--metrics", nargs="+", action="extend", help="metric columns (default: all)")
     p.add_argument("--group", help="a second varied parameter: one curve per value")
     p.add_argument("--log-y", action="store_true", help="logarithmic metric axis")
+    p.add_argument("--mark", metavar="X[=LABEL]", help="a vertical line at this value of the x axis (for example "
+                   "the shipped value: --mark 0.08=shipped)")
     p.add_argument("--output", help="figure folder (default SWEEP/plots)")
 
 

@@ -178,7 +178,12 @@ def _plot(args):
     def warn(message):
         print(f"fmurig: warning: {message}", file=sys.stderr)
 
-    for path in plot_results(args.results, args.output, warn):
+    if args.variables or len(args.results) > 1:
+        from fmurig.studies.plotting import plot_overlay
+
+        print(f"wrote {plot_overlay(args.results, args.variables, args.output)}")
+        return 0
+    for path in plot_results(args.results[0], args.output, warn):
         print(f"wrote {path}")
     return 0
 
@@ -300,8 +305,15 @@ def _frequency_response(args):
 def _plot_sweep(args):
     from fmurig.studies.plotting import plot_sweep
 
+    mark = None
+    if args.mark:
+        value, _, label = args.mark.partition("=")
+        try:
+            mark = (float(value), label or f"x = {value}")
+        except ValueError:
+            raise InputError(f"--mark '{args.mark}': give X or X=LABEL, X a number") from None
     for path in plot_sweep(args.sweep, x=args.x, metrics=args.metrics, output=args.output, group=args.group,
-                           log_y=args.log_y):
+                           log_y=args.log_y, mark=mark):
         print(f"wrote {path}")
     return 0
 

@@ -264,6 +264,7 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         "seeds": _seeds(plan), "algorithm": plan.algorithm, "base_step": plan.base_step,
         "step_sizes": {c.name: c.step_multiple * plan.base_step for c in plan.components},
         "units": {c.name: {"time": "s", **{v.name: v.unit for v in c.recorded if v.unit}} for c in plan.components},
+        "types": {c.name: {v.name: v.type for v in c.recorded} for c in plan.components},
         "start_time": plan.start_time, "stop_time": plan.stop_time, "format": format if output else None,
         "versions": _versions(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }

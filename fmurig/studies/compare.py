@@ -64,7 +64,9 @@ def compare(parameter_set="ship", stop_time=None, output=None, systems=None, log
         handle.write("system," + ",".join(COLUMNS) + "\n")
         for system, row in table.items():
             handle.write(system + "," + ",".join(repr(row[c]) for c in COLUMNS) + "\n")
-    figure = _overlay(results, output / "comparison.png", parameter_set)
+    first = (systems or ARCHITECTURES)[0]
+    figure = _overlay(results, output / "comparison.png", parameter_set,
+                      base_motion(first, parameter_set, {**(overrides or {})}))
     return table, table_path, figure
 
 
@@ -120,28 +122,72 @@ def format_robustness(table):
     return "\n".join(lines)
 
 
-def _overlay(results, path, parameter_set):
+def base_motion(system, parameter_set, overrides=None):
+    """{'roll', 'pitch'} of the PanTilt base as functions of time [rad]: the prescribed
+    signals its parameters define (offset + rate·t + amp·sin(2π·freq·t + phase) +
+    step_amp·H(t − step_time), docs/signals_and_sensors.md), or None for a fixed base."""
+    import tempfile
+
+    from fmurig.master import build_plan, load_system, resolve_system
+
+    with tempfile.TemporaryDirectory(prefix="fmurig_compare_") as workdir:
+        plan = build_plan(load_system(resolve_system(system), workdir), parameter_set, overrides)
+    plant = next(c for c in plan.components if c.name == "PanTilt")
+    starts = {v.name: v.start for v in plant.model.modelVariables}
+
+    def value(name):
+        return float(plant.start_values.get(name, starts.get(name)) or 0.0)
+
+    motion = {}
+    for axis in ("roll", "pitch"):
+        p = {k: value(f"base_{axis}_{k}") for k in ("offset", "rate", "amp", "freq", "phase", "step_amp", "step_time")}
+        if any(p[k] for k in ("offset", "rate", "amp", "step_amp")):
+            motion[axis] = p
+    if not motion:
+        return None
+
+    def at(p, t):
+        return (p["offset"] + p["rate"] * t + p["amp"] * np.sin(2 * np.pi * p["freq"] * t + p["phase"])
+                + p["step_amp"] * (t >= p["step_time"]))
+
+    return {axis: (lambda t, p=p: at(p, t)) for axis, p in motion.items()}
+
+
+def _overlay(results, path, parameter_set, base=None):
+    """The pointing error of every architecture on one axis (the excluded transient shaded),
+    the base motion above it when the base moves, and each architecture's voltages on an
+    axis of its own, all on one voltage scale."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    # the error of all three on one axis; each one's voltages on its own, where the 1 kHz
-    # chatter of one architecture cannot hide the smooth commands of another
-    fig, axes = plt.subplots(1 + len(results), 1, sharex=True, figsize=(9, 2.2 + 2.0 * len(results)),
+    top = 1 if base else 0
+    fig, axes = plt.subplots(1 + top + len(results), 1, sharex=True, figsize=(9, 2.4 + 2.0 * (len(results) + top)),
                              layout="constrained")
-    for row, (system, result) in enumerate(results.items(), start=1):
+    error_axis, voltage_axes = axes[top], axes[top + 1:]
+    for ax in voltage_axes[1:]:
+        ax.sharey(voltage_axes[0])
+    for number, (system, result) in enumerate(results.items()):
         plant = result["PanTilt"]
         label = LABELS.get(system, system)
-        axes[0].plot(plant["time"], 1e3 * plant["pointing_error"], label=label)
-        axes[row].plot(plant["time"], plant["u1"], label="u1 (azimuth)", linewidth=0.8)
-        axes[row].plot(plant["time"], plant["u2"], label="u2 (elevation)", linewidth=0.8)
-        axes[row].set_ylabel(f"{label}\nvoltage [V]", fontsize=8)
-        axes[row].legend(fontsize=7, loc="upper right")
-    axes[0].set_ylabel("pointing error [mrad]")
+        error_axis.plot(plant["time"], 1e3 * plant["pointing_error"], label=label)
+        voltage_axes[number].plot(plant["time"], plant["u1"], label="u1 (azimuth)", linewidth=0.8)
+        voltage_axes[number].plot(plant["time"], plant["u2"], label="u2 (elevation)", linewidth=0.8)
+        voltage_axes[number].set_ylabel(f"{label}\nvoltage [V]", fontsize=8)
+        voltage_axes[number].legend(fontsize=7, loc="upper right")
+    if base:
+        t = next(iter(results.values()))["PanTilt"]["time"]
+        for axis, motion in base.items():
+            axes[0].plot(t, np.degrees(motion(t)), label=f"base {axis}")
+        axes[0].set_ylabel("base motion [deg]")
+        axes[0].legend(fontsize=8, loc="upper right")
+    error_axis.axvspan(0.0, SETTLED_AFTER, color="grey", alpha=0.15,
+                       label=f"excluded from the metrics (first {SETTLED_AFTER:g} s)")
+    error_axis.set_ylabel("pointing error [mrad]")
     axes[-1].set_xlabel("time [s]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8)
+    error_axis.legend(fontsize=8)
     fig.suptitle(f"Pan-tilt architectures on parameter set '{parameter_set}'")
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -14,7 +14,11 @@ def _plot(path, time, series, title):
     fig, axes = plt.subplots(len(series), 1, sharex=True, figsize=(8, 2.2 * len(series)))
     for ax, (label, curves) in zip(np.atleast_1d(axes), series.items()):
         for name, values in curves.items():
-            ax.plot(time, values, label=name, drawstyle="steps-post" if "meas" in name else "default")
+            if "(true)" in name:   # wide and pale beneath the quantized readings, which would hide it
+                ax.plot(time, values, label=name, color="grey", linewidth=4, alpha=0.45, zorder=1)
+            else:
+                ax.plot(time, values, label=name, drawstyle="steps-post" if "meas" in name else "default",
+                        linewidth=1.0, zorder=2)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
@@ -43,7 +47,7 @@ def encoder_fig_3_30(fmu_dir, out):
     from fmpy import simulate_fmu
     t = np.linspace(0.0, 10.0, 10_001)
     signal = np.array(list(zip(t, np.sin(t))), dtype=[("time", float), ("angle", float)])
-    curves = {"alpha = sin t": np.sin(t)}
+    curves = {"alpha = sin t (true)": np.sin(t)}
     for slots in (36, 1024):
         r = simulate_fmu(str(fmu_dir / "Encoder.fmu"), stop_time=10.0, step_size=1e-3,
                          output_interval=1e-3, input=signal, start_values={"nf": slots})

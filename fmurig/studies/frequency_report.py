@@ -8,6 +8,8 @@ from fmurig.master import InputError
 from fmurig.studies.frequency_response import COLUMN_UNITS, COLUMNS, SUMMARY, TABLE
 from fmurig.studies.plotting import _save
 
+DOUBTFUL = 0.1   # distortion or transient above this: the point is drawn open (read it with care)
+
 
 def _pyplot():
     import matplotlib
@@ -26,8 +28,9 @@ def _title(result):
 
 def bode_figure(result, path):
     """Magnitude [dB] and unwrapped phase [deg] against frequency [Hz]; a loop's crossover
-    frequencies and margins marked."""
+    frequencies and margins marked; points whose checks exceed DOUBTFUL drawn open."""
     import numpy as np
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     plt = _pyplot()
     rows = result.rows
@@ -35,8 +38,18 @@ def bode_figure(result, path):
     magnitude = np.array([r["magnitude_db"] for r in rows])
     phase = np.degrees(np.unwrap(np.radians([r["phase"] for r in rows])))
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5), layout="constrained")
-    top.semilogx(frequency, magnitude, "o-", markersize=3)
-    bottom.semilogx(frequency, phase, "o-", markersize=3)
+    doubtful = np.array([max(r["distortion"], r["transient"]) > DOUBTFUL for r in rows])
+    for ax, values in ((top, magnitude), (bottom, phase)):
+        ax.semilogx(frequency, values, "-", color="C0", lw=1.2)
+        ax.semilogx(frequency[~doubtful], values[~doubtful], "o", color="C0", markersize=3.5, label="measured")
+        if doubtful.any():
+            ax.semilogx(frequency[doubtful], values[doubtful], "o", markerfacecolor="white", color="C0",
+                        markersize=5, label=f"distortion or transient > {DOUBTFUL:.0%}")
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    if doubtful.any():
+        top.legend(fontsize=7, loc="lower left")
     ratio = "1" if result.units["input"] == result.units["output"] else \
         f"{result.units['output']}/{result.units['input']}"
     top.set_ylabel("magnitude [dB]" if ratio == "1" else f"magnitude [dB re 1 {ratio}]")
@@ -50,7 +63,7 @@ def bode_figure(result, path):
         for ax in (top, bottom):
             ax.axvline(f, color="C2", ls="--", lw=0.8)
         bottom.annotate(f"PM {margins['phase_margin']:.1f}° at {f:.3g} Hz", (f, -180.0 + margins["phase_margin"]),
-                        textcoords="offset points", xytext=(5, 5), fontsize=8, color="C2")
+                        textcoords="offset points", xytext=(5, -14), fontsize=8, color="C2")
     if margins.get("phase_crossover_frequency") and margins.get("gain_margin_db") is not None:
         f = margins["phase_crossover_frequency"]
         for ax in (top, bottom):

@@ -106,20 +106,24 @@ _PANTILT_LABELS = {"rms_error_rad": "RMS pointing error [rad]", "max_error_rad":
                    "energy_J": "electrical energy [J]"}
 
 
-def label(column):
+def label(column, units=None):
     """A sweep table's column as a plot label: what it measures, with its unit where the
     metric fixes one (`Plant.phi:settling_time_s` → `Plant.phi settling time [s]`,
-    `Camera@step` → `Camera communication step [s]`)."""
+    `Camera@step` → `Camera communication step [s]`) or `units` ({column: unit}, the
+    sweep's record of the FMUs' declared units) gives it."""
     if column in _PANTILT_LABELS:
         return _PANTILT_LABELS[column]
     if column.endswith("@step"):
         return f"{column[:-len('@step')]} communication step [s]"
     variable, _, metric = column.rpartition(":")
     if variable and metric in _STEP_LABELS:
-        return f"{variable} {_STEP_LABELS[metric]}"
-    if variable and metric in _REDUCTION_LABELS:
-        return _REDUCTION_LABELS[metric].format(variable)
-    return column
+        text = f"{variable} {_STEP_LABELS[metric]}"
+    elif variable and metric in _REDUCTION_LABELS:
+        text = _REDUCTION_LABELS[metric].format(variable)
+    else:
+        text = column
+    unit = (units or {}).get(column)
+    return f"{text} [{unit}]" if unit and "[" not in text else text
 
 
 class MetricSpec:

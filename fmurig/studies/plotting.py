@@ -1,4 +1,5 @@
-"""`fmurig plot RESULTS`: one PNG per component of a run; `fmurig plot-sweep`: a sweep's metrics."""
+"""`fmurig plot RESULTS`: one PNG per component of a run, or chosen variables of several runs
+overlaid; `fmurig plot-sweep`: a sweep's metrics."""
 import re
 from pathlib import Path
 
@@ -48,18 +49,81 @@ def plot_results(results, output=None, warn=None):
     return written
 
 
-def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False):
-    """`fmurig plot-sweep`: for each metric, its value against one varied parameter (mean
-    and ±1 standard deviation per value, every run as a dot; binned for continuous values),
-    one curve per value of a second varied parameter `group` if given, and its histogram
-    over the completed runs. Returns the paths."""
+def plot_overlay(runs, variables, output=None):
+    """`fmurig plot RUN [RUN …] --variables COMP.VAR …`: the chosen variables of every run
+    in one figure, one panel per unit (every variable in it on the same scale, the unit on
+    its axis) and one per Boolean or Integer variable, drawn as steps; each run's curves
+    share a line style, each variable a colour. Returns the figure's path."""
     require("matplotlib", "plots")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from fmurig.master import Result
+
+    if not variables:
+        raise InputError("plot: several runs are overlaid by chosen variables: give --variables COMP.VAR …")
+    loaded = []
+    for run in map(Path, runs):
+        if not (run / "run.json").is_file():
+            raise InputError(f"{run}: no run.json (not a results folder)")
+        loaded.append((run, Result.load(run)))
+    panels = {}   # (kind, unit or variable) -> [variable]
+    for variable in variables:
+        component, _, name = variable.partition(".")
+        where = [run for run, result in loaded if component not in result or name not in result[component]]
+        if where:
+            raise InputError(f"--variables '{variable}': not recorded in {where[0]}")
+        run, result = loaded[0]
+        kind = (result.metadata.get("types") or {}).get(component, {}).get(name, "Real")
+        unit = result.units.get(component, {}).get(name) or "1"
+        key = ("steps", variable) if kind in ("Boolean", "Integer", "Enumeration") else ("line", unit)
+        panels.setdefault(key, []).append((variable, kind, unit))
+    ordered = sorted(panels.items(), key=lambda item: item[0][0] == "steps")
+    fig, axes = plt.subplots(len(ordered), 1, sharex=True, squeeze=False, layout="constrained",
+                             figsize=(8, 1.6 + 1.8 * len(ordered)))
+    styles = ["-", "--", ":", "-."]
+    for ax, ((kind, _), members) in zip(axes[:, 0], ordered):
+        for colour, (variable, vtype, unit) in enumerate(members):
+            component, _, name = variable.partition(".")
+            for number, (run, result) in enumerate(loaded):
+                table = result[component]
+                label = variable if len(loaded) == 1 else f"{run.name}: {variable}"
+                ax.plot(table["time"], table[name], styles[number % len(styles)], color=f"C{colour % 10}",
+                        drawstyle="steps-post" if kind == "steps" else "default", label=label, linewidth=1.0)
+        if kind == "steps":
+            variable, vtype, unit = members[0]
+            ax.set_ylabel(f"{variable.partition('.')[2]} [{'true/false' if vtype == 'Boolean' else unit}]",
+                          fontsize=8)
+            if vtype == "Boolean":
+                ax.set_yticks([0, 1], ["false", "true"])
+        else:
+            ax.set_ylabel(f"[{members[0][2]}]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(" vs ".join(run.name for run, _ in loaded), fontsize=10)
+    output = _folder(Path(output) if output else loaded[0][0] / "plots")
+    return _save(fig, output / "overlay.png")
+
+
+def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False, mark=None):
+    """`fmurig plot-sweep`: for each metric, its value against one varied parameter (per
+    value — binned for continuous values — the mean and ±1 standard deviation, or the
+    median and quartiles where the runs are not normally distributed; every run as a dot;
+    runs that never settled as crosses), one curve per value of a second varied parameter
+    `group` if given, `mark` (x, label) as a vertical line; and its histogram over the
+    completed runs, those without a value counted in a bar of their own. Every axis carries
+    the unit the FMUs declare. Returns the paths."""
+    require("matplotlib", "plots")
+    require("scipy", "plots")
     require("pyarrow", "a sweep's table")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
     import pyarrow.parquet as pq
+    from matplotlib.ticker import MaxNLocator
 
     from fmurig.studies.metrics import label as metric_label
 
@@ -88,38 +152,60 @@ def plot_sweep(sweep, x=None, metrics=None, output=None, group=None, log_y=False
     if missing:
         raise InputError(f"--metrics: no column {', '.join(missing)}")
     ok = np.array([s == "completed" for s in table["status"]])
+    units = definition.get("units") if isinstance(definition.get("units"), dict) else {}
+
+    def named(column):
+        return metric_label(column, units)
+
     output = _folder(Path(output) if output else sweep / "plots")
     written = []
     for column in columns:
         values = _numbers(table, column, table_path)[ok]
         finite = np.isfinite(values)
+        unsettled = int((~finite).sum())   # completed runs without a value: never settled (or reached it)
+        counted = f"{int(ok.sum())} runs" + (f", {unsettled} never settled" if unsettled else "")
         safe = _file_safe(column)
         if x is not None:
             xs = _numbers(table, x, table_path)[ok]
             fig, ax = plt.subplots(figsize=(7, 4))
             ax.plot(xs[finite], values[finite], ".", alpha=0.4, label="runs")
             groups = _numbers(table, group, table_path)[ok] if group else np.zeros(len(xs))
-            for value in np.unique(groups[finite]):
+            for number, value in enumerate(np.unique(groups)):
                 member = finite & (groups == value)
-                centres, means, spreads = _binned(xs[member], values[member])
-                label = f"{metric_label(group)} = {value:g}" if group else "mean ± 1 sd"
-                ax.errorbar(centres, means, yerr=spreads, fmt="o-", capsize=3, label=label)
+                colour = f"C{(number + 1) % 10}"
+                if member.any():
+                    centres, middle, low, high, how = _spread(xs[member], values[member])
+                    text = f"{named(group)} = {value:g}" if group else how
+                    ax.errorbar(centres, middle, yerr=[middle - low, high - middle], fmt="o-", capsize=3,
+                                color=colour, label=text + (f" ({how})" if group and how != "one run each" else ""))
+                missing = (~finite) & (groups == value)
+                if missing.any():
+                    ax.plot(xs[missing], np.full(missing.sum(), np.nanmax(values) if finite.any() else 1.0), "x",
+                            color=colour, markersize=8, label="never settled" + (f" ({value:g})" if group else ""))
             if log_y:
                 ax.set_yscale("log")
-            ax.set_xlabel(metric_label(x))
-            ax.set_ylabel(metric_label(column))
+            if mark is not None:
+                ax.axvline(mark[0], color="grey", ls="--", lw=1.0, label=mark[1])
+            ax.set_xlabel(named(x))
+            ax.set_ylabel(named(column))
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
-            ax.set_title(f"{definition.get('system', sweep.name)}: {metric_label(column)} vs {metric_label(x)} "
-                         f"({int(ok.sum())} runs)", fontsize=10)
+            ax.set_title(f"{definition.get('system', sweep.name)}: {named(column)} vs {named(x)} ({counted})",
+                         fontsize=10)
             name = f"{safe}_vs_{_file_safe(x)}" + (f"_by_{_file_safe(group)}" if group else "")
             written.append(_save(fig, output / f"{name}.png"))
         fig, ax = plt.subplots(figsize=(6, 4))
-        ax.hist(values[finite], bins=min(30, max(5, int(np.sqrt(finite.sum())) + 1)))
-        ax.set_xlabel(metric_label(column))
-        ax.set_ylabel("runs")
-        ax.set_title(f"{definition.get('system', sweep.name)}: {metric_label(column)} ({int(finite.sum())} runs)",
-                     fontsize=10)
+        counts, edges, _ = ax.hist(values[finite], bins=min(30, max(5, int(np.sqrt(finite.sum())) + 1)),
+                                   label=f"{int(finite.sum())} with a value")
+        if unsettled:
+            width = edges[1] - edges[0] if len(edges) > 1 else 1.0
+            where = (edges[-1] if len(edges) else 0.0) + 1.5 * width
+            ax.bar([where], [unsettled], width=width, color="C3", hatch="//", label=f"{unsettled} never settled")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_xlabel(named(column))
+        ax.set_ylabel("runs [count]")
+        ax.legend(fontsize=8)
+        ax.set_title(f"{definition.get('system', sweep.name)}: {named(column)} ({counted})", fontsize=10)
         written.append(_save(fig, output / f"{safe}_histogram.png"))
     return written
 
@@ -175,9 +261,12 @@ def _file_safe(name):
     return re.sub(r"[^\w.-]+", "_", name)
 
 
-def _binned(xs, values, bins=10):
-    """(centres, means, standard deviations): per distinct x, or in equal-width bins."""
+def _spread(xs, values, bins=10):
+    """(centres, middle, low, high, how) per distinct x, or in equal-width bins: the mean ± 1
+    standard deviation, or — where a group of at least 8 runs fails the Shapiro–Wilk test
+    of normality (p < 0.05) — the median and quartiles (one run per value: that run)."""
     import numpy as np
+    from scipy.stats import shapiro
 
     distinct = np.unique(xs)
     if len(distinct) <= 20:
@@ -186,5 +275,14 @@ def _binned(xs, values, bins=10):
         edges = np.linspace(xs.min(), xs.max(), bins + 1)
         index = np.clip(np.digitize(xs, edges) - 1, 0, bins - 1)
         groups = [((edges[i] + edges[i + 1]) / 2, values[index == i]) for i in range(bins) if (index == i).any()]
-    return (np.array([g[0] for g in groups]), np.array([g[1].mean() for g in groups]),
-            np.array([g[1].std() for g in groups]))
+    if all(len(g) == 1 for _, g in groups):
+        values = np.array([g[0] for _, g in groups])
+        return np.array([c for c, _ in groups]), values, values, values, "one run each"
+    skewed = any(len(g) >= 8 and np.ptp(g) > 0 and shapiro(g).pvalue < 0.05 for _, g in groups)
+    if skewed:
+        quartiles = np.array([np.percentile(g, [25, 50, 75]) for _, g in groups])
+        return (np.array([c for c, _ in groups]), quartiles[:, 1], quartiles[:, 0], quartiles[:, 2],
+                "median and quartiles")
+    means = np.array([g.mean() for _, g in groups])
+    spreads = np.array([g.std() for _, g in groups])
+    return np.array([c for c, _ in groups]), means, means - spreads, means + spreads, "mean ± 1 sd"

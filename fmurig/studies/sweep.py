@@ -60,6 +60,20 @@ def _reachable(scheduler):
         raise InputError(f"--scheduler {scheduler}: cannot connect ({exc.strerror or exc})") from None
 
 
+def _units(plan, targets, metrics):
+    """{column: unit} of the varied targets and of the metric columns measured in a
+    variable's unit, as the FMUs declare them (the plots' axes)."""
+    declared = {f"{c.name}.{v.name}": v.unit for c in plan.components for v in c.variables.values() if v.unit}
+    units = {target: "s" if target.endswith("@step") else declared.get(target) for target in targets}
+    for metric in metrics:
+        if metric.kind == "step":
+            units.update({f"{metric.args[0]}:{name}": declared.get(metric.args[0])
+                          for name in ("steady_state_error", "rms_error")})
+        elif metric.kind != "pantilt":
+            units[metric.columns[0]] = declared.get(metric.args[0])
+    return {column: unit for column, unit in units.items() if unit}
+
+
 def _check_targets(plan, variations, warm=False):
     """Every target names a component and, for `component.variable`, a parameter or input;
     from a checkpoint (`warm`), one FMI lets a master change after initialization."""
@@ -130,6 +144,7 @@ class Sweep:
             else:
                 base = build_plan(description, parameter_set, stop_time=stop_time, record=records)
             _check_targets(base, self.variations, warm=self.checkpoint is not None)
+            units = _units(base, [t for v in self.variations for t in v.targets], self.metrics)
             if self.checkpoint is not None:
                 recorded = {f"{c.name}.{v.name}" for c in base.components for v in c.recorded}
                 missing = [r for r in records if r not in recorded]
@@ -151,7 +166,8 @@ class Sweep:
         self.definition = {"system": self.name, "archive": str(self.archive), "archive_sha256": self.sha256,
                            "parameter_set": parameter_set, "variations": [v.text for v in self.variations],
                            "samples": samples, "seed": seed, "metrics": [m.text for m in self.metrics],
-                           "stop_time": stop_time, "traces": bool(traces), "runs": len(self.runs)}
+                           "stop_time": stop_time, "traces": bool(traces), "runs": len(self.runs),
+                           "units": units}
         if self.checkpoint is not None:
             self.definition["from_checkpoint"] = {
                 "path": str(self.checkpoint.path), "time": self.checkpoint.time,
