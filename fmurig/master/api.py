@@ -204,29 +204,16 @@ def _parameter_file(plan, parameter_set):
             "text": data.decode("utf-8", "replace")}
 
 
-def _parameter_file_of(checkpoint, workdir):
-    """The checkpoint's own copy of its parameter-set file, written into `workdir`."""
-    copy = checkpoint.header.get("parameter_file")
-    if copy is None:
-        return checkpoint.header["parameter_set"]
-    data = copy["text"].encode("utf-8")
-    if hashlib.sha256(data).hexdigest() != copy["sha256"]:
-        raise InputError(f"--resume {checkpoint.path}: its copy of the parameter set {copy['name']} is damaged")
-    target = Path(workdir) / "parameter-set" / plain_name(copy["name"], f"--resume {checkpoint.path}: parameter set")
-    target.parent.mkdir()
-    target.write_bytes(data)
-    return str(target)
-
-
-def _input_file_of(checkpoint, workdir):
-    """The checkpoint's own copy of its run's input file, written into `workdir`, or None."""
-    copy = checkpoint.header.get("input_file")
+def _copy_of(checkpoint, workdir, key, what):
+    """The checkpoint's own copy of a file its run read (`key`: parameter_file, input_file),
+    written into `workdir`, or None when it holds none."""
+    copy = checkpoint.header.get(key)
     if copy is None:
         return None
     data = copy["text"].encode("utf-8")
     if hashlib.sha256(data).hexdigest() != copy["sha256"]:
-        raise InputError(f"--resume {checkpoint.path}: its copy of the input file {copy['name']} is damaged")
-    target = Path(workdir) / "input-file" / plain_name(copy["name"], f"--resume {checkpoint.path}: input file")
+        raise InputError(f"--resume {checkpoint.path}: its copy of the {what} {copy['name']} is damaged")
+    target = Path(workdir) / key / plain_name(copy["name"], f"--resume {checkpoint.path}: {what}")
     target.parent.mkdir()
     target.write_bytes(data)
     return target
@@ -240,8 +227,9 @@ def _run(path, signals, workdir, parameter_set, stop_time, overrides, algorithm,
         if checkpoint.header["archive_sha256"] != sha256:
             raise InputError(f"--resume {checkpoint.path}: a checkpoint of {checkpoint.header['system']} (archive "
                              f"SHA-256 {checkpoint.header['archive_sha256'][:12]}…), not of {path} ({sha256[:12]}…)")
-        parameter_set = _parameter_file_of(checkpoint, workdir)
-        input_file = _input_file_of(checkpoint, workdir)
+        copied = _copy_of(checkpoint, workdir, "parameter_file", "parameter set")
+        parameter_set = str(copied) if copied is not None else checkpoint.header["parameter_set"]
+        input_file = _copy_of(checkpoint, workdir, "input_file", "input file")
     description = ssp.load(path, workdir)
     driving = read_input_file(input_file, interpolation) if input_file is not None else ()
     plan = build_plan(description, parameter_set, overrides, algorithm, stop_time, record, step_sizes, driving)

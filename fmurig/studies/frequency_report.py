@@ -162,7 +162,8 @@ def _finite(value):
 
 def format_result(result):
     """The points and, for a loop, the margins, as the command prints them."""
-    ratio = "1" if result.units["input"] == result.units["output"] else f"{result.units['output']}/{result.units['input']}"
+    units = result.units
+    ratio = "1" if units["input"] == units["output"] else f"{units['output']}/{units['input']}"
     lines = [f"{'f [Hz]':>10} {'|H| [' + ratio + ']':>14} {'|H| [dB]':>9} {'phase [deg]':>11} {'distortion':>10} "
              f"{'transient':>9}" + (f" {'linearity':>9}" if result.experiment.check_linearity else "")]
     for r in result.rows:

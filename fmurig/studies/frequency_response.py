@@ -311,23 +311,12 @@ def _on_dask(experiment, frequencies, snapshot, workers, scheduler, signals, on_
     """The rows of `frequencies`, each measured on a Dask worker from `snapshot`."""
     import time
 
-    from dask.distributed import Client, as_completed
+    from dask.distributed import as_completed
 
     from fmurig.master import RunInterrupted
-    from fmurig.studies.sweep import POLL_SECONDS, SCHEDULER_TIMEOUT, _local_cluster, _reachable
+    from fmurig.studies.sweep import POLL_SECONDS, dask_client
 
-    cluster = None
-    if scheduler:
-        _reachable(scheduler)
-        try:
-            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
-        except (OSError, TimeoutError, ValueError, TypeError) as exc:
-            raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
-    else:
-        cluster = _local_cluster(workers)
-        client = Client(cluster)
-    rows = []
-    try:
+    with dask_client(scheduler, workers) as client:
         shared = client.scatter(snapshot, broadcast=True)
         futures = [client.submit(measure, experiment, [f], shared, pure=False) for f in frequencies]
         completed = as_completed(futures)
@@ -339,13 +328,7 @@ def _on_dask(experiment, frequencies, snapshot, workers, scheduler, signals, on_
                 time.sleep(POLL_SECONDS)
             for future in batch:
                 for row in future.result()[0]:
-                    rows.append(row)
                     on_row(row)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    return rows
 
 
 def frequency_response(system, *, input=None, output=None, open_loop=None, frequencies, amplitude=None, at=None,
@@ -398,7 +381,8 @@ def frequency_response(system, *, input=None, output=None, open_loop=None, frequ
                 result.margins = margins(result.rows)
         except RunInterrupted:
             if writer is not None:
-                interrupted = FrequencyResponse(experiment, _unwrapped(rows, experiment.loop), units, status="interrupted")
+                interrupted = FrequencyResponse(experiment, _unwrapped(rows, experiment.loop), units,
+                                                status="interrupted")
                 writer.finish(interrupted)
             raise
     if writer is not None:

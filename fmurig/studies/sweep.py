@@ -24,6 +24,7 @@ import json
 import os
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -33,7 +34,8 @@ from fmurig.studies.metrics import MetricSpec
 from fmurig.studies.run_on_worker import execute_run
 from fmurig.studies.variations import Variation, load_study, parse_variation, run_specs
 
-__all__ = ["SERIAL", "Sweep", "default_metrics", "execute_run", "load_study", "parse_variation", "run_specs"]
+__all__ = ["SERIAL", "Sweep", "dask_client", "default_metrics", "execute_run", "load_study", "parse_variation",
+           "run_specs"]
 
 SERIAL = "serial"
 SCHEDULER_TIMEOUT = 30.0
@@ -309,52 +311,64 @@ class Sweep:
         return self.write_table()
 
     def _run_on_dask(self, pending, scheduler, workers, record, log, signals):
-        from dask.distributed import Client, as_completed
+        from dask.distributed import as_completed
 
-        cluster = None
-        if scheduler:
-            _reachable(scheduler)
+        with dask_client(scheduler, workers) as client:
+            futures = []
             try:
-                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
-            except (OSError, TimeoutError, ValueError, TypeError) as exc:
-                raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
-        else:
-            count = workers or os.cpu_count() or 1
-            cluster = _local_cluster(count)
-            client = Client(cluster)
+                log(f"dask: {len(client.scheduler_info()['workers'])} workers at {client.scheduler.address}")
+                archive = client.scatter(self.archive.read_bytes(), broadcast=True)
+                checkpoint = (client.scatter(self.checkpoint.path.read_bytes(), broadcast=True)
+                              if self.checkpoint else None)
+                futures[:] = [client.submit(execute_run, archive, self.sha256, self.definition, spec, self.traces,
+                                            checkpoint, key=f"fmurig-{self.sha256[:12]}-run-{spec.index}", pure=False)
+                              for spec in pending]
+                lost = 0
+                completed = as_completed(futures)
+                while not completed.is_empty():
+                    if signals.signal is not None:
+                        raise RunInterrupted(f"sweep interrupted by {signals.name}", signals.signal)
+                    batch = completed.next_batch(block=False)
+                    if not batch:
+                        time.sleep(POLL_SECONDS)   # short waits: a signal is answered while workers run
+                    for future in batch:
+                        try:
+                            row, recorded = future.result()
+                        except RunInterrupted as exc:   # the worker itself was signalled
+                            raise RunInterrupted(f"sweep interrupted: {exc}", exc.signal) from None
+                        except Exception:   # a worker lost or killed: not the run's outcome
+                            lost += 1
+                            continue
+                        record(row, recorded)
+                if lost:
+                    log(f"{lost} runs were lost with their workers; run the same sweep again to retry them")
+            finally:
+                for future in futures:
+                    future.cancel()
+
+
+@contextmanager
+def dask_client(scheduler=None, workers=None):
+    """A Dask client: of the cluster at `scheduler`, or of a local cluster of `workers`
+    processes (default: one per core) closed with it."""
+    from dask.distributed import Client
+
+    cluster = None
+    if scheduler:
+        _reachable(scheduler)
         try:
-            log(f"dask: {len(client.scheduler_info()['workers'])} workers at {client.scheduler.address}")
-            archive = client.scatter(self.archive.read_bytes(), broadcast=True)
-            checkpoint = (client.scatter(self.checkpoint.path.read_bytes(), broadcast=True)
-                          if self.checkpoint else None)
-            futures = [client.submit(execute_run, archive, self.sha256, self.definition, spec, self.traces, checkpoint,
-                                     key=f"fmurig-{self.sha256[:12]}-run-{spec.index}", pure=False)
-                       for spec in pending]
-            lost = 0
-            completed = as_completed(futures)
-            while not completed.is_empty():
-                if signals.signal is not None:
-                    raise RunInterrupted(f"sweep interrupted by {signals.name}", signals.signal)
-                batch = completed.next_batch(block=False)
-                if not batch:
-                    time.sleep(POLL_SECONDS)   # short waits: a signal is answered while workers run
-                for future in batch:
-                    try:
-                        row, recorded = future.result()
-                    except RunInterrupted as exc:   # the worker itself was signalled
-                        raise RunInterrupted(f"sweep interrupted: {exc}", exc.signal) from None
-                    except Exception:   # a worker lost or killed: not the run's outcome
-                        lost += 1
-                        continue
-                    record(row, recorded)
-            if lost:
-                log(f"{lost} runs were lost with their workers; run the same sweep again to retry them")
-        finally:
-            for future in futures if "futures" in locals() else ():
-                future.cancel()
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    else:
+        cluster = _local_cluster(workers or os.cpu_count() or 1)
+        client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def _local_cluster(count):
