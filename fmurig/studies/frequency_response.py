@@ -309,26 +309,14 @@ def margins(rows):
 
 def _on_dask(experiment, frequencies, snapshot, workers, scheduler, signals, on_row):
     """The rows of `frequencies`, each measured on a Dask worker from `snapshot`."""
-    import time
-
-    from dask.distributed import as_completed
-
-    from fmurig.master import RunInterrupted
-    from fmurig.studies.sweep import POLL_SECONDS, dask_client
+    from fmurig.studies.sweep import completed_futures, dask_client
 
     with dask_client(scheduler, workers) as client:
         shared = client.scatter(snapshot, broadcast=True)
         futures = [client.submit(measure, experiment, [f], shared, pure=False) for f in frequencies]
-        completed = as_completed(futures)
-        while not completed.is_empty():
-            if signals.signal is not None:
-                raise RunInterrupted(f"frequency response interrupted by {signals.name}", signals.signal)
-            batch = completed.next_batch(block=False)
-            if not batch:
-                time.sleep(POLL_SECONDS)
-            for future in batch:
-                for row in future.result()[0]:
-                    on_row(row)
+        for future in completed_futures(futures, signals, "frequency response"):
+            for row in future.result()[0]:
+                on_row(row)
 
 
 def frequency_response(system, *, input=None, output=None, open_loop=None, frequencies, amplitude=None, at=None,

@@ -34,7 +34,7 @@ from fmurig.studies.metrics import MetricSpec
 from fmurig.studies.run_on_worker import execute_run
 from fmurig.studies.variations import Variation, load_study, parse_variation, run_specs
 
-__all__ = ["SERIAL", "Sweep", "dask_client", "default_metrics", "execute_run", "load_study", "parse_variation",
+__all__ = ["SERIAL", "Sweep", "completed_futures", "dask_client", "default_metrics", "execute_run", "load_study", "parse_variation",
            "run_specs"]
 
 SERIAL = "serial"
@@ -311,8 +311,6 @@ class Sweep:
         return self.write_table()
 
     def _run_on_dask(self, pending, scheduler, workers, record, log, signals):
-        from dask.distributed import as_completed
-
         with dask_client(scheduler, workers) as client:
             futures = []
             try:
@@ -324,27 +322,35 @@ class Sweep:
                                             checkpoint, key=f"fmurig-{self.sha256[:12]}-run-{spec.index}", pure=False)
                               for spec in pending]
                 lost = 0
-                completed = as_completed(futures)
-                while not completed.is_empty():
-                    if signals.signal is not None:
-                        raise RunInterrupted(f"sweep interrupted by {signals.name}", signals.signal)
-                    batch = completed.next_batch(block=False)
-                    if not batch:
-                        time.sleep(POLL_SECONDS)   # short waits: a signal is answered while workers run
-                    for future in batch:
-                        try:
-                            row, recorded = future.result()
-                        except RunInterrupted as exc:   # the worker itself was signalled
-                            raise RunInterrupted(f"sweep interrupted: {exc}", exc.signal) from None
-                        except Exception:   # a worker lost or killed: not the run's outcome
-                            lost += 1
-                            continue
-                        record(row, recorded)
+                for future in completed_futures(futures, signals, "sweep"):
+                    try:
+                        row, recorded = future.result()
+                    except RunInterrupted as exc:   # the worker itself was signalled
+                        raise RunInterrupted(f"sweep interrupted: {exc}", exc.signal) from None
+                    except Exception:   # a worker lost or killed: not the run's outcome
+                        lost += 1
+                        continue
+                    record(row, recorded)
                 if lost:
                     log(f"{lost} runs were lost with their workers; run the same sweep again to retry them")
             finally:
                 for future in futures:
                     future.cancel()
+
+
+def completed_futures(futures, signals, what):
+    """Each of `futures` as it completes; RunInterrupted('<what> interrupted by …') when a
+    signal arrives (polled in short waits, so it is answered while the workers run)."""
+    from dask.distributed import as_completed
+
+    completed = as_completed(futures)
+    while not completed.is_empty():
+        if signals.signal is not None:
+            raise RunInterrupted(f"{what} interrupted by {signals.name}", signals.signal)
+        batch = completed.next_batch(block=False)
+        if not batch:
+            time.sleep(POLL_SECONDS)
+        yield from batch
 
 
 @contextmanager
