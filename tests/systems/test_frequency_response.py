@@ -187,3 +187,27 @@ def test_bad_operating_point_is_refused(systems):
     with pytest.raises(InputError, match="not a time after the start"):
         frequency_response(systems / "plant.ssp", input="Plant.u_roll", output="Plant.phi", frequencies=[1.0],
                            amplitude=0.01, at=-1.0, log=lambda *_: None)
+
+
+def test_ctrl_c_keeps_the_points_measured_so_far(systems, tmp_path):
+    import signal
+    import time
+
+    folder = tmp_path / "interrupted"
+    process = subprocess.Popen([sys.executable, "-m", "fmurig", "frequency-response", systems / "attitude.ssp",
+                                "--open-loop", "roll.u=Plant.u_roll", "--parameter-set", "rest", "--frequencies",
+                                "5:40:30", "--amplitude", "0.01", "--at", "0.5", "--settle", "2", "--periods", "2",
+                                "--folder", folder], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, "PYTHONPATH": str(ROOT)})
+    table = folder / "frequency_response.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (table.is_file() and len(table.read_text().splitlines()) >= 3):
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "interrupted by SIGINT" in stderr and "Traceback" not in stderr
+    rows = table.read_text().splitlines()
+    assert 3 <= len(rows) < 31 and all(len(r.split(",")) == 10 for r in rows)
+    summary = json.loads((folder / "frequency_response.json").read_text())
+    assert summary["status"] == "interrupted" and len(summary["points"]) == len(rows) - 1
