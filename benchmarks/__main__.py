@@ -7,8 +7,8 @@ import re
 import time
 from pathlib import Path
 
-from benchmarks import (export, flagship, fmu_costs, frequency_response, host_threads, long_run, machine, startup,
-                        sweep_speedup, warm_start)
+from benchmarks import (export, flagship, fmu_costs, frequency_response, host_threads, long_run, machine,
+                        master_cost, startup, sweep_speedup, warm_start)
 
 BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop", flagship),
               "fmu-costs": ("Cost of one FMU step", fmu_costs),
@@ -18,6 +18,7 @@ BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop"
               "startup": ("Start-up of the command line", startup),
               "warm-start": ("Warm-start sweeps from a checkpoint", warm_start),
               "frequency-response": ("Frequency response of two loops", frequency_response),
+              "master-cost": ("The master's own cost against its peers", master_cost),
               "long-run": ("One simulated hour of the flagship", long_run)}
 DEFAULT = tuple(BENCHMARKS)
 HEADER = ("# Benchmark results\n\nWritten by `python -m benchmarks` (see `benchmarks/__main__.py`). "
