@@ -19,6 +19,7 @@ from fmurig.master.units import convert, fmu_definitions
 from fmurig.master.variables import number_or_none
 
 INTERPOLATIONS = ("linear", "hold")
+MAX_BYTES = 1 << 30   # an input file's size at most (its table is held in memory)
 _HEADER = re.compile(r"^\s*([^\s\[\]]+)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")   # NAME or NAME [unit]
 
 
@@ -63,6 +64,10 @@ def read_input_file(path, interpolation="linear"):
     what = f"--input-file {path}"
     if interpolation not in INTERPOLATIONS:
         raise InputError(f"--interpolation '{interpolation}': choose one of {', '.join(INTERPOLATIONS)}")
+    if not path.is_file():   # a folder, a pipe or a device would hang or never end
+        raise InputError(f"{what}: not a regular file" if path.exists() else f"{what}: no such file")
+    if path.stat().st_size > MAX_BYTES:
+        raise InputError(f"{what}: larger than {MAX_BYTES >> 20} MiB")
     try:
         with open(path, newline="", encoding="utf-8") as handle:
             rows = [row for row in csv.reader(handle) if row and any(cell.strip() for cell in row)]

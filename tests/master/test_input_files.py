@@ -121,3 +121,40 @@ def test_a_checkpoint_carries_its_input_file(systems, tmp_path):
     resumed = fmurig.simulate(None, resume=tmp_path / "whole" / "checkpoints" / "0.4", output=tmp_path / "resumed")
     late = whole["Plant"]["time"] >= 0.4 - 1e-9
     assert np.array_equal(resumed["Plant"]["phi"], whole["Plant"]["phi"][late])
+
+
+def test_a_pipe_a_folder_or_a_missing_file_is_refused(systems, tmp_path):
+    import os as system
+
+    pipe = tmp_path / "pipe.csv"
+    system.mkfifo(pipe)
+    for path, message in ((pipe, "not a regular file"), (tmp_path, "not a regular file"),
+                          (tmp_path / "missing.csv", "no such file")):
+        with pytest.raises(fmurig.InputError, match=message):
+            fmurig.simulate(systems / "plant.ssp", input_file=path)
+
+
+def test_any_text_is_read_or_refused_in_one_message(tmp_path):
+    """Hostile tables: whatever the bytes, a list of signals or an InputError, nothing else."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from fmurig.master import InputError
+    from fmurig.master.inputs import read_input_file
+
+    cell = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=6),
+                     st.sampled_from(["time", "Plant.u_roll", "Plant.u_roll [1]", "", "[", "]", "1e400", "-0"]))
+    line = st.lists(cell, max_size=4).map(",".join)
+
+    @settings(max_examples=150, deadline=None)
+    @given(st.lists(line, max_size=6), st.binary(max_size=20))
+    def check(lines, tail):
+        table = tmp_path / "t.csv"
+        table.write_bytes("\n".join(lines).encode("utf-8", "surrogatepass") + tail)
+        try:
+            signals = read_input_file(table)
+        except InputError:
+            return
+        assert signals and all(len(s.times) == len(s.values) for s in signals)
+
+    check()
