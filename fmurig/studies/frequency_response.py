@@ -233,6 +233,8 @@ def _experiment(system, input, output, open_loop, frequencies, amplitude, at, pe
             raise InputError(f"--open-loop '{open_loop}': give FROM=TO, a connection 'COMP.OUTPUT=COMP.INPUT'")
     else:
         injected, measured = str(input), str(output)
+    if open_loop is not None and len(frequencies) < 2:
+        raise InputError("--open-loop: give at least two frequencies (the margins are read between measured points)")
     if periods < 2 or settle < 0 or not math.isfinite(settle):
         raise InputError("frequency-response: --periods must be at least 2 (the transient check compares halves) "
                          "and --settle a time ≥ 0 s")

@@ -157,10 +157,11 @@ def test_dask_workers_measure_the_same_points(systems):
     (["--input", "Plant.u_roll", "--output", "Plant.phi", "--frequencies", "a:b"], "START:STOP:N"),
     (["--input", "Plant.u_roll", "--output", "Plant.phi", "--at", "0.0031"], "not a whole number"),
     (["--input", "Plant.u_roll"], "give --input COMPONENT.VARIABLE and --output"),
+    (["--open-loop", "roll.u=Plant.u_roll", "--frequencies", "3"], "at least two frequencies"),
 ])
 def test_refusals_are_one_line(systems, tmp_path, arguments, message):
     if "--frequencies" not in arguments:
-        arguments = arguments + ["--frequencies", "1"]
+        arguments = arguments + ["--frequencies", "1", "2"]
     done = _fmurig("frequency-response", systems / "attitude.ssp", "--amplitude", "0.01", *arguments, cwd=tmp_path)
     assert done.returncode == 2, done.stderr
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
