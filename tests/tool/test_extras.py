@@ -61,7 +61,7 @@ def test_the_core_runs_exports_and_validates(core_only, tmp_path, fmu_dir):
     (["sweep", "pantilt_sensors", "--vary", "Camera.noise_level=0:0.01:2", "--stop-time", "0.1"], "sweep"),
     (["compare", "--stop-time", "0.1"], "plots"),
     (["reproduce", "quadrotor"], "plots"),
-    (["frequency-response", "quadrotor_identified_pid", "--open-loop", "roll.u=Plant.u_roll", "--frequencies", "1",
+    (["frequency-response", "quadrotor_identified_pid", "--open-loop", "roll.u=Plant.u_roll", "--frequencies", "1", "2",
       "--amplitude", "0.1"], "control"),
 ], ids=lambda v: v if isinstance(v, str) else v[0])
 def test_a_command_that_needs_an_extra_names_it_in_one_line(core_only, tmp_path, args, extra):
