@@ -46,6 +46,11 @@ static struct {
     int (*Bytes_AsStringAndSize)(PyObject *, char **, long *);
     void *(*GILState_GetThisThreadState)(void);
     void *(*Eval_SaveThread)(void);
+    PyObject *(*Tuple_GetItem)(PyObject *, long);
+    long (*Tuple_Size)(PyObject *);
+    int (*Dict_SetItem)(PyObject *, PyObject *, PyObject *);
+    PyObject *(*Unicode_InternFromString)(const char *);
+    PyObject *None;
 } py;
 static int py_found;
 static pthread_once_t py_once = PTHREAD_ONCE_INIT;
@@ -74,6 +79,9 @@ static void find_python(void)
     PY(Bytes_AsStringAndSize, "PyBytes_AsStringAndSize")
     PY(GILState_GetThisThreadState, "PyGILState_GetThisThreadState")
     PY(Eval_SaveThread, "PyEval_SaveThread")
+    PY(Tuple_GetItem, "PyTuple_GetItem") PY(Tuple_Size, "PyTuple_Size")
+    PY(Dict_SetItem, "PyDict_SetItem") PY(Unicode_InternFromString, "PyUnicode_InternFromString")
+    PY(None, "_Py_NoneStruct")
     py_found = 1;
 }
 
@@ -124,8 +132,14 @@ static const char *const get_methods[] = {"get_real", "get_integer", "get_boolea
 static const char *const set_functions[] = {"fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean"};
 static const char *const get_functions[] = {"fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean"};
 
+struct FastIO;
+static void free_fast_io(struct FastIO *io);
+static struct FastIO *take_fast_io(PyObject *slave);
+
 static void release_fast_path(Wrapper *w)
 {
+    free_fast_io(w->io);
+    w->io = NULL;
     RELEASE(w->set[0], w->set[1], w->set[2], w->get[0], w->get[1], w->get[2],
             w->do_step, w->log_queue, w->slave);
     memset(w->set, 0, sizeof w->set);
@@ -158,6 +172,7 @@ static void take_fast_path(Wrapper *w, const char *instance_name)
         w->do_step = py.Object_GetAttrString(slave, "do_step");
         /* pythonfmu appends to this list and empties it in place, never replaces it */
         w->log_queue = py.Object_GetAttrString(slave, "log_queue");
+        w->io = take_fast_io(slave);
         if (!complete || !w->do_step || !w->log_queue)
             release_fast_path(w);
         py.Dict_DelItem(by_thread, key);
@@ -192,6 +207,8 @@ static fmi2Status finish_fast_call(Wrapper *w, const char *function, fmi2Status 
     return status;
 }
 
+#include "fast_io.h"
+
 static PyObject *references(const fmi2ValueReference vr[], size_t n)
 {
     PyObject *list = py.List_New((long)n);
@@ -203,6 +220,10 @@ static PyObject *references(const fmi2ValueReference vr[], size_t n)
 /* slave.set_*(vrs, values) with `values` fmi2Real, fmi2Integer or fmi2Boolean */
 static fmi2Status fast_set(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n, const void *v)
 {
+    fmi2Status status;
+    if (w->io && io_set(w, kind, vr, n, v, &status))
+        return status;
+    forget_values(w);
     int gil = enter_python();
     PyObject *vrs = references(vr, n), *values = py.List_New((long)n);
     for (size_t i = 0; values && i < n; i++) {
@@ -213,7 +234,7 @@ static fmi2Status fast_set(Wrapper *w, int kind, const fmi2ValueReference vr[], 
     }
     PyObject *result = vrs && values ? py.Object_CallFunctionObjArgs(w->set[kind], vrs, values, NULL) : NULL;
     RELEASE(result, values, vrs);
-    fmi2Status status = finish_fast_call(w, set_functions[kind], fmi2OK);
+    status = finish_fast_call(w, set_functions[kind], fmi2OK);
     leave_python(gil);
     return status;
 }
@@ -221,10 +242,12 @@ static fmi2Status fast_set(Wrapper *w, int kind, const fmi2ValueReference vr[], 
 /* values = slave.get_*(vrs), into fmi2Real, fmi2Integer or fmi2Boolean `v` */
 static fmi2Status fast_get(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n, void *v)
 {
+    fmi2Status status = fmi2OK;
+    if (w->io && io_get(w, kind, vr, n, v, &status))
+        return status;
     int gil = enter_python();
     PyObject *vrs = references(vr, n);
     PyObject *result = vrs ? py.Object_CallFunctionObjArgs(w->get[kind], vrs, NULL) : NULL;
-    fmi2Status status = fmi2OK;
     if (result) {
         if (py.List_Size(result) != (long)n) {
             py.Err_Clear();
@@ -256,6 +279,8 @@ static fmi2Status fast_get(Wrapper *w, int kind, const fmi2ValueReference vr[], 
 
 static fmi2Status fast_do_step(Wrapper *w, fmi2Real t, fmi2Real h)
 {
+    if (w->io)
+        return io_do_step(w, t, h);
     int gil = enter_python();
     PyObject *time = py.Float_FromDouble(t), *step = py.Float_FromDouble(h);
     PyObject *result = time && step ? py.Object_CallFunctionObjArgs(w->do_step, time, step, NULL) : NULL;

@@ -13,7 +13,7 @@
  *     the host enabled debug logging (for the categories it named, if any).
  * The model code signals a recoverable error by logging it, never by raising.
  *
- * The fast path into the slave is fast_path.h's; starting a Python in a host that has
+ * The fast path into the slave is fast_path.h's and fast_io.h's; starting a Python in a host that has
  * none, python_start.h's (both included here once: one translation unit, one binary).
  *
  * fmi2Instantiate also checks its arguments: the GUID must be this FMU's (FMU_GUID)
@@ -64,6 +64,7 @@ typedef struct {
     fmi2Component inner;
     PyObject *slave, *log_queue, *do_step;   /* fast path, or NULL */
     PyObject *set[3], *get[3];               /* bound set_/get_real, _integer, _boolean */
+    struct FastIO *io;                       /* inputs written, outputs kept (fast_io.h), or NULL */
     int state;                               /* fmi_states.h */
     double time;                             /* the FMU's time: the next communication point */
     char name[256];
@@ -457,6 +458,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fm
     Wrapper *w = (Wrapper *)c;
     if (!allowed(w, "fmi2SetupExperiment", MASK_fmi2SetupExperiment))
         return fmi2Error;
+    forget_values(w);
     if (!isfinite(t0) || (sd == fmi2True && !(t1 >= t0))) {
         say(w, fmi2Error, "fmi2SetupExperiment: the start time %g s must be finite and the stop time "
             "%g s not before it", t0, t1);
@@ -474,6 +476,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     Wrapper *w = (Wrapper *)c;
     if (!allowed(w, "fmi2EnterInitializationMode", MASK_fmi2EnterInitializationMode))
         return fmi2Error;
+    forget_values(w);
     w->error_logged = w->warning_logged = 0;
     return transition(w, api.EnterInitializationMode(w->inner), INITIALIZATION_MODE);
 }
@@ -483,6 +486,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     Wrapper *w = (Wrapper *)c;
     if (!allowed(w, "fmi2ExitInitializationMode", MASK_fmi2ExitInitializationMode))
         return fmi2Error;
+    forget_values(w);
     w->error_logged = w->warning_logged = 0;
     return transition(w, api.ExitInitializationMode(w->inner), STEP_COMPLETE);
 }
@@ -492,6 +496,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
     Wrapper *w = (Wrapper *)c;
     if (!allowed(w, "fmi2Terminate", MASK_fmi2Terminate))
         return fmi2Error;
+    forget_values(w);
     w->error_logged = w->warning_logged = 0;
     return transition(w, api.Terminate(w->inner), TERMINATED);
 }
@@ -526,7 +531,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
 { GUARDED("fmi2SetBoolean", MASK_fmi2SetValues, w->slave ? fast_set(w, BOOLEAN, vr, n, v) : api.SetBoolean(w->inner, vr, n, v)) }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
-{ GUARDED("fmi2SetString", MASK_fmi2SetValues, api.SetString(w->inner, vr, n, v)) }
+{ GUARDED("fmi2SetString", MASK_fmi2SetValues, (forget_values(w), api.SetString(w->inner, vr, n, v))) }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
 {
@@ -567,6 +572,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
     if (!from || without_fast_path(w, "fmi2SetFMUstate"))
         return fmi2Error;
     w->error_logged = w->warning_logged = 0;
+    forget_values(w);
     fmi2Status status = give_state(w, from);
     if (status <= fmi2Warning && !w->error_logged)
         w->time = from->time;
@@ -600,7 +606,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        const fmi2Integer order[], const fmi2Real v[])
 { if (n && !order) v = NULL;
   GUARDED("fmi2SetRealInputDerivatives", MASK_fmi2SetRealInputDerivatives,
-          api.SetRealInputDerivatives(w->inner, vr, n, order, v)) }
+          (forget_values(w), api.SetRealInputDerivatives(w->inner, vr, n, order, v))) }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real v[])
 { if (n && !order) v = NULL;

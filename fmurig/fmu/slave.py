@@ -22,8 +22,9 @@ below answers one in set/get/doStep with fmi2Error, as a last resort), whereas t
 build's status shim (``fmi_status_shim.c``) turns a logged error into fmi2Error.
 
 Each new slave is filed under its thread in the module ``_fmurig_slaves``, where
-the status shim takes it to call set_real, get_real and do_step without pythonfmu's
-C++ layer.
+the status shim takes it to call the slave without pythonfmu's C++ layer: it writes
+inputs into the instance's attributes itself, steps with :meth:`Slave.step_and_read` and
+keeps the outputs it returned until the next Python call (``fmurig/fmu/fast_io.h``).
 """
 import sys
 import threading
@@ -37,6 +38,7 @@ from pythonfmu.enums import Fmi2Status
 from fmurig.fmu import state
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_CODES = {"Real": 0, "Integer": 1, "Boolean": 2}   # fast_path.h's REAL, INTEGER, BOOLEAN
 
 
 def _filed_slaves():
@@ -99,6 +101,9 @@ class Slave(Fmi2Slave):
         self._real_inputs = []
         self._real_outputs = []
         self._real_getters = {}        # value reference -> getter, every Real
+        self._inputs = []              # (value reference, type code, attribute) of every input
+        self._outputs = []             # (value reference, type code, depends on no input, getter)
+        self._state_getters = []       # the getters of the outputs that depend on no input
         self._input_names = {Real: {}, Integer: {}, Boolean: {}}   # type -> {vr: attribute}
         # most models compute each output in its getter: skip the empty hook on every read
         self._computes_outputs = type(self).update_outputs is not Slave.update_outputs
@@ -136,6 +141,7 @@ class Slave(Fmi2Slave):
         if type == "Real":
             self._real_inputs.append(name)
         self._input_names[_TYPES[type]][var.value_reference] = name
+        self._inputs.append((var.value_reference, _CODES[type], name))
 
     def output(self, name, unit, description, depends_on=(), getter=None, type="Real", initial_depends_on=()):
         """An output; `depends_on` lists the inputs it depends on directly,
@@ -149,6 +155,9 @@ class Slave(Fmi2Slave):
         self._declare(var, unit)
         self.dependencies[name] = tuple(depends_on)
         self.initial_dependencies[name] = tuple(depends_on) + tuple(initial_depends_on)
+        self._outputs.append((var.value_reference, _CODES[type], not depends_on, var.getter))
+        if not depends_on:
+            self._state_getters.append(var.getter)
         if type == "Real" and not depends_on:
             # state outputs are checked after each step; feedthrough outputs change with
             # the inputs, and a host reading them checks what it reads
@@ -211,37 +220,56 @@ class Slave(Fmi2Slave):
             self.error(self._failure)
 
     def do_step(self, current_time, step_size):
+        return self.step_and_read(current_time, step_size) is not None
+
+    def step_and_read(self, current_time, step_size):
+        """The step, then the values of the outputs that depend on no input (in the order of
+        `fast_io`), which the shim keeps; None when the step failed (an error logged)."""
         if self._dirty:
             self._refresh()
         if self._failure is not None:
             self.error(f"{self._failure}; cannot step at t={current_time:g} s")
-            return False
+            return None
         values = self.__dict__
-        for name in self._real_inputs:
-            value = values[name]
-            if not isfinite(value):
-                self.error(f"input '{name}' is not finite ({value}) at t={current_time:g} s")
-                return False
+        if not all(map(isfinite, map(values.__getitem__, self._real_inputs))):
+            name = next(n for n in self._real_inputs if not isfinite(values[n]))
+            self.error(f"input '{name}' is not finite ({values[name]}) at t={current_time:g} s")
+            return None
         try:
             self.advance(current_time, step_size)
         except ModelError as exc:
             self.error(f"{exc} at t={current_time:g} s")
-            return False
+            return None
         except ArithmeticError as exc:
             self._failure = f"the model's arithmetic failed ({exc}) at t={current_time:g} s"
             self.error(self._failure)
-            return False
-        if self._real_outputs:
-            if self._computes_outputs:
-                self.update_outputs(state_only=True)
+            return None
+        if self._computes_outputs and self._state_getters:
+            self.update_outputs(state_only=True)
+        outputs = [getter() for getter in self._state_getters]
+        if not all(map(isfinite, outputs)):
             for var in self._real_outputs:
                 value = var.getter()
                 if not isfinite(value):
                     end = current_time + step_size
                     self._failure = f"output '{var.name}' became non-finite ({value}) at t={end:g} s"
                     self.error(self._failure)
-                    return False
-        return True
+                    return None
+        return outputs
+
+    def outputs_now(self):
+        """Every output's value now (in the order of `fast_io`), which the shim keeps."""
+        if self._dirty:
+            self._refresh()
+        if self._computes_outputs:
+            self.update_outputs()
+        return [output[3]() for output in self._outputs]
+
+    def fast_io(self):
+        """What the shim needs to set inputs and keep outputs: ((value reference, type code,
+        attribute) of each input, (value reference, type code, depends on no input) of each
+        output), in the order of the values `step_and_read` and `outputs_now` return."""
+        return (tuple(self._inputs), tuple(output[:3] for output in self._outputs))
 
     def _set(self, vrs, values, kind):
         for vr, value in zip(vrs, values):

@@ -15,7 +15,8 @@ PROJECT_PACKAGES = ("fmurig.fmu", "fmurig.models")   # what the FMUs carry
 SHIM_SOURCE = PACKAGE / "fmu" / "fmi_status_shim.c"
 SHIM_SOURCES = (SHIM_SOURCE, *(PACKAGE / "fmu" / name for name in
                               ("file_uri.h", "fmi_bindings.h", "fmi_message.h", "fmi_states.h", "fmu_state.h",
-                               "fmu_state_functions.h", "python_start.h", "fast_path.h")))
+                               "fmu_state_functions.h", "python_start.h", "fast_path.h",
+                               "fast_io.h")))
 
 
 class BuildError(InputError):
