@@ -13,7 +13,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[all,test]"
 	touch $(STAMP)
 
+# byte code for the editable install, as a wheel's install writes it (a run starts faster)
 build: $(STAMP)
+	$(BIN)/python -m compileall -q fmurig
 	$(BIN)/fmurig build
 
 demo: build

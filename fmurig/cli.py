@@ -3,6 +3,7 @@ import contextlib
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 from fmurig.master.errors import InputError, RunFailure, RunInterrupted
@@ -89,15 +90,17 @@ def _demo(args):
 
 @contextlib.contextmanager
 def _progress_bar():
-    """A run's tick bar (shown after 2 s), cleared when the run ends however it ends: a
-    message after it starts a line of its own."""
-    from tqdm import tqdm
-
-    bar = {}
+    """A run's tick bar (shown after 2 s: a shorter run never imports tqdm), cleared when
+    the run ends however it ends: a message after it starts a line of its own."""
+    bar, started = {}, time.monotonic()
 
     def update(done, total):
         if "bar" not in bar:
-            bar["bar"] = tqdm(total=total, unit="tick", delay=2.0, leave=False, file=sys.stderr)
+            if time.monotonic() - started < 2.0:
+                return
+            from tqdm import tqdm
+
+            bar["bar"] = tqdm(total=total, initial=done, unit="tick", leave=False, file=sys.stderr)
         bar["bar"].update(done - bar["bar"].n)
         if done >= total - 100:
             bar["bar"].close()

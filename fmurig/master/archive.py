@@ -108,20 +108,23 @@ def read_entry(path, name, what=None):
         raise InputError(f"{what or path}: entry '{name}' is damaged ({exc})") from None
 
 
-def extract_zip(path, destination, what=None):
-    """Check, then extract the zip at `path` into `destination` (which must exist)."""
+def extract_zip(path, destination, what=None, folders=None):
+    """Check, then extract the zip at `path` into `destination` (which must exist); with
+    `folders` (names such as "resources/"), only the entries under those and the top-level files."""
     check_zip(path, what)
     destination = Path(destination).resolve()
     try:
-        _extract(path, destination, what)
+        _extract(path, destination, what, folders)
     except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as exc:
         raise InputError(f"{what or path}: damaged archive ({exc})") from None
     return destination
 
 
-def _extract(path, destination, what):
+def _extract(path, destination, what, folders):
     with zipfile.ZipFile(path) as archive:
         for info in archive.infolist():
+            if folders is not None and "/" in info.filename and not info.filename.startswith(folders):
+                continue
             target = (destination / info.filename).resolve()
             if destination != target and destination not in target.parents:
                 raise InputError(f"{what or path}: entry '{info.filename}' escapes the archive")

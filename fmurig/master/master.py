@@ -32,6 +32,7 @@ from fmurig.master.recording import BLOCK_ROWS
 from fmurig.master.stepping import SteppingLoop, call_failure
 
 _UNPACKED = {}
+_RUN_FOLDERS = ("binaries/", "resources/")
 
 
 def unpacked_fmu(path, what):
@@ -39,7 +40,9 @@ def unpacked_fmu(path, what):
 
     Each unpacked copy of a pythonfmu FMU is a separate copy of its native library in
     the process; reusing one copy per FMU keeps repeated runs (sweeps, tests) from
-    piling up libraries, and saves the extraction.
+    piling up libraries, and saves the extraction. What an instance uses is unpacked:
+    the model description, the binaries and the resources (not documentation, sources
+    or the layered standards' `extra/`, which only tools read).
     """
     digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
     if digest not in _UNPACKED:
@@ -50,7 +53,7 @@ def unpacked_fmu(path, what):
             _UNPACKED["root"] = root
         folder = _UNPACKED["root"] / digest[:16]
         folder.mkdir()
-        _UNPACKED[digest] = extract_zip(path, folder, what)
+        _UNPACKED[digest] = extract_zip(path, folder, what, folders=_RUN_FOLDERS)
     return _UNPACKED[digest]
 
 

@@ -39,7 +39,7 @@ from pythonfmu import FmuBuilder
 from fmurig.master.archive import write_reproducible_zip
 from fmurig.master.native import CompileError, compile_library, fmi_headers
 from fmurig.toolchain.bundle import (PACKAGE, ROOT, SHIM_SOURCE, SHIM_SOURCES, BuildError, bundle_files,
-                                     bundle_tag, in_bundle, rewrite_imports)
+                                     bundle_tag, byte_code, in_bundle, rewrite_imports)
 from fmurig.toolchain.documentation import index_html
 from fmurig.toolchain.fmi3 import FOLDER as FMI3_FOLDER, build_fmi3
 from fmurig.toolchain.model_description import dependencies, fmurig_version, unit_definitions, xml_bytes
@@ -202,7 +202,8 @@ def build_fmu(module, class_name, dest, root=ROOT, standalone=False):
 
 
 def _entries(raw, class_name, slave, temp, extra, standalone=False):
-    """The FMU's entries: pythonfmu's (no byte code) with the completed model description,
+    """The FMU's entries: pythonfmu's (its byte code replaced by ours, `bundle.byte_code`)
+    with the completed model description,
     `extra` (the committed reference results, FMI-LS-REF, fmurig/toolchain/references.py, and the
     documentation, fmurig/toolchain/documentation.py), a GUID derived
     from the content, and the shim as the binary. The same sources and tools give the
@@ -214,6 +215,7 @@ def _entries(raw, class_name, slave, temp, extra, standalone=False):
                    if not item.is_dir() and "__pycache__" not in item.filename
                    and not (item.filename.startswith("binaries/") and not item.filename.startswith("binaries/linux64/"))}
     entries.update(extra)
+    entries.update(byte_code({name: data for name, data in entries.items() if name.startswith("resources/")}))
     binary = f"binaries/linux64/{class_name}.so"
     entries[f"binaries/linux64/{INNER_LIBRARY}"] = entries.pop(binary)
     entries["modelDescription.xml"] = complete_model_description(entries["modelDescription.xml"], slave)

@@ -98,3 +98,35 @@ def bundle_tag(files, root):
     for source in SHIM_SOURCES:
         digest.update(source.read_bytes())
     return digest.hexdigest()[:12]
+
+
+_COMPILE_ALL = """
+import importlib.util, marshal, sys
+from importlib._bootstrap_external import _code_to_hash_pyc
+sources = marshal.load(sys.stdin.buffer)
+compiled = {name: _code_to_hash_pyc(compile(text, name, "exec", dont_inherit=True),
+                                    importlib.util.source_hash(text), checked=True)
+            for name, text in sources.items()}
+marshal.dump(compiled, sys.stdout.buffer)
+"""
+
+
+def byte_code(entries):
+    """The `__pycache__` entries of the `.py` files among `entries` for the build's Python:
+    checked-hash byte code (PEP 552), which that Python loads after comparing the hash of
+    the source beside it (an edited source is compiled again) and other versions ignore.
+    Compiled in a process with a fixed hash seed, so the same sources give the same bytes;
+    the FMU's Python then compiles nothing when it starts (about 25 ms an FMU)."""
+    import marshal
+    import os
+    import subprocess
+    import sys
+
+    sources = {name: data for name, data in entries.items() if name.endswith(".py")}
+    answer = subprocess.run([sys.executable, "-I", "-c", _COMPILE_ALL], input=marshal.dumps(sources),
+                            capture_output=True, env={**os.environ, "PYTHONHASHSEED": "0"})
+    if answer.returncode:
+        raise BuildError(f"compiling the FMU's Python failed: {answer.stderr.decode(errors='replace').strip()}")
+    tag = sys.implementation.cache_tag
+    return {f"{name.rpartition('/')[0]}/__pycache__/{name.rpartition('/')[2][:-3]}.{tag}.pyc": pyc
+            for name, pyc in marshal.loads(answer.stdout).items()}
