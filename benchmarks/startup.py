@@ -4,7 +4,10 @@ tables and run.json), each the median of seven runs of a new process, against a 
 `python -c pass` in the same interpreter (what any Python command costs here); and, in
 the same runs, the time from starting the process to the master's first step (noted by a
 wrapper around the stepping loop's `run`). Targets: `--help` ≤ 0.1 s; the run's start-up
-before its FMUs step ≤ 0.3 s."""
+before its FMUs step ≤ 0.3 s. (k) Peak resident memory of `fmurig run` of the flagship's 20 s
+(`pantilt_gyro_fuzzy` on `ship`, tables and summary included), from the kernel's account
+of that one process; target ≤ 60 MiB."""
+import os
 import statistics
 import subprocess
 import sys
@@ -51,6 +54,16 @@ def _median_to_first_step(arguments):
     return statistics.median(times)
 
 
+def _peak_mebibytes(command):
+    """The peak resident memory of one run of `command`, in MiB."""
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(process.pid, 0)
+    process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode:
+        raise RuntimeError(f"{command} failed ({process.returncode})")
+    return usage.ru_maxrss / 1024
+
+
 def measure():
     fmurig = str(Path(sys.executable).parent / "fmurig")
     system = Path("fmus") / "quadrotor_double_integrator_pid.ssp"
@@ -67,4 +80,9 @@ def measure():
         rows.append(("fmurig run: process start to first step (target ≤ 0.3 s)", f"{first:.3f} s",
                      "load, plan, unpack and instantiate five FMUs, initialize"))
         print(f"  to the first step: {first:.3f} s")
+        peak = _peak_mebibytes([fmurig, "run", str(Path("fmus") / "pantilt_gyro_fuzzy.ssp"), "--parameter-set", "ship",
+                                "--stop-time", "20", "--output", output, "--overwrite"])
+        rows.append(("(k) fmurig run, flagship 20 s: peak resident memory (target ≤ 60 MiB)", f"{peak:.0f} MiB",
+                     "one process, the kernel's count"))
+        print(f"  peak memory, flagship 20 s: {peak:.0f} MiB")
     return rows

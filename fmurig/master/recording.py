@@ -31,6 +31,7 @@ import json
 import os
 import shutil
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -340,18 +341,48 @@ def _read_parquet(path):
     return pa.concat_tables([pq.read_table(p) for p in parts])   # a killed run's parts
 
 
+def _complete_lines(file):
+    """The lines of `file` that end with a newline: a row cut short by a killed writer is
+    the last line and has none."""
+    for line in file:
+        if line.endswith("\n"):
+            yield line
+
+
+def _bad_line(path, width):
+    """Raise a ValueError naming the first line of the table at `path` that is not `width`
+    numbers."""
+    with open(path, encoding="utf-8", newline="") as file:
+        for number, row in enumerate(csv.reader(_complete_lines(file)), start=1):
+            if number > 1 and len(row) != width:
+                raise ValueError(f"line {number} has {len(row)} fields, the header {width}")
+            for field in row if number > 1 else ():
+                try:
+                    float(field)
+                except ValueError:
+                    raise ValueError(f"line {number}: {field[:40]!r} is not a number") from None
+
+
 def _read_csv(path):
-    text = path.read_text(encoding="utf-8")
-    if text and not text.endswith("\n"):
-        text = text[:text.rfind("\n") + 1]   # a row cut short by a killed writer
-    lines = list(csv.reader(text.splitlines()))
-    if not lines:
-        raise ValueError("no header")
-    columns, rows = lines[0], lines[1:]
-    for number, row in enumerate(rows, start=2):
-        if len(row) != len(columns):
-            raise ValueError(f"line {number} has {len(row)} fields, the header {len(columns)}")
-    data = np.array(rows, dtype=float) if rows else np.zeros((0, len(columns)))
+    """Parsed by numpy's C reader straight into floats: the flagship's 20 s table of the
+    gimbal (20 001 rows, 5.6 MB of text) takes 2 MiB, not the 30 MiB of its rows as
+    lists of strings."""
+    with open(path, encoding="utf-8", newline="") as file:
+        lines = _complete_lines(file)
+        columns = next(csv.reader(lines), None)
+        if not columns:
+            raise ValueError("no header")
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)   # numpy's note on a table of no rows
+                data = np.loadtxt(lines, delimiter=",", dtype=float, comments=None, ndmin=2)
+        except ValueError:
+            _bad_line(path, len(columns))
+            raise
+    if not data.size:
+        data = np.zeros((0, len(columns)))
+    if data.shape[1] != len(columns):
+        raise ValueError(f"the rows have {data.shape[1]} fields, the header {len(columns)}")
     return {name: data[:, i] for i, name in enumerate(columns)}
 
 
