@@ -5,8 +5,9 @@
  * FMI calls (set the inputs, doStep, get the outputs), and each call into Python costs
  * about as much as the model's own work. So, for the variables fmucore.Slave declares
  * (its `fast_io`):
- *   - fmi2Set* of inputs writes the values into the slave's attributes from C, and
- *     does not enter Python at all for values it wrote there already;
+ *   - fmi2Set* of inputs does not enter Python: C notes the values, and writes those
+ *     that changed into the slave's attributes at the next call into Python (a get,
+ *     the step, or any other: `flush_inputs`), in the same entry;
  *   - fmi2DoStep is one call, `step_and_read`, which also returns the outputs that
  *     depend on no input; a get of outputs whose values are not kept calls
  *     `outputs_now`, which returns every output;
@@ -27,6 +28,7 @@ typedef struct {
     PyObject *name;      /* the slave's attribute */
     double value;        /* the value written, when `known` */
     int known;
+    int pending;         /* `value` is not in the slave's attributes yet */
 } FastInput;
 
 typedef struct {
@@ -45,6 +47,7 @@ struct FastIO {
     unsigned n_references;
     int kept;            /* 0 nothing, 1 the outputs of the state, 2 every output */
     int stepped;         /* a step since an input was last written */
+    int pending;         /* inputs to write, and `_from_inputs` to reset, at the next entry */
 };
 
 static void free_fast_io(struct FastIO *io)
@@ -62,12 +65,55 @@ static void free_fast_io(struct FastIO *io)
     free(io);
 }
 
-/* Forget what C knows of the slave: the next set writes every value, the next get asks. */
+/* The inputs set since the last call into Python into the slave's attributes, and
+   `_from_inputs` reset: what a model computed from its inputs is stale now
+   (fmucore.Slave._set_inputs). GIL held; 0 (a Python error set) if that failed. */
+static int write_pending(Wrapper *w)
+{
+    struct FastIO *io = w->io;
+    if (!io || !io->pending)
+        return 1;
+    io->pending = 0;
+    int ok = 1;
+    for (int i = 0; ok && i < io->n_inputs; i++) {
+        FastInput *input = &io->inputs[i];
+        if (!input->pending)
+            continue;
+        input->pending = 0;
+        PyObject *item = input->kind == REAL ? py.Float_FromDouble(input->value)
+                       : input->kind == INTEGER ? py.Long_FromLong((long)input->value)
+                       : py.Bool_FromLong(input->value != 0.0);
+        ok = item && py.Dict_SetItem(io->attributes, input->name, item) == 0;
+        RELEASE(item);
+    }
+    ok = ok && py.Dict_SetItem(io->attributes, io->from_inputs, io->none) == 0;
+    if (!ok) {
+        io->kept = 0;
+        for (int i = 0; i < io->n_inputs; i++)
+            io->inputs[i].known = io->inputs[i].pending = 0;
+    }
+    return ok;
+}
+
+/* Before any call into the slave but the fast ones (which write the inputs themselves):
+   the inputs set so far written into it, a failure logged. */
+static void flush_inputs(Wrapper *w)
+{
+    if (!w->io || !w->io->pending)
+        return;
+    int gil = enter_python();
+    finish_fast_call(w, "fmi2SetReal", write_pending(w) ? fmi2OK : fmi2Error);
+    leave_python(gil);
+}
+
+/* Forget what C knows of the slave (the inputs set so far written first): the next set
+   writes every value, the next get asks. */
 static void forget_values(Wrapper *w)
 {
     struct FastIO *io = w->io;
     if (!io)
         return;
+    flush_inputs(w);
     io->kept = 0;
     io->stepped = 1;
     for (int i = 0; i < io->n_inputs; i++)
@@ -158,8 +204,8 @@ static int same_value(double a, double b)
     return memcmp(&a, &b, sizeof a) == 0;   /* bit for bit: -0.0 and NaN payloads count */
 }
 
-/* fmi2Set* of inputs only: written into the slave's attributes (those it holds already
-   skipped); 0 if a reference is not an input of this type, nothing then done. */
+/* fmi2Set* of inputs only: the values noted, written into the slave at its next call
+   (`write_pending`); 0 if a reference is not an input of this type, nothing then done. */
 static int io_set(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n, const void *v,
                   fmi2Status *status)
 {
@@ -170,44 +216,22 @@ static int io_set(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n,
             return 0;
     }
     /* after a step, a set (even of the same values) means "the inputs of this instant"
-       (fmurig/fmu/sampling.py): the slave is told by the reset of `_from_inputs` */
-    int gil = 0, entered = 0;
-    for (size_t i = 0; i <= n; i++) {
-        FastInput *input = i < n ? &io->inputs[io->input_at[vr[i]]] : NULL;
-        double value = input ? value_of(kind, v, i) : 0.0;
-        if (input ? input->known && same_value(input->value, value) : entered || !io->stepped)
+       (fmurig/fmu/sampling.py): `_from_inputs` is reset then too */
+    int changed = io->stepped;
+    for (size_t i = 0; i < n; i++) {
+        FastInput *input = &io->inputs[io->input_at[vr[i]]];
+        double value = value_of(kind, v, i);
+        if (input->known && same_value(input->value, value))
             continue;
-        if (!entered) {
-            gil = enter_python();
-            entered = 1;
-        }
-        PyObject *item = !input ? NULL
-                       : kind == REAL ? py.Float_FromDouble(((const fmi2Real *)v)[i])
-                       : kind == INTEGER ? py.Long_FromLong(((const fmi2Integer *)v)[i])
-                       : py.Bool_FromLong(((const fmi2Boolean *)v)[i]);
-        if (input && (!item || py.Dict_SetItem(io->attributes, input->name, item) < 0)) {
-            RELEASE(item);
-            forget_values(w);
-            *status = finish_fast_call(w, set_functions[kind], fmi2OK);
-            leave_python(gil);
-            return 1;
-        }
-        RELEASE(item);
-        if (input) {
-            input->value = value;
-            input->known = 1;
-        }
+        input->value = value;
+        input->known = input->pending = 1;
+        changed = 1;
+    }
+    if (changed) {
+        io->pending = 1;
+        io->kept = io->stepped = 0;
     }
     *status = fmi2OK;
-    if (entered) {
-        /* what a model computed from its inputs is stale now (fmucore.Slave._set_inputs) */
-        if (py.Dict_SetItem(io->attributes, io->from_inputs, io->none) < 0)
-            forget_values(w);
-        else
-            io->kept = io->stepped = 0;
-        *status = finish_fast_call(w, set_functions[kind], fmi2OK);
-        leave_python(gil);
-    }
     return 1;
 }
 
@@ -248,7 +272,7 @@ static int io_get(Wrapper *w, int kind, const fmi2ValueReference vr[], size_t n,
     *status = fmi2OK;
     if (!complete) {
         int gil = enter_python();
-        PyObject *list = py.Object_CallFunctionObjArgs(io->outputs_now, NULL);
+        PyObject *list = write_pending(w) ? py.Object_CallFunctionObjArgs(io->outputs_now, NULL) : NULL;
         io->kept = !py.Err_Occurred() && keep(io, list, 0) ? 2 : 0;
         RELEASE(list);
         *status = finish_fast_call(w, get_functions[kind], fmi2OK);
@@ -283,7 +307,8 @@ static fmi2Status io_do_step(Wrapper *w, fmi2Real t, fmi2Real h)
     struct FastIO *io = w->io;
     int gil = enter_python();
     PyObject *time = py.Float_FromDouble(t), *step = py.Float_FromDouble(h);
-    PyObject *list = time && step ? py.Object_CallFunctionObjArgs(io->step_and_read, time, step, NULL) : NULL;
+    PyObject *list = time && step && write_pending(w)
+                   ? py.Object_CallFunctionObjArgs(io->step_and_read, time, step, NULL) : NULL;
     fmi2Status status = fmi2OK;
     io->kept = 0;
     io->stepped = 1;

@@ -245,6 +245,7 @@ static fmi2Status fast_get(Wrapper *w, int kind, const fmi2ValueReference vr[], 
     fmi2Status status = fmi2OK;
     if (w->io && io_get(w, kind, vr, n, v, &status))
         return status;
+    flush_inputs(w);
     int gil = enter_python();
     PyObject *vrs = references(vr, n);
     PyObject *result = vrs ? py.Object_CallFunctionObjArgs(w->get[kind], vrs, NULL) : NULL;

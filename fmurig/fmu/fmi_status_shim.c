@@ -288,6 +288,7 @@ static int without_fast_path(Wrapper *w, const char *function)
 /* slave.fmu_state() into `into` (its old bytes replaced). */
 static fmi2Status take_state(Wrapper *w, SavedState *into)
 {
+    flush_inputs(w);
     int gil = enter_python();
     PyObject *method = py.Object_GetAttrString(w->slave, "fmu_state");
     PyObject *result = method ? py.Object_CallFunctionObjArgs(method, NULL) : NULL;
@@ -523,7 +524,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
 { GUARDED("fmi2GetBoolean", MASK_fmi2GetValues, w->slave ? fast_get(w, BOOLEAN, vr, n, v) : api.GetBoolean(w->inner, vr, n, v)) }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
-{ GUARDED("fmi2GetString", MASK_fmi2GetValues, api.GetString(w->inner, vr, n, v)) }
+{ GUARDED("fmi2GetString", MASK_fmi2GetValues, (flush_inputs(w), api.GetString(w->inner, vr, n, v))) }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
 { GUARDED("fmi2SetReal", MASK_fmi2SetValues, w->slave ? fast_set(w, REAL, vr, n, v) : api.SetReal(w->inner, vr, n, v)) }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
@@ -600,7 +601,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     size_t n = 0;
     const void *vr = NULL, *v = NULL;
     GUARDED("fmi2GetDirectionalDerivative", MASK_fmi2GetDirectionalDerivative,
-            api.GetDirectionalDerivative(w->inner, u, nu, z, nz, dv, dz))
+            (flush_inputs(w), api.GetDirectionalDerivative(w->inner, u, nu, z, nz, dv, dz)))
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real v[])
@@ -611,7 +612,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Integer order[], fmi2Real v[])
 { if (n && !order) v = NULL;
   GUARDED("fmi2GetRealOutputDerivatives", MASK_fmi2GetRealOutputDerivatives,
-          api.GetRealOutputDerivatives(w->inner, vr, n, order, v)) }
+          (flush_inputs(w), api.GetRealOutputDerivatives(w->inner, vr, n, order, v))) }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior)
 {

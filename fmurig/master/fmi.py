@@ -71,6 +71,8 @@ class FmuInstance:
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks = callbacks
         self.version = 3 if model_description.fmiVersion.startswith("3") else 2
+        # pythonfmu's FMUs run their models in this interpreter (SteppingLoop.run)
+        self.runs_python = (Path(unzip_dir) / "resources" / "slavemodule.txt").is_file()
         self._adapter = None
         arguments = dict(guid=model_description.guid, unzipDirectory=str(unzip_dir),
                          modelIdentifier=model_description.coSimulation.modelIdentifier, instanceName=instance_name)

@@ -72,14 +72,15 @@ def _cached(source, flags, suffix, shared, headers=()):
     return target
 
 
-def cached_library(source, flags=(), headers=()):
+def cached_library(source, flags=(), headers=(), holding_gil=False):
     """`source` compiled into the user's cache (once per content of the source and the
-    `headers` it includes) and loaded."""
+    `headers` it includes) and loaded; `holding_gil`: its functions keep the GIL while
+    they run (ctypes.PyDLL), where by default they release it."""
     source = Path(source)
     target = _cached(source, flags, ".so", shared=True, headers=headers)
-    if target not in _LOADED:
-        _LOADED[target] = ctypes.CDLL(str(target))
-    return _LOADED[target]
+    if (target, holding_gil) not in _LOADED:
+        _LOADED[target, holding_gil] = (ctypes.PyDLL if holding_gil else ctypes.CDLL)(str(target))
+    return _LOADED[target, holding_gil]
 
 
 def cached_program(source, flags=(), headers=()):

@@ -148,7 +148,7 @@ class _ParquetTable(_Table):
         partial = part.with_suffix(".partial")
         try:
             with new_file(partial, binary=True) as handle:
-                pq.write_table(pa.Table.from_arrays(arrays, schema=self._schema), handle)
+                pq.write_table(pa.Table.from_arrays(arrays, schema=self._schema), handle, use_dictionary=False)
         except OSError:
             partial.unlink(missing_ok=True)
             raise
@@ -165,7 +165,7 @@ class _ParquetTable(_Table):
 
         partial = self.path.with_name(f".{self.path.name}.partial")
         try:
-            with new_file(partial, binary=True) as handle, pq.ParquetWriter(handle, self._schema) as writer:
+            with new_file(partial, binary=True) as handle, pq.ParquetWriter(handle, self._schema, use_dictionary=False) as writer:
                 for part in sorted(self._parts.glob("part-*.parquet")):
                     table = pq.read_table(part)
                     if table.num_rows or self._written == 1:

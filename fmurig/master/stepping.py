@@ -56,8 +56,8 @@ def _ctype(text, returned=False):
     return POINTER(_SCALARS[base])
 
 
-def _library():
-    library = cached_library(STEPPING_SOURCE, ("-lm",), headers=core_header.HEADERS)
+def _library(holding_gil=False):
+    library = cached_library(STEPPING_SOURCE, ("-lm",), headers=core_header.HEADERS, holding_gil=holding_gil)
     if not hasattr(library, "_fmurig_bound"):
         for name, (returns, parameters) in core_header.prototypes().items():
             function = getattr(library, name)
@@ -108,6 +108,7 @@ class SteppingLoop:
     def __init__(self, plans, instances, passes, algorithm, start_time, base_step, capacity):
         self._lib = _library()
         self.plans, self.instances = plans, instances
+        self._in_python = all(instance.runs_python for instance in instances)
         self.start_time, self.base_step, self.capacity = start_time, base_step, capacity
         offsets, total = [], 0
         for plan in plans:
@@ -233,8 +234,15 @@ class SteppingLoop:
     def run(self, until):
         """Run ticks up to `until` (inclusive), or fewer: the loop returns between two
         ticks after a time slice of 0.1 s or when a stop was requested. Returns whether
-        `until` was reached; raises RunFailure (rows so far stay)."""
-        status = self._lib.loop_run(self._handle, until)
+        `until` was reached; raises RunFailure (rows so far stay).
+
+        When every component runs its model in this interpreter (pythonfmu's FMUs) the
+        loop keeps the GIL: each FMI call then enters Python without taking it again
+        (about 0.3 µs a call). The interpreter still hands the GIL to another thread
+        (the signal watcher's) from inside the FMUs' Python code; a C FMU, which might
+        block in C, is called with the GIL released."""
+        library = _library(holding_gil=True) if self._in_python else self._lib
+        status = library.loop_run(self._handle, until)
         if status < 0:
             raise self.failure()
         return status == 0

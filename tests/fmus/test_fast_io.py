@@ -2,7 +2,7 @@
 FMI calls through the built FMU in FMPy returns, bit for bit, what the same calls on the
 FMU's Python class return through its own FMI methods (fmucore.Slave's set_real, get_real,
 do_step, fmu_state: no value kept anywhere). Sequences mix sets of new and repeated values,
-reads of any outputs, steps, saved and restored states, a non-finite input."""
+reads of any outputs and inputs, steps, saved and restored states, a non-finite input."""
 import math
 
 import pytest
@@ -81,7 +81,8 @@ class _Subject:
                 self._set(variable, value)
             return None
         if what == "get":
-            asked = [self.outputs[i % len(self.outputs)] for i in action[1]]
+            readable = self.outputs + self.inputs    # an input read back takes the slow path
+            asked = [readable[i % len(readable)] for i in action[1]]
             got = []
             for kind in KINDS:
                 refs = [v.valueReference for v in asked if v.type == kind]
