@@ -2,8 +2,9 @@
 
 (a) fmurig against libcosim on the same archive in Jacobi mode (target ratio ≤ 0.25),
 after checking that both give equal results over the first 0.4 s; (b) fmurig (default
-feedthrough) against the monolithic loop of `benchmarks/monolithic.py` (target ≤ 2.0),
-after checking they agree. Each time is the best of three, runs interleaved, because
+feedthrough) against the monolithic loop of `benchmarks/monolithic.py` (target ≤ 1.2),
+after checking they agree, and (b′) the same for the ticks alone: fmurig's run less a run
+of 2 s (which cancels the start-up) against the loop's time for those 18 s. Each time is the best of three, runs interleaved, because
 this machine is shared. (c) is `fmu-costs`, (d) `long-run`.
 
 Where fmurig's time goes beyond the models' (per 1 ms tick, see (c)): the tick loop runs
@@ -20,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-SYSTEM, PARAMETER_SET, STOP = "pantilt_gyro_fuzzy", "ship", 20.0
+SYSTEM, PARAMETER_SET, STOP, SHORT = "pantilt_gyro_fuzzy", "ship", 20.0, 2.0
 
 
 def _archive_with_set_first(workdir):
@@ -83,24 +84,29 @@ def measure(log=print):
         reference = _libcosim(archive, 0.4, sample=True)
         plant = short["PanTilt"]
         difference = max(float(np.abs(plant[name][1:] - values).max()) for name, values in reference.items())
-        times = {"ours": [], "libcosim": [], "default": [], "mono": []}
+        times = {"ours": [], "libcosim": [], "default": [], "short": [], "mono": []}
         for _ in range(REPEATS):
             times["ours"].append(_ours(archive, STOP, Path(workdir) / "jacobi")[0])
             times["libcosim"].append(_libcosim(archive, STOP))
             elapsed, result = _ours(archive, STOP, Path(workdir) / "default", algorithm="feedthrough")
             times["default"].append(elapsed)
+            times["short"].append(_ours(archive, SHORT, Path(workdir) / "short_run", algorithm="feedthrough")[0])
             start = time.perf_counter()
             trajectory = np.array(flagship(STOP))
             times["mono"].append(time.perf_counter() - start)
         agreement = float(np.abs(result["PanTilt"]["alpha"] - trajectory[:, 0]).max())
     best = {k: min(v) for k, v in times.items()}
+    ticks = best["default"] - best["short"]
     rows = [("(a) results equal first (max abs difference)", f"{difference:.1e}", "PanTilt outputs, 0.4 s, Jacobi"),
             ("(a) libcosim, Jacobi", f"{best['libcosim']:.2f} s", ""),
             ("(a) fmurig, Jacobi", f"{best['ours']:.2f} s", ""),
             ("(a) fmurig / libcosim (target ≤ 0.25)", f"{best['ours'] / best['libcosim']:.2f}", "same archive, same FMUs"),
             ("(b) monolithic loop, no FMI", f"{best['mono']:.2f} s", f"agrees to {agreement:.1e} rad in α"),
             ("(b) fmurig, default feedthrough", f"{best['default']:.2f} s", ""),
-            ("(b) fmurig / monolithic (target ≤ 2.0)", f"{best['default'] / best['mono']:.2f}", "FMI and orchestration")]
+            ("(b) fmurig / monolithic (target ≤ 1.2)", f"{best['default'] / best['mono']:.2f}",
+             "FMI, orchestration and start-up"),
+            ("(b′) the ticks alone: fmurig / monolithic", f"{ticks / (best['mono'] * (STOP - SHORT) / STOP):.2f}",
+             f"fmurig's {STOP:g} s run less its {SHORT:g} s run ({ticks:.2f} s), start-up cancelled")]
     for a, b, c in rows:
         log(f"  {a:<48} {b:>10}  {c}")
     return rows

@@ -1,7 +1,7 @@
 """The flagship as one Python loop over the model modules: the same laws,
 parameters and schedule as `pantilt_gyro_fuzzy` on `ship` under the default feedthrough
 semantics, no FMI. Its time is the models' own cost; the orchestrator's time over it is
-the price of FMI and orchestration (target ≤ 2.0).
+the price of FMI and orchestration (target ≤ 1.2).
 
 Schedule, h = 1 ms, Δ1 = 40 ms: at t_k the target, the line of sight, the encoder and the
 gyros are evaluated (direct feedthrough), the camera every Δ1; FuzzyPursuit (every Δ1)

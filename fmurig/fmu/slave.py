@@ -102,7 +102,8 @@ class Slave(Fmi2Slave):
         self._real_outputs = []
         self._real_getters = {}        # value reference -> getter, every Real
         self._inputs = []              # (value reference, type code, attribute) of every input
-        self._outputs = []             # (value reference, type code, depends on no input, getter)
+        self._outputs = []             # (value reference, type code, depends on no input)
+        self._output_getters = []      # their getters, in the same order
         self._state_getters = []       # the getters of the outputs that depend on no input
         self._input_names = {Real: {}, Integer: {}, Boolean: {}}   # type -> {vr: attribute}
         # most models compute each output in its getter: skip the empty hook on every read
@@ -155,7 +156,8 @@ class Slave(Fmi2Slave):
         self._declare(var, unit)
         self.dependencies[name] = tuple(depends_on)
         self.initial_dependencies[name] = tuple(depends_on) + tuple(initial_depends_on)
-        self._outputs.append((var.value_reference, _CODES[type], not depends_on, var.getter))
+        self._outputs.append((var.value_reference, _CODES[type], not depends_on))
+        self._output_getters.append(var.getter)
         if not depends_on:
             self._state_getters.append(var.getter)
         if type == "Real" and not depends_on:
@@ -231,10 +233,10 @@ class Slave(Fmi2Slave):
             self.error(f"{self._failure}; cannot step at t={current_time:g} s")
             return None
         values = self.__dict__
-        if not all(map(isfinite, map(values.__getitem__, self._real_inputs))):
-            name = next(n for n in self._real_inputs if not isfinite(values[n]))
-            self.error(f"input '{name}' is not finite ({values[name]}) at t={current_time:g} s")
-            return None
+        for name in self._real_inputs:   # a handful: a plain loop is the cheapest check
+            if not isfinite(values[name]):
+                self.error(f"input '{name}' is not finite ({values[name]}) at t={current_time:g} s")
+                return None
         try:
             self.advance(current_time, step_size)
         except ModelError as exc:
@@ -244,18 +246,24 @@ class Slave(Fmi2Slave):
             self._failure = f"the model's arithmetic failed ({exc}) at t={current_time:g} s"
             self.error(self._failure)
             return None
-        if self._computes_outputs and self._state_getters:
+        getters = self._state_getters
+        if not getters:
+            return []
+        if self._computes_outputs:
             self.update_outputs(state_only=True)
-        outputs = [getter() for getter in self._state_getters]
-        if not all(map(isfinite, outputs)):
-            for var in self._real_outputs:
-                value = var.getter()
-                if not isfinite(value):
-                    end = current_time + step_size
-                    self._failure = f"output '{var.name}' became non-finite ({value}) at t={end:g} s"
-                    self.error(self._failure)
-                    return None
+        outputs = [getter() for getter in getters]
+        for value in outputs:
+            if not isfinite(value):
+                return self._output_failed(current_time + step_size)
         return outputs
+
+    def _output_failed(self, end):
+        for var in self._real_outputs:
+            value = var.getter()
+            if not isfinite(value):
+                self._failure = f"output '{var.name}' became non-finite ({value}) at t={end:g} s"
+                self.error(self._failure)
+                return None
 
     def outputs_now(self):
         """Every output's value now (in the order of `fast_io`), which the shim keeps."""
@@ -263,13 +271,13 @@ class Slave(Fmi2Slave):
             self._refresh()
         if self._computes_outputs:
             self.update_outputs()
-        return [output[3]() for output in self._outputs]
+        return [getter() for getter in self._output_getters]
 
     def fast_io(self):
         """What the shim needs to set inputs and keep outputs: ((value reference, type code,
         attribute) of each input, (value reference, type code, depends on no input) of each
         output), in the order of the values `step_and_read` and `outputs_now` return."""
-        return (tuple(self._inputs), tuple(output[:3] for output in self._outputs))
+        return (tuple(self._inputs), tuple(self._outputs))
 
     def _set(self, vrs, values, kind):
         for vr, value in zip(vrs, values):

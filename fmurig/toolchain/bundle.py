@@ -123,7 +123,12 @@ def byte_code(entries):
     import sys
 
     sources = {name: data for name, data in entries.items() if name.endswith(".py")}
-    answer = subprocess.run([sys.executable, "-I", "-c", _COMPILE_ALL], input=marshal.dumps(sources),
+    # this Python, or the one its venv was made from (the same version) if it is gone
+    python = next((p for p in (sys.executable, getattr(sys, "_base_executable", "")) if p and os.path.isfile(p)),
+                  None)
+    if python is None:
+        raise BuildError("compiling the FMU's Python: neither this interpreter nor its base is on disk")
+    answer = subprocess.run([python, "-I", "-c", _COMPILE_ALL], input=marshal.dumps(sources),
                             capture_output=True, env={**os.environ, "PYTHONHASHSEED": "0"})
     if answer.returncode:
         raise BuildError(f"compiling the FMU's Python failed: {answer.stderr.decode(errors='replace').strip()}")

@@ -27,7 +27,7 @@ class Target(Slave):
         self._shifts = [0.0, 0.0, 0.0]
         for index, axis in enumerate("xyz"):
             self.output(axis, "m", f"target {axis} coordinate in G",
-                        getter=lambda i=index: self._position[i] + self._shift(i),
+                        getter=lambda i=index: self._position[i] + self._shifts[i],
                         initial_depends_on=(f"{axis}_shift",))
 
     def build(self):
@@ -35,15 +35,14 @@ class Target(Slave):
         self._evaluated_at = None
 
     def update_outputs(self, state_only=False):
+        if not self._initialized:   # before the first step a shift set shows at once
+            self._shifts = [self.x_shift, self.y_shift, self.z_shift]
         if self.time != self._evaluated_at:
             self._position = [signal.evaluate(self.time)[0] for signal in self._motion]
             self._evaluated_at = self.time
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = start_time
-
-    def _shift(self, index):
-        return self._shifts[index] if self._initialized else getattr(self, "xyz"[index] + "_shift")
 
     def exit_initialization_mode(self):
         super().exit_initialization_mode()
