@@ -7,7 +7,6 @@ wrapper around the stepping loop's `run`). Targets: `--help` ≤ 0.1 s; the run'
 before its FMUs step ≤ 0.3 s. (k) Peak resident memory of `fmurig run` of the flagship's 20 s
 (`pantilt_gyro_fuzzy` on `ship`, tables and summary included), from the kernel's account
 of that one process; target ≤ 60 MiB."""
-import os
 import statistics
 import subprocess
 import sys
@@ -54,14 +53,22 @@ def _median_to_first_step(arguments):
     return statistics.median(times)
 
 
+# the peak resident memory of a command, in KiB: started from this small process, as a
+# process's peak includes what it held when forked (a benchmark process holds far more)
+_PEAK_OF = """
+import os, subprocess, sys
+process = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+_, status, usage = os.wait4(process.pid, 0)
+sys.exit(os.waitstatus_to_exitcode(status) or print(usage.ru_maxrss))
+"""
+
+
 def _peak_mebibytes(command):
     """The peak resident memory of one run of `command`, in MiB."""
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(process.pid, 0)
-    process.returncode = os.waitstatus_to_exitcode(status)
-    if process.returncode:
-        raise RuntimeError(f"{command} failed ({process.returncode})")
-    return usage.ru_maxrss / 1024
+    answer = subprocess.run([sys.executable, "-I", "-c", _PEAK_OF, *command], capture_output=True, text=True)
+    if answer.returncode:
+        raise RuntimeError(f"{command} failed ({answer.returncode})")
+    return int(answer.stdout) / 1024
 
 
 def measure():

@@ -109,7 +109,7 @@ def read_entry(path, name, what=None):
 
 
 def extract_zip(path, destination, what=None, folders=None):
-    """Check, then extract the zip at `path` into `destination` (which must exist); with
+    """Check, then extract the zip at `path` into `destination` (made if missing); with
     `folders` (names such as "resources/"), only the entries under those and the top-level files."""
     check_zip(path, what)
     destination = Path(destination).resolve()
@@ -121,17 +121,29 @@ def extract_zip(path, destination, what=None, folders=None):
 
 
 def _extract(path, destination, what, folders):
+    destination.mkdir(parents=True, exist_ok=True)
+    inside = {"": destination}   # folder of the archive -> its real path, checked once
+
+    def folder(name, entry):
+        if name not in inside:
+            real = (destination / name).resolve()
+            if destination != real and destination not in real.parents:
+                raise InputError(f"{what or path}: entry '{entry}' escapes the archive")
+            real.mkdir(parents=True, exist_ok=True)
+            inside[name] = real
+        return inside[name]
+
     with zipfile.ZipFile(path) as archive:
         for info in archive.infolist():
             if folders is not None and "/" in info.filename and not info.filename.startswith(folders):
                 continue
-            target = (destination / info.filename).resolve()
-            if destination != target and destination not in target.parents:
-                raise InputError(f"{what or path}: entry '{info.filename}' escapes the archive")
             if info.is_dir():
-                target.mkdir(parents=True, exist_ok=True)
+                folder(info.filename.rstrip("/"), info.filename)
                 continue
-            target.parent.mkdir(parents=True, exist_ok=True)
+            parent, _, name = info.filename.rpartition("/")
+            target = folder(parent, info.filename) / name
+            if target.is_symlink():   # a link already in the destination, not one of ours
+                raise InputError(f"{what or path}: entry '{info.filename}' escapes the archive")
             with archive.open(info) as src, open(target, "wb") as dst:
                 remaining = info.file_size
                 while chunk := src.read(1 << 20):

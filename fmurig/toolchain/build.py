@@ -46,6 +46,27 @@ from fmurig.toolchain.model_description import dependencies, fmurig_version, uni
 from fmurig.toolchain.references import layer
 
 INNER_LIBRARY = "pythonfmu-export.so"
+# pythonfmu's package as the FMU carries it starts with its builders, whose imports
+# (argparse, tempfile, zipfile, inspect, minidom) cost an FMU's start-up 30 ms: they
+# are imported when first asked for
+RUNTIME_INIT = "resources/pythonfmu/__init__.py"
+LEAN_PYTHONFMU_INIT = b'''"""pythonfmu, as an fmurig FMU carries it: the builders imported only when asked for."""
+from ._version import __version__
+from .enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
+from .fmi2slave import Fmi2Slave
+from .variables import Boolean, Integer, Real, String
+from .default_experiment import DefaultExperiment
+
+_BUILDERS = {"FmuBuilder": "builder"}
+
+
+def __getattr__(name):
+    if name in _BUILDERS:
+        from importlib import import_module
+
+        return getattr(import_module(f".{_BUILDERS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+'''
 
 # pythonfmu 0.7.0's loader (findClass) re-runs the entry file at every instantiation
 # and then releases a reference to the module's globals that it never took: the
@@ -215,6 +236,7 @@ def _entries(raw, class_name, slave, temp, extra, standalone=False):
                    if not item.is_dir() and "__pycache__" not in item.filename
                    and not (item.filename.startswith("binaries/") and not item.filename.startswith("binaries/linux64/"))}
     entries.update(extra)
+    entries[RUNTIME_INIT] = LEAN_PYTHONFMU_INIT
     entries.update(byte_code({name: data for name, data in entries.items() if name.startswith("resources/")}))
     binary = f"binaries/linux64/{class_name}.so"
     entries[f"binaries/linux64/{INNER_LIBRARY}"] = entries.pop(binary)
