@@ -82,3 +82,15 @@ def test_a_short_run_from_the_command_line_never_imports_the_progress_bar(fmu_di
                             capture_output=True, text=True)
     assert answer.returncode == 0, answer.stderr
     assert answer.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_the_carried_pythonfmu_imports_its_builder_only_when_asked(fmu_dir, tmp_path):
+    with zipfile.ZipFile(fmu_dir / "Encoder.fmu") as archive:
+        archive.extractall(tmp_path)
+    script = (f"import sys; sys.path.insert(0, {str(tmp_path / 'resources')!r}); import pythonfmu; "
+              "print('pythonfmu.builder' in sys.modules, pythonfmu.__file__); "
+              "from pythonfmu import FmuBuilder, Fmi2Slave, DefaultExperiment; print(FmuBuilder.__module__)")
+    answer = subprocess.run([sys.executable, "-I", "-c", script], capture_output=True, text=True, check=True)
+    lazy, builder = answer.stdout.split("\n")[:2]
+    assert lazy == f"False {tmp_path / 'resources' / 'pythonfmu' / '__init__.py'}"
+    assert builder == "pythonfmu.builder"
