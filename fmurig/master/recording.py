@@ -153,6 +153,9 @@ class _ParquetTable(_Table):
             partial.unlink(missing_ok=True)
             raise
         os.replace(partial, part)   # a part is either absent or complete
+        if self._written == 1 and len(rows):
+            # the first rows replace the empty table written at the start
+            (self._parts / "part-000000.parquet").unlink(missing_ok=True)
         self._written += 1
 
     def close(self):
@@ -163,17 +166,22 @@ class _ParquetTable(_Table):
     def _join(self):
         import pyarrow.parquet as pq
 
-        partial = self.path.with_name(f".{self.path.name}.partial")
-        try:
-            with new_file(partial, binary=True) as handle, pq.ParquetWriter(handle, self._schema, use_dictionary=False) as writer:
-                for part in sorted(self._parts.glob("part-*.parquet")):
-                    table = pq.read_table(part)
-                    if table.num_rows or self._written == 1:
-                        writer.write_table(table)
-        except OSError:
-            partial.unlink(missing_ok=True)
-            raise
-        os.replace(partial, self.path)
+        parts = sorted(self._parts.glob("part-*.parquet"))
+        if len(parts) == 1:   # a short run: its one part is the table
+            os.replace(parts[0], self.path)
+        else:
+            partial = self.path.with_name(f".{self.path.name}.partial")
+            try:
+                with new_file(partial, binary=True) as handle, \
+                        pq.ParquetWriter(handle, self._schema, use_dictionary=False) as writer:
+                    for part in parts:
+                        table = pq.read_table(part)
+                        if table.num_rows:
+                            writer.write_table(table)
+            except OSError:
+                partial.unlink(missing_ok=True)
+                raise
+            os.replace(partial, self.path)
         shutil.rmtree(self._parts)
         if self._parts.parent.exists() and not any(self._parts.parent.iterdir()):
             self._parts.parent.rmdir()

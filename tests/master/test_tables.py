@@ -1,13 +1,15 @@
-"""Reading a recorded CSV table (fmurig/master/recording.py, `read_table`): the values are
-the text's numbers, a row cut short by a killed writer is dropped, and a damaged line is
-named in one message."""
+"""Recorded tables (fmurig/master/recording.py): a CSV table reads back as the text's
+numbers, a row cut short by a killed writer is dropped, and a damaged line is named in
+one message; a Parquet table is its rows whether written in one part or several."""
 import math
+
+import numpy as np
 
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from fmurig.master.errors import InputError
-from fmurig.master.recording import read_table
+from fmurig.master.recording import PARTS, _ParquetTable, read_table
 
 finite_or_not = st.floats(allow_nan=True, allow_infinity=True)
 
@@ -45,3 +47,20 @@ def test_a_damaged_table_is_one_message_naming_the_line(tmp_path, text, culprit)
     with pytest.raises(InputError) as error:
         read_table(path)
     assert str(error.value) == f"{path}: not a readable table ({culprit})"
+
+
+@pytest.mark.parametrize("flushes", (0, 1, 3))
+def test_a_parquet_table_is_its_rows_in_one_part_or_several(tmp_path, flushes):
+    table = _ParquetTable(tmp_path / "t.parquet", ["time", "y", "n", "on"], ["Real", "Real", "Integer", "Boolean"])
+    assert read_table(tmp_path / "t.parquet")["y"].tolist() == []   # readable from the start
+    rows = [np.array([[k + 0.5 * j, -k * 1.25, k, k % 2] for j in range(3)], dtype=float) for k in range(flushes)]
+    for block in rows:
+        table.append(block)
+        table.flush()
+    table.close()
+    assert not (tmp_path / PARTS).exists()
+    read = read_table(tmp_path / "t.parquet")
+    expected = np.concatenate(rows) if rows else np.zeros((0, 4))
+    assert read["time"].tolist() == expected[:, 0].tolist() and read["y"].tolist() == expected[:, 1].tolist()
+    assert read["n"].tolist() == expected[:, 2].astype(int).tolist()
+    assert read["on"].tolist() == (expected[:, 3] != 0).tolist()
