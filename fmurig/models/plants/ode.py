@@ -9,6 +9,7 @@ the error controller keeps h·λ inside the stability region; it never needs to
 know the time constant.
 """
 import math
+from operator import mul
 
 _C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
 _A = (
@@ -74,9 +75,10 @@ def dopri5(f, t, y, t_end, h, rtol, atol, project=None, h_min=1e-12):
 
 
 def _product(a, b):
-    """a·b of two square matrices given as lists of rows."""
+    """a·b of two square matrices given as lists of rows (each entry summed left to
+    right, as a generator of the products would be, at a third of its cost)."""
     columns = list(zip(*b))
-    return [[sum(x * y for x, y in zip(row, column)) for column in columns] for row in a]
+    return [[sum(map(mul, row, column)) for column in columns] for row in a]
 
 
 def _identity(n):
@@ -132,27 +134,35 @@ def _blocks(matrix):
     return sorted(groups.values())
 
 
-def _linear_map(rows):
-    """A function v ↦ M·v for a sparse M given row by row as ((column, coefficient), ...).
+def _terms(row, operand):
+    """The row's products with the operand's entries, as one expression summed left to
+    right; `operand` names a list, or gives the expression of entry c (`operand(c)`)."""
+    entry = operand if callable(operand) else (lambda c: f"{operand}[{c}]")
+    return " + ".join(f"{x!r} * {entry(c)}" for c, x in row) or "0.0"
+
+
+def _function(arguments, entries):
+    """A function of `arguments` returning the list of the `entries` expressions.
 
     The products are written out as one Python expression per row (coefficients by their
     exact repr): for a handful of states this is several times faster than looping over
-    the nonzeros, and faster than numpy."""
-    terms = [" + ".join(f"{x!r} * v[{c}]" for c, x in row) or "0.0" for row in rows]
+    the nonzeros, and faster than numpy; fusing a product with what is done to it next
+    (a sum, a difference) saves a list and a loop, with the same arithmetic."""
     namespace = {}
-    exec(f"def apply(v):\n    return [{', '.join(terms)}]\n", namespace)
+    exec(f"def apply({arguments}):\n    return [{', '.join(entries)}]\n", namespace)
     return namespace["apply"]
 
 
-def _block_diagonal(n, blocks, matrices, width=1):
-    """The map of `width` stacked n-vectors to an n-vector whose block `blocks[b]` is
-    `matrices[b]` applied to that block's states of each stacked vector."""
+def _block_rows(n, blocks, matrices, width=1):
+    """The rows, as ((column, coefficient), ...) of the nonzeros, of the map of `width`
+    stacked n-vectors to an n-vector whose block `blocks[b]` is `matrices[b]` applied to
+    that block's states of each stacked vector."""
     rows = [()] * n
     for indices, matrix in zip(blocks, matrices):
         columns = [k * n + j for k in range(width) for j in indices]
         for i, row in zip(indices, matrix):
             rows[i] = tuple((c, x) for c, x in zip(columns, row) if x != 0.0)
-    return _linear_map(rows)
+    return rows
 
 
 class ExponentialRK4:
@@ -187,8 +197,10 @@ class ExponentialRK4:
         self.restore_transient()
 
     def restore_transient(self):
-        self._linear = _block_diagonal(self._n, self._block_indices,
-                                       [[[self.A[i][j] for j in b] for i in b] for b in self._block_indices])
+        linear = _block_rows(self._n, self._block_indices,
+                             [[[self.A[i][j] for j in b] for i in b] for b in self._block_indices])
+        # N = f − A·y from the derivative d and the state v
+        self._linear = _function("d, v", [f"d[{i}] - ({_terms(row, 'v')})" for i, row in enumerate(linear)])
         self._coefficients = {key: self._products(h) for key, h in self._steps.items()}
 
     def _for(self, h):
@@ -213,32 +225,38 @@ class ExponentialRK4:
                 + [h * (4 * x3 - x2) for x2, x3 in zip(r2, r3)]
                 for re, r1, r2, r3 in zip(e, p1, p2, p3)])
         n, blocks = self._n, self._block_indices
-        return (_block_diagonal(n, blocks, halves), _block_diagonal(n, blocks, propagators),
-                _block_diagonal(n, blocks, updates, width=4))
+        half, propagator = _block_rows(n, blocks, halves), _block_rows(n, blocks, propagators)
+        stacked = ("y", "ny", "nab", "nc")   # the update's operands: y, Ny, Na + Nb, Nc
+        return (_function("v", [_terms(row, "v") for row in half]),                                # E2·y
+                _function("e, v", [f"e[{i}] + ({_terms(row, 'v')})" for i, row in enumerate(propagator)]),
+                _function("a, w", [f"({_terms(h_row, 'a')}) + ({_terms(p_row, 'w')})"        # E2·a + P·w
+                                   for h_row, p_row in zip(half, propagator)]),
+                _function(", ".join(stacked), [_terms(row, lambda c: f"{stacked[c // n]}[{c % n}]")
+                                               for row in _block_rows(n, blocks, updates, width=4)]))
 
     def _remainder(self, t, y):
         derivative = self.f(t, y)
         if not all(map(math.isfinite, derivative)):
             raise IntegrationFailure("the state became non-finite")
-        return [d - ay for d, ay in zip(derivative, self._linear(y))]
+        return self._linear(derivative, y)
 
     def integrate(self, t, y, t_end, project=None):
         """y(t_end) from y(t), as a list."""
         y = [float(x) for x in y]
         count = max(1, math.ceil((t_end - t) / self.max_step - 1e-9))
         h = (t_end - t) / count
-        e2, p, update = self._for(h)
+        e2, shifted, third, update = self._for(h)
         for step in range(count):
             t0 = t + step * h
             n_y = self._remainder(t0, y)
             e2y = e2(y)
-            a = [u + v for u, v in zip(e2y, p(n_y))]
+            a = shifted(e2y, n_y)                       # E2·y + P·Ny
             n_a = self._remainder(t0 + h / 2, a)
-            b = [u + v for u, v in zip(e2y, p(n_a))]
+            b = shifted(e2y, n_a)
             n_b = self._remainder(t0 + h / 2, b)
-            c = [u + v for u, v in zip(e2(a), p([2.0 * nb - ny for nb, ny in zip(n_b, n_y)]))]
+            c = third(a, [2.0 * nb - ny for nb, ny in zip(n_b, n_y)])
             n_c = self._remainder(t0 + h, c)
-            y = update(y + n_y + [u + v for u, v in zip(n_a, n_b)] + n_c)
+            y = update(y, n_y, [u + v for u, v in zip(n_a, n_b)], n_c)
             if not all(map(math.isfinite, y)):
                 raise IntegrationFailure("the state became non-finite")
             if project is not None:

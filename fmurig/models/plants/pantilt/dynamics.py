@@ -65,6 +65,17 @@ class Gimbal:
     omega_c: float = 0.01
     d_ab: tuple = (0.0, 0.0, 0.0)
 
+    def __post_init__(self):
+        # the products and differences of parameters the equations use, formed once with
+        # the operations (and their order) of the equations below: the same values
+        m1, m2 = self.motor1, self.motor2
+        object.__setattr__(self, "_terms", (
+            m1.n * m1.Kt, m2.n * m2.Kt,                                  # joint_torques
+            self.J2x + m2.n * m2.Jr, self.J2z - self.J2y, self.J2x + m2.n * m2.n * m2.Jr,
+            self.J1y - self.J1x, self.J2x - self.J2z, self.J2y - self.J2x, m1.n * m1.n * m1.Jr,
+            m1.n * m1.Jr,                                                # joint_accelerations
+            m1.Ke * m1.n, m2.Ke * m2.n))                                 # the armature circuits
+
 
 @dataclass(frozen=True)
 class BaseMotion:
@@ -105,8 +116,9 @@ def saturate(u, limit):
 def joint_torques(g, i1, i2, alpha_dot, beta_dot):
     """τk = nk·Ktk·ik − bk·q̇k − tck·tanh(q̇k/ω_c)."""
     m1, m2 = g.motor1, g.motor2
-    tau1 = m1.n * m1.Kt * i1 - m1.b * alpha_dot - m1.tc * math.tanh(alpha_dot / g.omega_c)
-    tau2 = m2.n * m2.Kt * i2 - m2.b * beta_dot - m2.tc * math.tanh(beta_dot / g.omega_c)
+    n_kt1, n_kt2 = g._terms[:2]
+    tau1 = n_kt1 * i1 - m1.b * alpha_dot - m1.tc * math.tanh(alpha_dot / g.omega_c)
+    tau2 = n_kt2 * i2 - m2.b * beta_dot - m2.tc * math.tanh(beta_dot / g.omega_c)
     return tau1, tau2
 
 
@@ -125,15 +137,15 @@ def joint_accelerations(g, alpha, beta, alpha_dot, beta_dot, tau1, tau2, w0, w0_
     w2x = w1x + bd
     w2y = cb * w1y + sb * w1z
     w2z = -sb * w1y + cb * w1z
-    m1, m2 = g.motor1, g.motor2
-    beta_ddot = ((tau2 - (g.J2x + m2.n * m2.Jr) * d1x - (g.J2z - g.J2y) * w2y * w2z)
-                 / (g.J2x + m2.n * m2.n * m2.Jr))
-    bracket = (g.J1z * d0z + (g.J1y - g.J1x) * w1x * w1y
-               + sb * (g.J2y * (cb * d1y + sb * d0z + bd * w2z) + (g.J2x - g.J2z) * w2z * w2x)
-               + cb * (g.J2z * (-sb * d1y + cb * d0z - bd * w2y) + (g.J2y - g.J2x) * w2x * w2y)
+    m2 = g.motor2
+    j2x_r, j2zy, j_el, j1yx, j2xz, j2yx, rotor_az, n_jr1 = g._terms[2:10]
+    beta_ddot = (tau2 - j2x_r * d1x - j2zy * w2y * w2z) / j_el
+    bracket = (g.J1z * d0z + j1yx * w1x * w1y
+               + sb * (g.J2y * (cb * d1y + sb * d0z + bd * w2z) + j2xz * w2z * w2x)
+               + cb * (g.J2z * (-sb * d1y + cb * d0z - bd * w2y) + j2yx * w2x * w2y)
                - w1y * m2.Jr * (w1x + m2.n * bd))
-    j_az = g.J1z + g.J2y * sb * sb + g.J2z * cb * cb + m1.n * m1.n * m1.Jr
-    alpha_ddot = (tau1 - m1.n * m1.Jr * d0z - bracket) / j_az
+    j_az = g.J1z + g.J2y * sb * sb + g.J2z * cb * cb + rotor_az
+    alpha_ddot = (tau1 - n_jr1 * d0z - bracket) / j_az
     return alpha_ddot, beta_ddot
 
 
@@ -228,8 +240,9 @@ class PanTiltPlant:
             bdd = 0.0  # the stop carries the load
         m1, m2 = g.motor1, g.motor2
         u1, u2 = self._u
-        di1 = (saturate(u1, g.U_L) - m1.R * i1 - m1.Ke * m1.n * ad) / m1.L
-        di2 = (saturate(u2, g.U_L) - m2.R * i2 - m2.Ke * m2.n * bd) / m2.L
+        ke_n1, ke_n2 = g._terms[10:]
+        di1 = (saturate(u1, g.U_L) - m1.R * i1 - ke_n1 * ad) / m1.L
+        di2 = (saturate(u2, g.U_L) - m2.R * i2 - ke_n2 * bd) / m2.L
         return [ad, bd, add, bdd, di1, di2]
 
     def _stopped_derivatives(self, t, x):
