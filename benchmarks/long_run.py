@@ -25,7 +25,10 @@ def peak_memory(stop):
               " output=d, format='parquet', progress=progress)\n"
               "    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
               "    print(peak, pq.ParquetFile(d + '/PanTilt.parquet').metadata.num_rows)\n")
-    out = subprocess.run([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, check=True)
+    # started from a small process: a process's peak counts what it held when forked
+    small_parent = "import subprocess, sys; sys.exit(subprocess.run(sys.argv[1:]).returncode)"
+    out = subprocess.run([sys.executable, "-I", "-c", small_parent, sys.executable, "-c", script],
+                         stdout=subprocess.PIPE, text=True, check=True)
     peak, rows = out.stdout.split()[-2:]
     return int(peak) / 1024.0, int(rows)
 
