@@ -1,6 +1,7 @@
 """Driving one FMU by variable name in tests, through the orchestrator's FMI host
-(`fmurig.master.fmi.FmuInstance`): logged messages captured, FMI statuses other than
-OK raised as fmpy's FMICallException."""
+(`fmurig.master.fmi.FmuInstance`): logged messages captured, FMI statuses above warning
+raised as FmiCallError (by the host's own calls) or FMPy's FMICallException (by the calls
+made through FMPy's view of the instance, `.fmu`)."""
 from fmpy import read_model_description
 
 from fmurig.master.fmi import FmuInstance

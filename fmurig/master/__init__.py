@@ -13,7 +13,7 @@ Users' API is `fmurig.simulate` (docs/api.md), a typed layer over `run`.
 import importlib
 
 # Each name is imported from its module when first used: `fmurig --help` or a command that
-# only reads a table does not pay for numpy, fmpy and the stepping library.
+# only reads a table does not pay for numpy and the stepping library.
 _WHERE = {
     "RESULTS": "api", "DEFAULT_OUTPUT": "api", "default_output": "api", "Result": "result",
     "built_systems_folder": "api", "resolve_system": "api", "run": "api",

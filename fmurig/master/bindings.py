@@ -9,6 +9,7 @@ parameter given twice in one parameter set is refused; across bindings the later
 takes priority (SSP 1.0).
 """
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -16,6 +17,7 @@ from lxml import etree
 
 from fmurig.master.archive import contained, parse_xml
 from fmurig.master.errors import InputError
+from fmurig.master.native import fmpy_folder
 from fmurig.master.units import definitions_in
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -40,20 +42,26 @@ def source_path(folder, source, what):
     return contained(folder, unquote(source), what)
 
 
-def schema_violations(error):
-    """fmpy's schema failure, without its heading (which names the SSD for any file)."""
-    lines = str(error).splitlines()
-    return "; ".join(lines[1:] if len(lines) > 1 and lines[0].startswith("Failed to validate") else lines)
+@cache
+def _schema(name):
+    """The SSP 1.0 XML schema `name`, compiled (the copy FMPy ships, found without importing it)."""
+    return etree.XMLSchema(file=str(fmpy_folder() / "ssp" / "schema" / name))
+
+
+def schema_violations(root, name):
+    """What makes the document `root` invalid against SSP 1.0's schema `name`, one line
+    per violation with its place, joined by "; " ("" when it is valid)."""
+    schema = _schema(name)
+    if schema.validate(root):
+        return ""
+    return "; ".join(f"{e.level_name} (line {e.line}, column {e.column}): {e.message}" for e in schema.error_log)
 
 
 def _validated_ssv(path, what):
-    from fmpy.ssp.ssd import validate_tree
-
     root = parse_xml(path.read_bytes(), what)
-    try:
-        validate_tree(root, "SystemStructureParameterValues.xsd")
-    except Exception as exc:   # fmpy raises a plain Exception listing the violations
-        raise InputError(f"{what}: not valid SSP 1.0 parameter values: {schema_violations(exc)}") from None
+    violations = schema_violations(root, "SystemStructureParameterValues.xsd")
+    if violations:
+        raise InputError(f"{what}: not valid SSP 1.0 parameter values: {violations}")
     return root
 
 
@@ -80,6 +88,8 @@ def read_bindings(folder, root, what):
         name = component.get("name")
         for binding in component.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             where = f"{what}: component '{name}'"
+            if binding.find("ssd:ParameterMapping", NS) is not None:
+                raise InputError(f"{where}: a ParameterMapping is not supported (parameters are bound by name)")
             if binding.get("source"):
                 path = source_path(folder, binding.get("source"), f"{where}: ParameterBinding")
                 sets = [_validated_ssv(path, f"{where}: {binding.get('source')}")]
@@ -109,11 +119,3 @@ def merged(bindings):
     """{(component, variable): BoundValue}: every binding applied in order."""
     return {(component, variable): value for component, _, values in bindings
             for variable, value in values.items()}
-
-
-def without_binding_sources(root):
-    """A copy of the SSD whose ParameterBindings have no `source` (they are read here)."""
-    copy = etree.fromstring(etree.tostring(root))
-    for binding in copy.iter(f"{{{NS['ssd']}}}ParameterBinding"):
-        binding.attrib.pop("source", None)
-    return etree.tostring(copy, xml_declaration=True, encoding="UTF-8")

@@ -30,3 +30,16 @@ class RunInterrupted(RunFailure):
 class CheckpointRefused(InputError, RunFailure):
     """A checkpoint whose FMU states the components refuse when the run resumes from it
     (found only once they are instantiated): a run that failed, and input that was bad."""
+
+
+class FmiCallError(Exception):
+    """An FMI call answered with a status above warning; `function` and `status` name it
+    (the message as FMPy's FMICallException words it)."""
+
+    LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+    def __init__(self, function, status):
+        label = self.LABELS[status] if status in range(len(self.LABELS)) else "illegal return code"
+        super().__init__(f"{function} failed with status {status} ({label}).")
+        self.function = function
+        self.status = status

@@ -10,7 +10,7 @@ Time is integer ticks of the base step h; component i steps every m_i ticks.
   outputs — and those outputs are visible at tick k already.
 
 The master runs any FMI 2.0 co-simulation FMU through FMI and imports no model code:
-fmpy loads and instantiates the FMUs; initialization, the ticks, termination and the
+the master loads and instantiates the FMUs (`fmurig.master.fmi`); initialization, the ticks, termination and the
 system's snapshots run in the master's C core (`fmurig.master.stepping`, the same core a
 system exported as one FMU runs), which calls the FMUs' own FMI functions.
 """
@@ -22,10 +22,9 @@ import threading
 import time
 from pathlib import Path
 
-from fmpy.fmi1 import FMICallException
 
 from fmurig.master.archive import extract_zip
-from fmurig.master.errors import CheckpointRefused, RunFailure, RunInterrupted
+from fmurig.master.errors import CheckpointRefused, FmiCallError, RunFailure, RunInterrupted
 from fmurig.master.fmi import FmuInstance
 from fmurig.master.interrupts import remove_on_forced_stop
 from fmurig.master.recording import BLOCK_ROWS
@@ -118,7 +117,7 @@ class Master:
                 instance = self.instances[component.index]
                 try:
                     instance.set(variable.type, [variable.vr], [value])
-                except FMICallException as exc:
+                except FmiCallError as exc:
                     raise call_failure(component.name, f"setting '{variable.name}' at resume", self.time, exc,
                                        instance.last_error()) from None
             self.ticks_done = self.loop.tick - 1

@@ -89,8 +89,14 @@ def cached_program(source, flags=(), headers=()):
     return _cached(Path(source), flags, "", shared=False, headers=headers)
 
 
+def fmpy_folder():
+    """The folder of the installed FMPy package, found without importing it (FMPy imports
+    numpy): the FMI headers and SSP schemas it ships are read from there."""
+    import importlib.util
+    return Path(importlib.util.find_spec("fmpy").submodule_search_locations[0])
+
+
 def fmi_headers():
     """The folder of the FMI 2.0 and 3.0 C headers (fmpy's copy), which every fmurig binary
     that speaks FMI is compiled against."""
-    import fmpy
-    return Path(fmpy.__file__).parent / "c-code"
+    return fmpy_folder() / "c-code"

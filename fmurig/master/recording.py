@@ -34,8 +34,6 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from fmurig.master.errors import InputError, RunFailure
 from fmurig.master.extras import require
 from fmurig.master.files import lock_folder, new_file, read_json, replace_atomically
@@ -75,6 +73,8 @@ class _Table:
 
     def flush(self):
         if self._blocks and not self.failed:
+            import numpy as np   # first imported here, once the first steps are made
+
             rows = np.concatenate(self._blocks)
             self._blocks, self._count = [], 0
             self._guarded(self._write, rows)
@@ -100,6 +100,8 @@ class _CsvTable(_Table):
 
     def _write(self, rows):
         if self._whole:
+            import numpy as np
+
             rows = rows.astype(object)
             rows[:, self._whole] = rows[:, self._whole].astype(np.int64)
         self._writer.writerows(rows.tolist())
@@ -135,9 +137,12 @@ class _ParquetTable(_Table):
         self._parts.mkdir(parents=True, exist_ok=True)
         self._schema = _arrow_schema(columns, types)
         self._written = 0
+        import numpy as np
+
         self._write(np.zeros((0, len(columns))))   # a readable, empty table at once
 
     def _write(self, rows):
+        import numpy as np
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -203,6 +208,8 @@ def _previous_tables(output):
 def typed_columns(columns, types, rows):
     """{column: array} of `rows` (doubles, time first) in their variables' types: Real as
     float64, Integer and Enumeration as int64, Boolean as bool (the Parquet tables' types)."""
+    import numpy as np
+
     kinds = {"Integer": np.int64, "Enumeration": np.int64, "Boolean": np.bool_}
     return {name: rows[:, i].astype(kinds[kind]) if kind in kinds else rows[:, i].copy()
             for i, (name, kind) in enumerate(zip(columns, types))}
@@ -229,6 +236,8 @@ class MemoryRecorder:
 
     def tables(self):
         """{component: {column: array}} of every row recorded so far."""
+        import numpy as np
+
         return {name: typed_columns(columns, types, np.concatenate(blocks) if blocks
                                     else np.zeros((0, len(columns))))
                 for (name, columns, types), blocks in zip(self._layout, self._blocks)}
@@ -375,6 +384,8 @@ def _read_csv(path):
     """Parsed by numpy's C reader straight into floats: the flagship's 20 s table of the
     gimbal (20 001 rows, 5.6 MB of text) takes 2 MiB, not the 30 MiB of its rows as
     lists of strings."""
+    import numpy as np
+
     with open(path, encoding="utf-8", newline="") as file:
         lines = _complete_lines(file)
         columns = next(csv.reader(lines), None)

@@ -1,9 +1,9 @@
 """Reading an SSP 1.0 system: a zipped `.ssp` archive or an unpacked folder.
 
-The SystemStructure.ssd is read with fmpy's SSD reader (`fmpy.ssp.ssd.read_ssd`):
-components, connectors, connections and parameter sets (inline or `.ssv` by source).
-fmpy drops the annotations, so the Open Simulation Platform ones that libcosim honours
-are read here around it (docs/master_timing.md, "Rates"):
+The SystemStructure.ssd, checked against SSP 1.0's schema, gives the components, their
+connectors, the connections and the parameter sets (inline or `.ssv` by source); the Open
+Simulation Platform annotations that libcosim honours give the rates (docs/master_timing.md,
+"Rates"):
 
     component:  <ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value="0.04"/>
     experiment: <osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.001"/></osp:Algorithm>
@@ -12,16 +12,14 @@ Archives are checked entry by entry before extraction and XML is refused if it d
 a DTD or entities (`fmurig.master.archive`).
 """
 import hashlib
-import io
 import re
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from lxml import etree
 
 from fmurig.master.archive import MAX_TOTAL_BYTES, check_xml, check_zip, extract_zip, parse_xml, read_entry
-from fmurig.master.bindings import merged, read_bindings, schema_violations, source_path, without_binding_sources
+from fmurig.master.bindings import merged, read_bindings, schema_violations, source_path
 from fmurig.master.errors import InputError
 from fmurig.master.files import plain_name
 from fmurig.master.values import xsd_double
@@ -161,23 +159,33 @@ def _variants(folder, root, path):
     return variants
 
 
-def _zip_for_fmpy(folder, root):
-    """An in-memory zip of the folder's XML files, for fmpy's reader (it takes archives),
-    the SSD's binding sources left out: `bindings` reads those (fmpy would not decode them)."""
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w") as archive:
-        for item in folder.rglob("*"):
-            if item.is_file() and item.suffix in _XML_SUFFIXES and item.name != SSD_NAME:
-                archive.writestr(str(item.relative_to(folder).as_posix()), item.read_bytes())
-        archive.writestr(SSD_NAME, without_binding_sources(root))
-    buffer.seek(0)
-    return buffer
+def _elements(root, path):
+    """The Component elements of the system; any other element (a nested system, a signal
+    dictionary reference) is refused."""
+    listed = root.find("ssd:System/ssd:Elements", NS)
+    elements = [e for e in (listed if listed is not None else ()) if isinstance(e.tag, str)]
+    components = [e for e in elements if e.tag == f"{{{NS['ssd']}}}Component"]
+    for element in elements:
+        if element not in components:
+            raise InputError(f"{path}: element '{element.get('name')}' is not a component "
+                             "(nested systems are not supported)")
+    return components
+
+
+def _connections(root):
+    found = []
+    for element in root.findall("ssd:System/ssd:Connections/ssd:Connection", NS):
+        connection = Connection(element.get("startElement"), element.get("startConnector"),
+                                element.get("endElement"), element.get("endConnector"))
+        if any(isinstance(child.tag, str) and child.tag.endswith("Transformation") for child in element):
+            raise InputError(f"connection {connection}: its transformation is not supported "
+                             "(a connection carries the value unchanged)")
+        found.append(connection)
+    return found
 
 
 def load(path, workdir):
     """Read the system at `path` (.ssp or folder); archives are extracted into `workdir`."""
-    from fmpy.ssp.ssd import Component as FmpyComponent, read_ssd
-
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such system archive or folder")
@@ -201,34 +209,27 @@ def load(path, workdir):
         folder = extract_zip(path, Path(workdir) / "ssp", str(path))
     root = parse_xml((folder / SSD_NAME).read_bytes(), SSD_NAME)
     bindings = read_bindings(folder, root, f"{path}:{SSD_NAME}")   # bound files checked first
-    try:
-        ssd = read_ssd(_zip_for_fmpy(folder, root), validate=True)
-    except InputError:
-        raise
-    except Exception as exc:  # fmpy raises plain exceptions for schema violations
-        raise InputError(f"{path}: {SSD_NAME} is not valid SSP 1.0: {schema_violations(exc)}") from None
+    violations = schema_violations(root, "SystemStructureDescription.xsd")
+    if violations:
+        raise InputError(f"{path}: {SSD_NAME} is not valid SSP 1.0: {violations}")
     hints, base_step = _annotations(root)
     connector_types = _connector_types(root)
 
     components = {}
-    for element in ssd.system.elements:
-        if not isinstance(element, FmpyComponent):
-            raise InputError(f"{path}: element '{element.name}' is not a component "
-                             "(nested systems are not supported)")
-        if not isinstance(element.name, str) or not _COMPONENT_NAME.fullmatch(element.name):
-            shown = str(element.name)[:60] + ("…" if len(str(element.name)) > 60 else "")
+    for element in _elements(root, path):
+        name, source, kind = element.get("name"), element.get("source"), element.get("type")
+        if not isinstance(name, str) or not _COMPONENT_NAME.fullmatch(name):
+            shown = str(name)[:60] + ("…" if len(str(name)) > 60 else "")
             raise InputError(f"{path}: component name '{shown}' is not usable: it must start with "
                              "a letter or _, continue with letters, digits, _ or -, and have at "
                              "most 128 characters (no '.': COMPONENT.VARIABLE could not name it)")
-        if element.name in components:
-            raise InputError(f"{path}: component name '{element.name}' is used twice")
-        if element.type not in (None, "application/x-fmu-sharedlibrary"):
-            raise InputError(f"component '{element.name}': type '{element.type}' is not an FMU")
-        fmu = source_path(folder, element.source, f"component '{element.name}'")
-        check_zip(fmu, f"component '{element.name}' ({element.source})")
-        components[element.name] = Component(element.name, element.source, fmu,
-                                             hints.get(element.name),
-                                             connector_types.get(element.name, {}))
+        if name in components:
+            raise InputError(f"{path}: component name '{name}' is used twice")
+        if kind not in (None, "application/x-fmu-sharedlibrary"):
+            raise InputError(f"component '{name}': type '{kind}' is not an FMU")
+        fmu = source_path(folder, source, f"component '{name}'")
+        check_zip(fmu, f"component '{name}' ({source})")
+        components[name] = Component(name, source, fmu, hints.get(name), connector_types.get(name, {}))
     if not components:
         raise InputError(f"{path}: the system has no components")
     parameter_sets, order = {}, []
@@ -239,8 +240,7 @@ def load(path, workdir):
             order.append(set_name)
         parameter_sets.setdefault(set_name, {}).update({(component, v): value for v, value in values.items()})
     parameter_sets.update(_variants(folder, root, path))
-    connections = [Connection(c.startElement, c.startConnector, c.endElement, c.endConnector)
-                   for c in ssd.system.connections]
+    connections = _connections(root)
     # a connection end without an element is a connector of the system itself
     boundary = [c for c in connections if not c.start_element or not c.end_element]
     connections = [c for c in connections if c.start_element and c.end_element]

@@ -10,11 +10,8 @@ from ctypes import (POINTER, Structure, byref, c_char_p, c_double, c_int, c_long
                     string_at)
 from pathlib import Path
 
-import numpy as np
-from fmpy.fmi1 import FMICallException
-
 from fmurig.master import core_header
-from fmurig.master.errors import RunFailure
+from fmurig.master.errors import FmiCallError, RunFailure
 from fmurig.master.native import cached_library
 
 STEPPING_SOURCE = Path(__file__).with_name("stepping.c")
@@ -184,6 +181,8 @@ class SteppingLoop:
 
     def set_signal(self, index, times, values, linear=True, added=False):
         """Replace driven input `index`'s table (plan.drives[index]) between two ticks."""
+        import numpy as np
+
         times = np.ascontiguousarray(times, dtype=np.float64)
         values = np.ascontiguousarray(values, dtype=np.float64)
         if self._lib.loop_signal(self._handle, index, len(times), times.ctypes.data_as(POINTER(c_double)),
@@ -261,6 +260,8 @@ class SteppingLoop:
 
     def collect_rows(self, index):
         """The rows recorded since the last collection, as an array (time first)."""
+        import numpy as np   # imported by the first collection, after the first steps
+
         count = c_int()
         pointer = self._lib.loop_rows(self._handle, index, byref(count))
         width = len(self.plans[index].recorded) + 1
@@ -272,6 +273,8 @@ class SteppingLoop:
         """From another thread while `run` may be inside an FMU's step (a forced stop):
         (tick, rows) — the last tick whose rows every component has recorded, and each
         component's uncollected rows up to it. Nothing is cleared."""
+        import numpy as np
+
         count, found = c_int(), []
         tick = self._lib.loop_recorded_rows(self._handle, 0, byref(count))
         until = self.time_at(tick) + 0.5 * self.base_step
@@ -309,7 +312,7 @@ class SteppingLoop:
         else:
             function, what = _CALLS[kind][failure.group]
         return call_failure(plan.name, what, self.time_at(failure.tick),
-                            FMICallException(instance.function_name(function), failure.status), instance.last_error())
+                            FmiCallError(instance.function_name(function), failure.status), instance.last_error())
 
     @property
     def closed(self):

@@ -33,7 +33,7 @@ def definitions_in(units, what):
 
 
 def fmu_definitions(model):
-    """The same for an FMU's UnitDefinitions (fmpy's model description), display units
+    """The same for an FMU's UnitDefinitions (the model description, `fmurig.master.descriptions`), display units
     included: a display value d is (d − offset)/factor in its unit (FMI 2.0 §2.2.2)."""
     found = {}
     for unit in model.unitDefinitions:

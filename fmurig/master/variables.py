@@ -9,11 +9,10 @@ The FMI 3.0 types and forms the master does not move (the other numeric types, B
 Clock, Enumeration, arrays) are refused, naming the variable."""
 from dataclasses import dataclass
 
-from fmpy import read_model_description
-
-from fmurig.master.archive import check_xml, read_entry
+from fmurig.master.archive import read_entry
 from fmurig.master.errors import InputError
 from fmurig.master.files import plain_name
+from fmurig.master.descriptions import read_model_description
 
 
 FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
@@ -38,9 +37,10 @@ def model_description(component):
         data = read_entry(component.fmu, "modelDescription.xml", f"component '{component.name}'")
     except KeyError:
         raise InputError(f"component '{component.name}': the FMU has no modelDescription.xml") from None
-    check_xml(data, f"component '{component.name}': modelDescription.xml")
     try:
-        md = read_model_description(str(component.fmu), validate=False)
+        md = read_model_description(data, f"component '{component.name}': modelDescription.xml")
+    except InputError:
+        raise
     except Exception as exc:
         raise InputError(f"component '{component.name}': unreadable model description ({exc})") from None
     if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:

@@ -39,13 +39,13 @@ def parameter_sets(system):
 def variables(system):
     """[(component, variable, causality, type, unit, start, description)] of every
     variable of every component of `system`, from its FMUs' model descriptions."""
-    from fmpy import read_model_description
+    from fmurig.master import model_description
 
     rows = []
     with tempfile.TemporaryDirectory(prefix="fmurig_list_") as workdir:
         description = load_system(resolve_system(system), workdir)
         for name, component in description.components.items():
-            md = read_model_description(str(component.fmu), validate=False)
+            md = model_description(component)
             for v in md.modelVariables:
                 unit = getattr(v, "unit", None) or (v.declaredType.unit if v.declaredType else None)
                 rows.append((name, v.name, v.causality, v.type, unit or "", "" if v.start is None else v.start,

@@ -7,12 +7,13 @@ from fmpy.fmi2 import fmi2Error
 from fmpy.fmi1 import FMICallException
 
 from fmu_driver import Instance, open_instance
+from fmurig.master.errors import FmiCallError
 from fmurig.models.plants.encoder.fmu import Encoder
 from fmurig.models.plants.pantilt.fmu import PanTilt
 
 
 def _status(call):
-    with pytest.raises(FMICallException) as info:
+    with pytest.raises((FMICallException, FmiCallError)) as info:   # FMPy's calls, or the master's host
         call()
     return info.value.status
 

@@ -261,3 +261,22 @@ def test_a_step_hint_that_contradicts_the_fmus_sample_period_is_refused(fmu_dir,
     assert master.run(agreeing, output=tmp_path / "ok").metadata["status"] == "completed"
     chosen = master.run(archive, overrides={"pid.sample_period": 0.05}, output=tmp_path / "set")
     assert chosen.metadata["step_sizes"]["pid"] == pytest.approx(0.05)    # a period set by the user wins
+
+
+@pytest.mark.parametrize("edit, expected", [
+    (('startConnector="t" endElement="sink" endConnector="u"/>',
+      'startConnector="t" endElement="sink" endConnector="u"><ssc:LinearTransformation factor="2"/>'
+      '</ssd:Connection>'), "connection clock.t -> sink.u: its transformation is not supported"),
+    (("</ssd:ParameterValues></ssd:ParameterBinding>",
+      "</ssd:ParameterValues><ssd:ParameterMapping/></ssd:ParameterBinding>"),
+     "component 'clock': a ParameterMapping is not supported"),
+    (('endConnector="u"/>', 'endConnector="u" gain="2"/>'), "is not valid SSP 1.0: ERROR (line"),
+])
+def test_what_the_master_would_not_honour_is_refused_not_ignored(edit, expected, tmp_path, capsys, test_fmu_dir,
+                                                                 no_instantiation):
+    ssd = _good_ssd()
+    assert edit[0] in ssd
+    path = write_archive(tmp_path / "bad.ssp", ssd.replace(*edit), [test_fmu_dir / "Clock.fmu",
+                                                                    test_fmu_dir / "Sampler.fmu"])
+    code, err = _cli(capsys, "run", path, "--output", tmp_path / "out")
+    assert code == 2 and expected in err and err.count("\n") == 1, err
