@@ -66,15 +66,17 @@ class Gimbal:
     d_ab: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        # the products and differences of parameters the equations use, formed once with
-        # the operations (and their order) of the equations below: the same values
+        # the parameters, products and differences each equation below uses, formed once
+        # with its operations in its order (the same values), unpacked there in one go
         m1, m2 = self.motor1, self.motor2
-        object.__setattr__(self, "_terms", (
-            m1.n * m1.Kt, m2.n * m2.Kt,                                  # joint_torques
-            self.J2x + m2.n * m2.Jr, self.J2z - self.J2y, self.J2x + m2.n * m2.n * m2.Jr,
-            self.J1y - self.J1x, self.J2x - self.J2z, self.J2y - self.J2x, m1.n * m1.n * m1.Jr,
-            m1.n * m1.Jr,                                                # joint_accelerations
-            m1.Ke * m1.n, m2.Ke * m2.n))                                 # the armature circuits
+        object.__setattr__(self, "_torque_terms", (m1.n * m1.Kt, m2.n * m2.Kt, m1.b, m2.b, m1.tc, m2.tc,
+                                                   self.omega_c))
+        object.__setattr__(self, "_acceleration_terms", (
+            self.J1z, self.J2y, self.J2z, m2.Jr, m2.n, self.J2x + m2.n * m2.Jr, self.J2z - self.J2y,
+            self.J2x + m2.n * m2.n * m2.Jr, self.J1y - self.J1x, self.J2x - self.J2z, self.J2y - self.J2x,
+            m1.n * m1.n * m1.Jr, m1.n * m1.Jr))
+        object.__setattr__(self, "_armature_terms", (m1.R, m2.R, m1.L, m2.L, m1.Ke * m1.n, m2.Ke * m2.n,
+                                                     self.beta_limit))
 
 
 @dataclass(frozen=True)
@@ -115,11 +117,9 @@ def saturate(u, limit):
 
 def joint_torques(g, i1, i2, alpha_dot, beta_dot):
     """τk = nk·Ktk·ik − bk·q̇k − tck·tanh(q̇k/ω_c)."""
-    m1, m2 = g.motor1, g.motor2
-    n_kt1, n_kt2 = g._terms[:2]
-    tau1 = n_kt1 * i1 - m1.b * alpha_dot - m1.tc * math.tanh(alpha_dot / g.omega_c)
-    tau2 = n_kt2 * i2 - m2.b * beta_dot - m2.tc * math.tanh(beta_dot / g.omega_c)
-    return tau1, tau2
+    n_kt1, n_kt2, b1, b2, tc1, tc2, omega_c = g._torque_terms
+    return (n_kt1 * i1 - b1 * alpha_dot - tc1 * math.tanh(alpha_dot / omega_c),
+            n_kt2 * i2 - b2 * beta_dot - tc2 * math.tanh(beta_dot / omega_c))
 
 
 def joint_accelerations(g, alpha, beta, alpha_dot, beta_dot, tau1, tau2, w0, w0_dot):
@@ -137,14 +137,13 @@ def joint_accelerations(g, alpha, beta, alpha_dot, beta_dot, tau1, tau2, w0, w0_
     w2x = w1x + bd
     w2y = cb * w1y + sb * w1z
     w2z = -sb * w1y + cb * w1z
-    m2 = g.motor2
-    j2x_r, j2zy, j_el, j1yx, j2xz, j2yx, rotor_az, n_jr1 = g._terms[2:10]
+    j1z, j2y, j2z, jr2, n2, j2x_r, j2zy, j_el, j1yx, j2xz, j2yx, rotor_az, n_jr1 = g._acceleration_terms
     beta_ddot = (tau2 - j2x_r * d1x - j2zy * w2y * w2z) / j_el
-    bracket = (g.J1z * d0z + j1yx * w1x * w1y
-               + sb * (g.J2y * (cb * d1y + sb * d0z + bd * w2z) + j2xz * w2z * w2x)
-               + cb * (g.J2z * (-sb * d1y + cb * d0z - bd * w2y) + j2yx * w2x * w2y)
-               - w1y * m2.Jr * (w1x + m2.n * bd))
-    j_az = g.J1z + g.J2y * sb * sb + g.J2z * cb * cb + rotor_az
+    bracket = (j1z * d0z + j1yx * w1x * w1y
+               + sb * (j2y * (cb * d1y + sb * d0z + bd * w2z) + j2xz * w2z * w2x)
+               + cb * (j2z * (-sb * d1y + cb * d0z - bd * w2y) + j2yx * w2x * w2y)
+               - w1y * jr2 * (w1x + n2 * bd))
+    j_az = j1z + j2y * sb * sb + j2z * cb * cb + rotor_az
     alpha_ddot = (tau1 - n_jr1 * d0z - bracket) / j_az
     return alpha_ddot, beta_ddot
 
@@ -232,18 +231,14 @@ class PanTiltPlant:
     def derivatives(self, t, x):
         g = self.gimbal
         alpha, beta, ad, bd, i1, i2 = x
-        w0, w0_dot = self.base_rates(t)
+        w0, w0_dot = self._rates if t == self._rates_time else self.base_rates(t)
         tau1, tau2 = joint_torques(g, i1, i2, ad, bd)
         add, bdd = joint_accelerations(g, alpha, beta, ad, bd, tau1, tau2, w0, w0_dot)
-        limit = g.beta_limit
+        r1, r2, l1, l2, ke_n1, ke_n2, limit = g._armature_terms
         if (beta >= limit and bd >= 0.0 and bdd > 0.0) or (beta <= -limit and bd <= 0.0 and bdd < 0.0):
             bdd = 0.0  # the stop carries the load
-        m1, m2 = g.motor1, g.motor2
         u1, u2 = self._u
-        ke_n1, ke_n2 = g._terms[10:]
-        di1 = (saturate(u1, g.U_L) - m1.R * i1 - ke_n1 * ad) / m1.L
-        di2 = (saturate(u2, g.U_L) - m2.R * i2 - ke_n2 * bd) / m2.L
-        return [ad, bd, add, bdd, di1, di2]
+        return [ad, bd, add, bdd, (u1 - r1 * i1 - ke_n1 * ad) / l1, (u2 - r2 * i2 - ke_n2 * bd) / l2]
 
     def _stopped_derivatives(self, t, x):
         derivative = self.derivatives(t, x)
@@ -280,8 +275,8 @@ class PanTiltPlant:
         return None
 
     def step(self, t, dt, u1, u2):
-        """Advance over [t, t + dt] with armature voltages u1, u2 held."""
-        self._u = (u1, u2)
+        """Advance over [t, t + dt] with armature voltages u1, u2 held (within ±U_L)."""
+        self._u = (saturate(u1, self.gimbal.U_L), saturate(u2, self.gimbal.U_L))
         if self._exponential is not None:
             mode = self._stopped if self._pressed_on_stop(t, self.state) else self._exponential
             self.state = mode.integrate(t, self.state, t + dt, project=self._project)
