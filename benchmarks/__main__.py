@@ -8,10 +8,11 @@ import time
 from pathlib import Path
 
 from benchmarks import (export, flagship, fmu_costs, frequency_response, host_threads, long_run, machine,
-                        master_cost, startup, sweep_speedup, warm_start)
+                        master_cost, pantilt_model, startup, sweep_speedup, warm_start)
 
 BENCHMARKS = {"flagship": ("The flagship against libcosim and a monolithic loop", flagship),
               "fmu-costs": ("Cost of one FMU step", fmu_costs),
+              "pantilt-model": ("The gimbal's model step against a baseline", pantilt_model),
               "export": ("The flagship exported as one FMU", export),
               "host-threads": ("FMU calls from a C host's worker thread", host_threads),
               "sweep": ("Sweeps on a local Dask cluster", sweep_speedup),
