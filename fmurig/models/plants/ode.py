@@ -141,6 +141,11 @@ def _terms(row, operand):
     return " + ".join(f"{x!r} * {entry(c)}" for c, x in row) or "0.0"
 
 
+def _twice_less(c):
+    """Entry c of 2·Nb − Ny, as the ETDRK4's third stage forms it."""
+    return f"(2.0 * nb[{c}] - ny[{c}])"
+
+
 def _function(arguments, entries):
     """A function of `arguments` returning the list of the `entries` expressions.
 
@@ -184,7 +189,7 @@ class ExponentialRK4:
     # the compiled products are derived from A and from the steps met so far (`_steps`,
     # each cache key's first step): an FMU state leaves them out and restore makes them
     # again (fmurig/fmu/state.py)
-    transient_state = ("_linear", "_coefficients")
+    transient_state = ("_linear", "_coefficients", "_last_step", "_last_coefficients")
 
     def __init__(self, f, linear, max_step):
         if max_step <= 0.0:
@@ -202,13 +207,17 @@ class ExponentialRK4:
         # N = f − A·y from the derivative d and the state v
         self._linear = _function("d, v", [f"d[{i}] - ({_terms(row, 'v')})" for i, row in enumerate(linear)])
         self._coefficients = {key: self._products(h) for key, h in self._steps.items()}
+        self._last_step = self._last_coefficients = None
 
     def _for(self, h):
+        if h == self._last_step:   # most calls step as the one before
+            return self._last_coefficients
         key = round(h, 15)
         if key not in self._coefficients:
             self._steps[key] = h
             self._coefficients[key] = self._products(h)
-        return self._coefficients[key]
+        self._last_step, self._last_coefficients = h, self._coefficients[key]
+        return self._last_coefficients
 
     def _products(self, h):
         halves, propagators, updates = [], [], []
@@ -226,13 +235,14 @@ class ExponentialRK4:
                 for re, r1, r2, r3 in zip(e, p1, p2, p3)])
         n, blocks = self._n, self._block_indices
         half, propagator = _block_rows(n, blocks, halves), _block_rows(n, blocks, propagators)
-        stacked = ("y", "ny", "nab", "nc")   # the update's operands: y, Ny, Na + Nb, Nc
+        # the update's operands y, Ny, Na + Nb, Nc; the sums and P·(2Nb − Ny) formed where used
+        stacked = ("y[{}]", "ny[{}]", "(na[{0}] + nb[{0}])", "nc[{}]")
         return (_function("v", [_terms(row, "v") for row in half]),                                # E2·y
                 _function("e, v", [f"e[{i}] + ({_terms(row, 'v')})" for i, row in enumerate(propagator)]),
-                _function("a, w", [f"({_terms(h_row, 'a')}) + ({_terms(p_row, 'w')})"        # E2·a + P·w
-                                   for h_row, p_row in zip(half, propagator)]),
-                _function(", ".join(stacked), [_terms(row, lambda c: f"{stacked[c // n]}[{c % n}]")
-                                               for row in _block_rows(n, blocks, updates, width=4)]))
+                _function("a, nb, ny", [f"({_terms(h_row, 'a')}) + ({_terms(p_row, _twice_less)})"  # E2·a + P·w
+                                        for h_row, p_row in zip(half, propagator)]),
+                _function("y, ny, na, nb, nc", [_terms(row, lambda c: stacked[c // n].format(c % n))
+                                                for row in _block_rows(n, blocks, updates, width=4)]))
 
     def _remainder(self, t, y):
         derivative = self.f(t, y)
@@ -254,9 +264,9 @@ class ExponentialRK4:
             n_a = self._remainder(t0 + h / 2, a)
             b = shifted(e2y, n_a)
             n_b = self._remainder(t0 + h / 2, b)
-            c = third(a, [2.0 * nb - ny for nb, ny in zip(n_b, n_y)])
+            c = third(a, n_b, n_y)                      # E2·a + P·(2Nb − Ny)
             n_c = self._remainder(t0 + h, c)
-            y = update(y, n_y, [u + v for u, v in zip(n_a, n_b)], n_c)
+            y = update(y, n_y, n_a, n_b, n_c)
             if not all(map(math.isfinite, y)):
                 raise IntegrationFailure("the state became non-finite")
             if project is not None:
