@@ -112,7 +112,7 @@ class FmuInstance:
         instantiate = self._library.fmi2Instantiate
         instantiate.restype = c_void_p
         instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p, POINTER(_Callbacks), c_int, c_int]
-        self._component = instantiate(self.name.encode(), 1, model_description.guid.encode(),
+        self._component = instantiate(self.name.encode(), 1, (model_description.guid or "").encode(),
                                       (unzip_dir / "resources").as_uri().encode(), byref(self._callbacks), 0, 0)
         if not self._component:
             error = self.last_error()

@@ -280,3 +280,16 @@ def test_what_the_master_would_not_honour_is_refused_not_ignored(edit, expected,
                                                                     test_fmu_dir / "Sampler.fmu"])
     code, err = _cli(capsys, "run", path, "--output", tmp_path / "out")
     assert code == 2 and expected in err and err.count("\n") == 1, err
+
+
+def test_an_fmu_without_this_platforms_binary_fails_naming_the_missing_library(tmp_path, capsys, test_fmu_dir):
+    stripped = tmp_path / "Clock.fmu"
+    with zipfile.ZipFile(test_fmu_dir / "Clock.fmu") as source, zipfile.ZipFile(stripped, "w") as copy:
+        for item in source.infolist():
+            if not item.filename.startswith("binaries/linux64/"):
+                copy.writestr(item, source.read(item))
+    ssd = ssd_text("bare", [("clock", "Clock.fmu", None, CLOCK)], [], stop_time=0.003)
+    path = write_archive(tmp_path / "bare.ssp", ssd, [stripped])
+    code, err = _cli(capsys, "run", path, "--output", tmp_path / "out")
+    assert code == 1 and err.count("\n") == 1, err
+    assert "component 'clock': instantiation failed" in err and "binaries/linux64/" in err
