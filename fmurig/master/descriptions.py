@@ -102,7 +102,7 @@ def _types(root, fmi3):
             if attributes is None:
                 raise ValueError(f"SimpleType '{element.get('name')}' has no type element")
             kind = attributes.tag
-        items = [Described(name=i.get("name"), value=i.get("value")) for i in attributes.findall("Item")]
+        items = [Described(name=i.get("name"), value=int(i.get("value"))) for i in attributes.findall("Item")]
         found[element.get("name")] = Described(name=element.get("name"), type=kind, unit=attributes.get("unit"),
                                                min=attributes.get("min"), max=attributes.get("max"), items=items)
     return found

@@ -12,11 +12,14 @@ from pathlib import Path
 
 import pytest
 from fmpy import read_model_description as fmpy_reader
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from lxml import etree
 
 from conformance_fmus.corpus import MODELS, model_description as corpus_description
 from fmurig.master.errors import InputError
 from fmurig.master.descriptions import read_model_description
-from fmurig.master.variables import model_description
+from fmurig.master.variables import dependencies, model_description, variables_of
 
 TESTS = Path(__file__).parents[1]
 REFERENCE_XML = sorted((TESTS / "reference_fmus").glob("*/FMI3.xml"))
@@ -35,7 +38,7 @@ def _said(md):
     """What a reader says, as plain data, in the attributes the master uses."""
     def declared(v):
         t = v.declaredType
-        return None if t is None else (t.name, getattr(t, "unit", None), [(i.name, i.value) for i in t.items])
+        return None if t is None else (t.name, getattr(t, "unit", None), [(i.name, int(i.value)) for i in t.items])
 
     def unit(u):
         base = u.baseUnit
@@ -143,3 +146,50 @@ def test_a_run_reaches_its_first_step_without_fmpy_or_numpy(fmu_dir, tmp_path):
     imported = json.loads(next(line for line in done.stderr.splitlines() if line.startswith("imported "))[9:])
     assert "fmurig" in imported and not {"fmpy", "numpy", "pyarrow", "attr"} & set(imported)
     assert (tmp_path / "PanTilt.csv").read_text().count("\n") == 82
+
+
+def _attribute_edits():
+    """(attribute, new text) edits of a description's attributes: removed, emptied, garbage."""
+    values = st.sampled_from(["", "x", "-1", "1e999", "nan", "0", "99999999999999999999", "true", "2.0", "3.0",
+                              "input", "output", "parameter", "constant", "fixed", "calculated", "exact", "T"])
+    return st.lists(st.tuples(st.integers(0, 10_000), st.one_of(st.none(), values)), min_size=1, max_size=4)
+
+
+# types, enumeration items, display units and a dependency list, for the edits to damage
+TYPED = (HEAD.replace('guid="g">', 'guid="g"><UnitDefinitions><Unit name="rad"><BaseUnit rad="1"/>'
+                      '<DisplayUnit name="deg" factor="57.29577951308232"/></Unit></UnitDefinitions>'
+                      '<TypeDefinitions><SimpleType name="Mode"><Enumeration><Item name="off" value="1"/>'
+                      '<Item name="on" value="2"/></Enumeration></SimpleType>'
+                      '<SimpleType name="Angle"><Real unit="rad" min="-1" max="1"/></SimpleType></TypeDefinitions>')
+         + '<ModelVariables><ScalarVariable name="mode" valueReference="0" causality="input" variability="discrete">'
+           '<Enumeration declaredType="Mode" start="1"/></ScalarVariable>'
+           '<ScalarVariable name="u" valueReference="1" causality="input"><Real declaredType="Angle" start="0"/>'
+           '</ScalarVariable><ScalarVariable name="y" valueReference="2" causality="output"><Real unit="rad"/>'
+           '</ScalarVariable></ModelVariables><ModelStructure><Outputs><Unknown index="3" dependencies="1 2"/>'
+           '</Outputs></ModelStructure></fmiModelDescription>')
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(source=st.sampled_from(["Encoder", "typed"]), edits=_attribute_edits())
+def test_a_damaged_description_is_read_or_refused_never_a_crash(fmu_dir, tmp_path, source, edits):
+    if source == "typed":
+        root = etree.fromstring(TYPED.encode())
+    else:
+        with zipfile.ZipFile(fmu_dir / f"{source}.fmu") as archive:
+            root = etree.fromstring(archive.read("modelDescription.xml"))
+    attributes = [(element, name) for element in root.iter() if isinstance(element.tag, str)
+                  for name in element.attrib]
+    for index, value in edits:
+        element, name = attributes[index % len(attributes)]
+        if value is None:
+            element.attrib.pop(name, None)
+        else:
+            element.set(name, value)
+    component = _fmu_with(tmp_path, etree.tostring(root))
+    try:
+        md = model_description(component)
+    except InputError as exc:
+        assert str(exc).startswith("component 'bad': ")
+        return
+    variables = variables_of(md)
+    dependencies(md, variables)
