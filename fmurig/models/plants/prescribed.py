@@ -23,14 +23,20 @@ class Prescribed:
     step_amp: float = 0.0
     step_time: float = 0.0
 
-    def evaluate(self, t):
+    def __post_init__(self):
+        # ω and the derivatives' factors amp·ω and −amp·ω², formed once in the order
+        # evaluate's products take them (the same values)
         w = 2.0 * math.pi * self.freq
+        object.__setattr__(self, "_factors", (w, self.amp * w, -self.amp * w * w))
+
+    def evaluate(self, t):
+        w, amp_w, amp_w2 = self._factors
         arg = w * t + self.phase
         s = math.sin(arg)
         q = self.offset + self.rate * t + self.amp * s
         if self.step_amp and t >= self.step_time:
             q += self.step_amp
-        return q, self.rate + self.amp * w * math.cos(arg), -self.amp * w * w * s
+        return q, self.rate + amp_w * math.cos(arg), amp_w2 * s
 
     @property
     def is_constant(self):

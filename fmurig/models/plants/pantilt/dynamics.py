@@ -214,6 +214,7 @@ class PanTiltPlant:
             raise ValueError("integrator must be 'exponential' or 'dopri5'")
         self.gimbal = gimbal
         self.base = base
+        self._base_rotates = base.rotates
         self.state = list(state)
         self.rtol = rtol
         self.atol = atol
@@ -260,7 +261,7 @@ class PanTiltPlant:
         """(ω0, ω̇0) at t, kept for the last time asked: the exponential stages evaluate
         t + h/2 twice, and the end of a step is where the outputs are read."""
         if t != self._rates_time:
-            self._rates = self.base.rates(t) if self.base.rotates else ((0.0,) * 3, (0.0,) * 3)
+            self._rates = self.base.rates(t) if self._base_rotates else ((0.0,) * 3, (0.0,) * 3)
             self._rates_time = t
         return self._rates
 
