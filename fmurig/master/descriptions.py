@@ -8,8 +8,9 @@ a variable's `causality` defaults to local, its `variability` to continuous (FMI
 fixed for parameters, continuous for floats, discrete otherwise) and its `initial` to the
 standard's default for the pair, a pair with no default being an error; FMI 2.0's
 ModelStructure names variables by index from 1, FMI 3.0's by value reference; an FMI 3.0
-alias is one more variable with its original's value reference. Errors are ValueError
-naming the variable."""
+alias is one more variable with its original's value reference. A description of another
+standard (FMI 1.0) gives its version only. Errors are ValueError naming the variable or
+place (or what int() and float() say of a malformed number)."""
 from fmurig.master.archive import parse_xml
 
 _INITIAL = {
