@@ -163,12 +163,21 @@ class FmuInstance:
         if status > 1:
             raise FmiCallError(name, status)
 
+    def _fmi3_call(self, method, *arguments):
+        """FMPy's FMU3Slave `method`; its failure raised as FmiCallError, as FMI 2.0's are."""
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            return getattr(self._view, method)(*arguments)
+        except FMICallException as exc:
+            raise FmiCallError(exc.function, exc.status) from None
+
     def set(self, typ, vrs, values):
         """Values of the master's type `typ` (Real, Integer, Enumeration, Boolean, String)."""
         if not vrs:
             return
         if self.version == 3:
-            getattr(self._view, "set" + _ACCESSORS[typ][1])(vrs, values)
+            self._fmi3_call("set" + _ACCESSORS[typ][1], vrs, values)
             return
         if typ == "String":
             values = [v.encode() if isinstance(v, str) else v for v in values]
@@ -180,7 +189,7 @@ class FmuInstance:
         if not vrs:
             return []
         if self.version == 3:
-            values = getattr(self._view, "get" + _ACCESSORS[typ][1])(vrs)
+            values = self._fmi3_call("get" + _ACCESSORS[typ][1], vrs)
         else:
             count = len(vrs)
             values = (_C_TYPES[typ] * count)()

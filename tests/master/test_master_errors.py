@@ -293,3 +293,26 @@ def test_an_fmu_without_this_platforms_binary_fails_naming_the_missing_library(t
     code, err = _cli(capsys, "run", path, "--output", tmp_path / "out")
     assert code == 1 and err.count("\n") == 1, err
     assert "component 'clock': instantiation failed" in err and "binaries/linux64/" in err
+
+
+@pytest.mark.parametrize("folder", ["", "fmi3"])
+def test_a_refused_set_is_the_masters_fmi_error_in_fmi2_and_fmi3_alike(fmu_dir, folder):
+    """The master catches FmiCallError (a --resume change set into a component): an FMI 3.0
+    instance, hosted through FMPy's FMU3Slave, must raise it too, not FMPy's exception."""
+    from fmurig.master.descriptions import read_model_description
+    from fmurig.master.errors import FmiCallError
+    from fmurig.master.fmi import FmuInstance
+
+    path = fmu_dir / folder / "Encoder.fmu"
+    md = read_model_description(zipfile.ZipFile(path).read("modelDescription.xml"))
+    instance = FmuInstance(md, master_module.unpacked_fmu(path, str(path)), "enc")
+    try:
+        if instance.version == 2:
+            instance.fmu.setupExperiment(startTime=0.0)
+        instance.fmu.enterInitializationMode()
+        instance.fmu.exitInitializationMode()
+        nf = next(v for v in md.modelVariables if v.name == "nf")
+        with pytest.raises(FmiCallError, match=r"fmi[23]SetInt(eger|32) failed with status 3"):
+            instance.set("Integer", [nf.valueReference], [1024])   # a fixed parameter after initialization
+    finally:
+        instance.close()
